@@ -1,0 +1,58 @@
+"""Registry of integrators: ``stokesfil run --integrator NAME`` looks names up here.
+
+Native methods share the compiled step contract (:mod:`.base`); peers (scipy ``solve_ivp``,
+SUNDIALS CVODE) run on the same compiled RHS and Jacobian through :mod:`.peers`.
+"""
+
+from __future__ import annotations
+
+from ..errors import ParameterError
+from .base import MethodInfo
+from .euler import Euler
+from .rk4 import RK4
+from .ros2 import ROS2
+from .semi_implicit import LinearlyImplicitEuler
+
+_NATIVE = {m.info.name: m for m in (Euler(), RK4(), LinearlyImplicitEuler(), ROS2())}
+
+
+class PeerMethod:
+    """A method run by an external library; see :mod:`stokesfil.integrators.peers`."""
+
+    def __init__(self, info: MethodInfo):
+        self.info = info
+
+
+_PEERS = {
+    m.info.name: m
+    for m in (
+        PeerMethod(MethodInfo("scipy-bdf", 5, "implicit", True,
+                              "scipy solve_ivp BDF (orders 1-5), analytic Jacobian M J_f",
+                              default_rtol=1e-6, kind="peer")),
+        PeerMethod(MethodInfo("scipy-radau", 5, "implicit", True,
+                              "scipy solve_ivp Radau IIA (order 5), analytic Jacobian M J_f",
+                              default_rtol=1e-6, kind="peer")),
+        PeerMethod(MethodInfo("scipy-lsoda", 5, "implicit", True,
+                              "scipy solve_ivp LSODA (Adams/BDF switching), Jacobian M J_f",
+                              default_rtol=1e-6, kind="peer")),
+        PeerMethod(MethodInfo("cvode", 5, "implicit", True,
+                              "SUNDIALS CVODE BDF via scikit-sundae, dense Jacobian M J_f",
+                              default_rtol=1e-6, kind="peer", requires="peers")),
+    )
+}
+
+METHODS = {**_NATIVE, **_PEERS}
+
+
+def get(name: str):
+    """The method registered as ``name`` (ParameterError listing the names otherwise)."""
+    try:
+        return METHODS[name]
+    except KeyError:
+        raise ParameterError(
+            f"integrator must be one of {', '.join(METHODS)}, got {name!r}"
+        ) from None
+
+
+def names() -> list[str]:
+    return list(METHODS)

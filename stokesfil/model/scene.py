@@ -1,0 +1,261 @@
+"""Scenes: filaments on the wall, their parameters and initial state (MODEL.md sections 1-5).
+
+A scene declares what it contains; :meth:`Scene.system` assembles only what that needs:
+planar x-z arithmetic (every filament of MODEL.md beats in the x-z plane), the wall image
+system only when ``wall`` is on, and inter-filament coupling only for two or more filaments
+with ``coupled`` on.
+
+Lengths are in filament length l; the filament has N segments of rest length ds = 1/N.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ParameterError, check_int, check_range
+from .system import PlanarSystem
+
+PAPER_THETA = 0.15 * math.pi  # Theta of MODEL.md section 1
+#: bases closer than this can touch during a beat (MODEL.md section 1: "d > 0.4")
+MIN_SEPARATION = 0.4
+
+
+@dataclass(frozen=True)
+class Filament:
+    """One filament: base position, drive, switch targets and initial state.
+
+    base_x : base position along the wall (l)
+    base_moment : M_b (B / l)
+    theta_left, theta_right : signed switch targets (rad), -pi/2 < theta_left < theta_right < pi/2
+    phase : initial phase in [0, 1) (MODEL.md section 6); if given it sets tilt and alpha
+    tilt : initial base angle (rad) when phase is None; alpha : initial switch state (+1 or -1)
+    curvature : initial uniform curvature (1/l) of the starting arc (0 = straight)
+    """
+
+    base_x: float = 0.0
+    base_moment: float = 1.0
+    theta_left: float = -PAPER_THETA
+    theta_right: float = PAPER_THETA
+    phase: float | None = None
+    tilt: float = 0.0
+    alpha: int = 1
+    curvature: float = 0.0
+
+    @property
+    def mean_angle(self) -> float:
+        return 0.5 * (self.theta_left + self.theta_right)
+
+    @property
+    def half_width(self) -> float:
+        return 0.5 * (self.theta_right - self.theta_left)
+
+    def initial_tilt_alpha(self) -> tuple[float, int]:
+        """(base angle, alpha) at t = 0, from the phase if one is given."""
+        if self.phase is None:
+            return self.tilt, self.alpha
+        return tilt_alpha_from_phase(self.phase, self.theta_left, self.theta_right)
+
+    def validate(self, name: str = "filament") -> None:
+        check_range(f"{name} Mb", self.base_moment, 0.0, math.inf, low_open=False)
+        check_range(f"{name} base x", self.base_x)
+        tl = check_range(f"{name} theta-left", self.theta_left, -math.pi / 2, math.pi / 2)
+        tr = check_range(f"{name} theta-right", self.theta_right, -math.pi / 2, math.pi / 2)
+        if not tl < tr:
+            raise ParameterError(
+                f"{name} targets must be ordered -pi/2 < theta-left < theta-right < pi/2, "
+                f"got theta-left={tl:g}, theta-right={tr:g}"
+            )
+        if self.phase is not None:
+            check_range(f"{name} phase", self.phase, 0.0, 1.0, low_open=False)
+        else:
+            check_range(f"{name} tilt", self.tilt, -math.pi / 2, math.pi / 2)
+            if self.alpha not in (1, -1):
+                raise ParameterError(f"{name} alpha must be +1 or -1, got {self.alpha!r}")
+        check_range(f"{name} curvature", self.curvature, -math.pi, math.pi)
+
+
+def tilt_alpha_from_phase(phase: float, theta_left: float, theta_right: float) -> tuple[float, int]:
+    """Invert phi = (Theta + alpha (theta_b - m)) / (4 Theta) + (1 - alpha)/4 (MODEL.md s. 6)."""
+    mean = 0.5 * (theta_left + theta_right)
+    half = 0.5 * (theta_right - theta_left)
+    phase = phase % 1.0
+    if phase < 0.5:
+        return mean + 4.0 * half * phase - half, 1
+    return mean + half - 4.0 * half * (phase - 0.5), -1
+
+
+def phase_of(
+    theta_b: np.ndarray, alpha: np.ndarray, theta_left: float, theta_right: float
+) -> np.ndarray:
+    """Phase phi in [0, 1] of MODEL.md section 6, with theta_b - m for a tilted switch."""
+    mean = 0.5 * (theta_left + theta_right)
+    half = 0.5 * (theta_right - theta_left)
+    alpha = np.asarray(alpha, dtype=float)
+    return (half + alpha * (np.asarray(theta_b) - mean)) / (4.0 * half) + (1.0 - alpha) / 4.0
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Filaments on a wall sharing N, K and eps.
+
+    n_segments : N, segments per filament (>= 2); ds = 1 / N
+    stiffness : tensile stiffness K (> 0)
+    eps : regularization (> 0); None means eps = ds (the paper's eps = a)
+    wall : no-slip wall at z = 0 (False: free space)
+    coupled : hydrodynamic coupling between filaments
+    base_height : height of the base node above the wall (l, >= 0)
+    """
+
+    filaments: tuple[Filament, ...] = (Filament(),)
+    n_segments: int = 20
+    stiffness: float = 5000.0
+    eps: float | None = None
+    wall: bool = True
+    coupled: bool = True
+    base_height: float = 0.0
+    extras: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    @property
+    def ds(self) -> float:
+        return 1.0 / self.n_segments
+
+    @property
+    def regularization(self) -> float:
+        return self.ds if self.eps is None else float(self.eps)
+
+    @property
+    def n_filaments(self) -> int:
+        return len(self.filaments)
+
+    @property
+    def dof(self) -> int:
+        return 2 * self.n_filaments * self.n_segments
+
+    @property
+    def needs_coupling(self) -> bool:
+        return self.coupled and self.n_filaments > 1
+
+    def validate(self) -> Scene:
+        check_int("N", self.n_segments, 2, 2000)
+        check_range("K", self.stiffness, 0.0, math.inf)
+        if self.eps is not None:
+            check_range("eps", self.eps, 0.0, math.inf)
+        check_range("base height", self.base_height, 0.0, 1.0, low_open=False)
+        if not self.filaments:
+            raise ParameterError("a scene needs at least one filament")
+        for i, f in enumerate(self.filaments):
+            f.validate(f"filament {i + 1}" if self.n_filaments > 1 else "filament")
+        xs = sorted(f.base_x for f in self.filaments)
+        for a, b in zip(xs, xs[1:], strict=False):
+            if b - a <= MIN_SEPARATION:
+                raise ParameterError(
+                    f"d (base separation) must be > {MIN_SEPARATION} so filaments cannot touch "
+                    f"(MODEL.md section 1), got {b - a:g}"
+                )
+        return self
+
+    def system(self) -> PlanarSystem:
+        """The compiled-system parameters for this scene (validated)."""
+        self.validate()
+        fs = self.filaments
+        return PlanarSystem(
+            n_filaments=len(fs),
+            n_nodes=int(self.n_segments),
+            base=np.array([[f.base_x, self.base_height] for f in fs], dtype=float),
+            base_moment=np.array([f.base_moment for f in fs], dtype=float),
+            theta_left=np.array([f.theta_left for f in fs], dtype=float),
+            theta_right=np.array([f.theta_right for f in fs], dtype=float),
+            stiffness=float(self.stiffness),
+            ds=self.ds,
+            eps=self.regularization,
+            wall=bool(self.wall),
+            coupled=self.needs_coupling,
+        )
+
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(y0, alpha0): nodes on an arc (straight by default) leaving the base at its tilt."""
+        self.validate()
+        n, ds = self.n_segments, self.ds
+        y = np.empty((self.n_filaments, n, 2))
+        alpha = np.empty(self.n_filaments)
+        for k, f in enumerate(self.filaments):
+            tilt, a = f.initial_tilt_alpha()
+            angles = tilt + f.curvature * ds * np.arange(n)  # angle of segment j
+            y[k, :, 0] = f.base_x + ds * np.cumsum(np.sin(angles))
+            y[k, :, 1] = self.base_height + ds * np.cumsum(np.cos(angles))
+            alpha[k] = a
+        return y.ravel(), alpha
+
+    def with_filaments(self, **changes: Any) -> Scene:
+        """A copy with every filament changed, e.g. ``scene.with_filaments(base_moment=2)``."""
+        return replace(self, filaments=tuple(replace(f, **changes) for f in self.filaments))
+
+
+def single_scene(base_moment: float = 1.0, **options: Any) -> Scene:
+    """One filament at x = 0, straight and normal to the wall, alpha = +1."""
+    fil = {k: options.pop(k) for k in list(options) if k in Filament.__dataclass_fields__}
+    return Scene(filaments=(Filament(base_moment=base_moment, **fil),), **options)
+
+
+def pair_scene(
+    separation: float = 0.7, phase_difference: float = 0.49, base_moment: float = 1.0,
+    **options: Any,
+) -> Scene:
+    """The paper's pair (MODEL.md section 6): filament 1 at x = 0 straight with alpha = +1,
+    filament 2 at x = d placed so that phi_2(0) - phi_1(0) = dphi(0)."""
+    fil = {k: options.pop(k) for k in list(options) if k in Filament.__dataclass_fields__}
+    # filament 1 starts straight at the mean angle with alpha = +1, which is phase 0.25
+    phi1 = 0.25
+    first = Filament(base_x=0.0, base_moment=base_moment, **fil)
+    second = replace(first, base_x=float(separation), phase=(phi1 + phase_difference) % 1.0)
+    first = replace(first, phase=phi1)
+    return Scene(filaments=(first, second), **options)
+
+
+def load_scene_file(path: str | Path) -> tuple[Scene, dict[str, Any]]:
+    """Read a TOML scene file: a [scene] table, [[filament]] tables and an optional [run].
+
+    Keys: [scene] N, K, eps, wall, coupled, base_height; [[filament]] x, Mb, theta,
+    theta_left, theta_right, tilt, alpha, phase, curvature; [run] anything the CLI takes
+    (T, Tstar, dt, integrator, ...). Returns (scene, run options).
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ParameterError(f"scene file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"scene file {path} is not valid TOML: {exc}") from None
+    known_scene = {"N", "K", "eps", "wall", "coupled", "base_height"}
+    known_fil = {"x", "Mb", "theta", "theta_left", "theta_right", "tilt", "alpha", "phase",
+                 "curvature"}
+    sc = data.get("scene", {})
+    bad = set(sc) - known_scene
+    if bad:
+        raise ParameterError(f"unknown [scene] keys {sorted(bad)}; allowed {sorted(known_scene)}")
+    filaments = []
+    for i, fd in enumerate(data.get("filament", [{}])):
+        bad = set(fd) - known_fil
+        if bad:
+            raise ParameterError(
+                f"unknown [[filament]] {i + 1} keys {sorted(bad)}; allowed {sorted(known_fil)}"
+            )
+        theta = fd.get("theta", PAPER_THETA)
+        filaments.append(Filament(
+            base_x=fd.get("x", 0.0), base_moment=fd.get("Mb", 1.0),
+            theta_left=fd.get("theta_left", -theta), theta_right=fd.get("theta_right", theta),
+            tilt=fd.get("tilt", 0.0), alpha=fd.get("alpha", 1), phase=fd.get("phase"),
+            curvature=fd.get("curvature", 0.0),
+        ))
+    scene = Scene(
+        filaments=tuple(filaments), n_segments=sc.get("N", 20), stiffness=sc.get("K", 5000.0),
+        eps=sc.get("eps"), wall=sc.get("wall", True), coupled=sc.get("coupled", True),
+        base_height=sc.get("base_height", 0.0),
+    )
+    return scene.validate(), dict(data.get("run", {}))

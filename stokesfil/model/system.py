@@ -1,0 +1,169 @@
+"""The compiled planar system: dr/dt = M(r) f(r; alpha) for every free node of a scene.
+
+State vector ``y`` (float64, shape (F * N * 2,)): filament k, free node n = 1..N, component
+c in (x, z) sits at index (k * N + n - 1) * 2 + c. The discrete mode ``alpha`` (float64,
+shape (F,), entries +-1) is the switch state of each filament; the right-hand side is smooth
+for fixed alpha, and the switch is an event (MODEL.md section 5):
+
+    g_k(y, alpha) = alpha_k (theta_b,k - target_k),   target_k = theta_R if alpha_k > 0
+                                                                 else theta_L,
+
+which is negative between switches and reaches zero when filament k must flip.
+
+``PlanarSystem`` carries only what the scene needs: ``wall`` selects the image system,
+``coupled`` switches the inter-filament mobility on (it is off for one filament).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from ..kernels.mobility import planar_mobility_matrix, planar_mobility_product
+from .forces import base_angle, planar_forces, planar_forces_jacobian
+
+
+class PlanarSystem(NamedTuple):
+    """Parameters of a planar scene, in the units of MODEL.md section 1 (l = mu = B = 1).
+
+    base : (F, 2) base node positions (x, z); base_moment, theta_left, theta_right : (F,)
+    """
+
+    n_filaments: int
+    n_nodes: int  # free nodes per filament, N
+    base: np.ndarray
+    base_moment: np.ndarray
+    theta_left: np.ndarray
+    theta_right: np.ndarray
+    stiffness: float  # K
+    ds: float  # segment rest length
+    eps: float  # Stokeslet regularization
+    wall: bool
+    coupled: bool
+
+
+class SystemWork(NamedTuple):
+    """Scratch arrays for the RHS; allocated once per run."""
+
+    nodes: np.ndarray  # (F, N + 1, 2) nodes with the base prepended
+    forces: np.ndarray  # (F * N, 2)
+    jac_forces: np.ndarray  # (F, 2N, 2N) block-diagonal elastic Jacobian
+    mobility: np.ndarray  # (2FN, 2FN)
+
+
+def make_system_work(system: PlanarSystem) -> SystemWork:
+    nf, n = system.n_filaments, system.n_nodes
+    return SystemWork(
+        nodes=np.zeros((nf, n + 1, 2)),
+        forces=np.zeros((nf * n, 2)),
+        jac_forces=np.zeros((nf, 2 * n, 2 * n)),
+        mobility=np.zeros((2 * nf * n, 2 * nf * n)),
+    )
+
+
+@njit(cache=True, inline="always")
+def _fill_nodes(system, y, nodes):
+    n = system.n_nodes
+    for k in range(system.n_filaments):
+        nodes[k, 0, 0] = system.base[k, 0]
+        nodes[k, 0, 1] = system.base[k, 1]
+        for j in range(n):
+            nodes[k, j + 1, 0] = y[2 * (k * n + j)]
+            nodes[k, j + 1, 1] = y[2 * (k * n + j) + 1]
+
+
+@njit(cache=True, inline="always")
+def system_forces(system, work, alpha, y):
+    """Fill work.forces (F * N, 2) with the node forces at state y."""
+    n = system.n_nodes
+    _fill_nodes(system, y, work.nodes)
+    for k in range(system.n_filaments):
+        planar_forces(
+            work.nodes[k], alpha[k], system.base_moment[k], system.stiffness, system.ds,
+            work.forces[k * n:(k + 1) * n],
+        )
+
+
+@njit(cache=True, inline="always")
+def system_rhs(system, work, alpha, y, out):
+    """out = dy/dt = M(y) f(y; alpha); y and out have shape (F * N * 2,)."""
+    system_forces(system, work, alpha, y)
+    pos = y.reshape((-1, 2))
+    vel = out.reshape((-1, 2))
+    planar_mobility_product(
+        system.wall, pos, work.forces, system.eps, system.n_nodes, system.coupled, vel
+    )
+
+
+@njit(cache=True)
+def system_mobility(system, work, y):
+    """Fill work.mobility (2FN, 2FN) with M(y)."""
+    pos = y.reshape((-1, 2))
+    planar_mobility_matrix(
+        system.wall, pos, system.eps, system.n_nodes, system.coupled, work.mobility
+    )
+
+
+@njit(cache=True)
+def system_jacobian(system, work, alpha, y, out):
+    """out = M(y) J_f(y), shape (2FN, 2FN): the RHS Jacobian with the mobility frozen.
+
+    The neglected term (dM/dy) f is not stiff; the elastic part J_f is exact.
+    Also leaves M(y) in work.mobility and f(y) in work.forces.
+    """
+    n = system.n_nodes
+    m = 2 * n
+    _fill_nodes(system, y, work.nodes)
+    for k in range(system.n_filaments):
+        planar_forces_jacobian(
+            work.nodes[k], alpha[k], system.base_moment[k], system.stiffness, system.ds,
+            work.forces[k * n:(k + 1) * n], work.jac_forces[k],
+        )
+    system_mobility(system, work, y)
+    for k in range(system.n_filaments):
+        out[:, k * m:(k + 1) * m] = np.dot(
+            np.ascontiguousarray(work.mobility[:, k * m:(k + 1) * m]), work.jac_forces[k]
+        )
+
+
+@njit(cache=True)
+def base_angles(system, y, out):
+    """theta_b of every filament, out shape (F,)."""
+    n = system.n_nodes
+    nodes = np.empty((2, 2))
+    for k in range(system.n_filaments):
+        nodes[0, 0] = system.base[k, 0]
+        nodes[0, 1] = system.base[k, 1]
+        nodes[1, 0] = y[2 * k * n]
+        nodes[1, 1] = y[2 * k * n + 1]
+        out[k] = base_angle(nodes)
+
+
+@njit(cache=True)
+def switch_functions(system, alpha, y, out):
+    """g_k(y, alpha) (module docstring); filament k must flip when out[k] >= 0."""
+    base_angles(system, y, out)
+    for k in range(system.n_filaments):
+        target = system.theta_right[k] if alpha[k] > 0 else system.theta_left[k]
+        out[k] = alpha[k] * (out[k] - target)
+
+
+def rhs_jacobian_fd(
+    system: PlanarSystem, alpha: np.ndarray, y: np.ndarray, step: float = 1e-7
+) -> np.ndarray:
+    """Central finite-difference Jacobian of the full RHS (tests and spectral estimates)."""
+    work = make_system_work(system)
+    n = y.size
+    jac = np.empty((n, n))
+    plus = np.empty(n)
+    minus = np.empty(n)
+    for j in range(n):
+        yp = y.copy()
+        yp[j] += step
+        system_rhs(system, work, alpha, yp, plus)
+        yp[j] -= 2 * step
+        system_rhs(system, work, alpha, yp, minus)
+        jac[:, j] = (plus - minus) / (2 * step)
+    return jac

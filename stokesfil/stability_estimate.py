@@ -1,0 +1,68 @@
+"""Spectral estimate of an explicit method's largest stable step: the step at which some
+eigenvalue lambda of the RHS Jacobian leaves the method's stability region, |R(h lambda)| <= 1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .model.system import make_system_work, system_jacobian
+
+#: stability polynomials R(z) of the explicit methods, by name
+STABILITY_POLYNOMIALS = {
+    "euler": np.polynomial.Polynomial([1.0, 1.0]),
+    "rk4": np.polynomial.Polynomial([1.0, 1.0, 1 / 2, 1 / 6, 1 / 24]),
+}
+
+
+def rhs_eigenvalues(system, alpha, y) -> np.ndarray:
+    """Eigenvalues of M(y) J_f(y) (the RHS Jacobian with the mobility frozen)."""
+    work = make_system_work(system)
+    n = y.size
+    jac = np.empty((n, n))
+    system_jacobian(system, work, np.asarray(alpha, dtype=float), y, jac)
+    return np.linalg.eigvals(jac)
+
+
+def ray_limit(poly: np.polynomial.Polynomial, lam: complex) -> float:
+    """Largest h with |R(s lambda)| <= 1 for all 0 < s <= h (first exit along the ray)."""
+    if lam == 0:
+        return np.inf
+    scale = 1.0 / abs(lam)
+    grid = np.linspace(0.0, 8.0, 1601)[1:] * scale
+    vals = np.abs(poly(grid * lam))
+    bad = np.flatnonzero(vals > 1.0 + 1e-12)
+    if bad.size == 0:
+        return np.inf
+    hi = grid[bad[0]]
+    lo = grid[bad[0] - 1] if bad[0] > 0 else 0.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if abs(poly(mid * lam)) > 1.0 + 1e-12:
+            hi = mid
+        else:
+            lo = mid
+    return lo
+
+
+def spectral_dt_limit(system, alpha, y=None, info=None, method: str | None = None) -> float | None:
+    """min over decaying eigenvalues of the ray limit, for an explicit method (None if not explicit).
+
+    y defaults to the straight initial state of the system's filaments (normal to the wall).
+    """
+    name = method if method is not None else getattr(info, "name", None)
+    poly = STABILITY_POLYNOMIALS.get(name)
+    if poly is None:
+        return None
+    if y is None:
+        n = system.n_nodes
+        y = np.empty((system.n_filaments, n, 2))
+        for k in range(system.n_filaments):
+            y[k, :, 0] = system.base[k, 0]
+            y[k, :, 1] = system.base[k, 1] + system.ds * np.arange(1, n + 1)
+        y = y.ravel()
+    lams = rhs_eigenvalues(system, alpha, y)
+    # modes with Re(lambda) >= 0 grow in the exact solution too (the drive); they do not
+    # limit the step, so only decaying modes count
+    decaying = lams[lams.real < -1e-9 * np.abs(lams).max()]
+    return float(min(ray_limit(poly, lam) for lam in decaying))
