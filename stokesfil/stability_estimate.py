@@ -46,7 +46,7 @@ def ray_limit(poly: np.polynomial.Polynomial, lam: complex) -> float:
 
 
 def spectral_dt_limit(system, alpha, y=None, info=None, method: str | None = None) -> float | None:
-    """min over decaying eigenvalues of the ray limit, for an explicit method (None if not explicit).
+    """Min over decaying eigenvalues of the ray limit; None if the method is not explicit.
 
     y defaults to the straight initial state of the system's filaments (normal to the wall).
     """

@@ -6,7 +6,7 @@ A native method is a numba function with one signature (the contract):
 
     system : PlanarSystem          (scene parameters, read only)
     work   : SystemWork            (RHS scratch)
-    mwork  : the method's own scratch tuple, from ``method.make_workspace(system)``
+    mwork  : MethodWork scratch, from ``method.make_workspace(system)``
     alpha  : float64 (F,)          switch state, constant over the step (the RHS is smooth)
     t, h   : float                 step start and size
     y      : float64 (n,)          state at t (not modified)
@@ -24,7 +24,7 @@ events on top of ``OdeSolver.step``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -53,14 +53,41 @@ class MethodInfo:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+class MethodWork(NamedTuple):
+    """Scratch of a native method. One type for every method, so that the compiled driver
+    can dispatch on a method id and be cached on disk (numba gives a function passed as an
+    argument a new cache entry in every process).
+
+    stages : (n_stages, n) stage vectors; jac : (n, n) or (0, 0); piv : (n,) or (0,) int64
+    """
+
+    stages: np.ndarray
+    jac: np.ndarray
+    piv: np.ndarray
+
+
+def make_method_work(system, n_stages: int, needs_jacobian: bool) -> MethodWork:
+    n = 2 * system.n_filaments * system.n_nodes
+    m = n if needs_jacobian else 0
+    return MethodWork(
+        stages=np.zeros((n_stages, n)), jac=np.zeros((m, m)), piv=np.zeros(m, dtype=np.int64)
+    )
+
+
 class NativeMethod:
-    """A compiled one-step method: ``info``, ``step`` (the contract) and a workspace factory."""
+    """A compiled one-step method: ``info``, ``step`` (the contract) and its scratch size.
+
+    Registering one: a module with the step and this class, plus one line in
+    :mod:`stokesfil.integrators.native` (the compiled dispatch).
+    """
 
     info: MethodInfo
     step: Any  # numba dispatcher
+    n_stages: int = 1
+    needs_jacobian: bool = False
 
-    def make_workspace(self, system) -> tuple:
-        raise NotImplementedError
+    def make_workspace(self, system) -> MethodWork:
+        return make_method_work(system, self.n_stages, self.needs_jacobian)
 
 
 @njit(cache=True)

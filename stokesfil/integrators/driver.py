@@ -32,6 +32,7 @@ from ..errors import IntegrationError, ParameterError, check_range
 from ..model.scene import Scene
 from ..model.system import PlanarSystem, make_system_work, switch_functions
 from .base import EVENT_STEPS, N_STATS, REJECTED, STAT_NAMES, STEPS
+from .native import NATIVE_IDS, native_step
 
 # run_segment status codes
 DONE, EVENT, CHUNK, DIVERGED, STEP_UNDERFLOW, BUFFER_FULL = range(6)
@@ -50,7 +51,7 @@ def _state_ok(y, bound):
 
 
 @njit(cache=True)
-def run_segment(step, system, work, mwork, alpha, t, y, t_stop, h, adaptive, tols, order,
+def run_segment(method_id, system, work, mwork, alpha, t, y, t_stop, h, adaptive, tols, order,
                 chunk_steps, stats, y_prev, y_new, g_new, sample_dt, samples_t, samples_y,
                 samples_alpha, n_samples, h_min):
     """Advance y (in place) from t towards t_stop.
@@ -75,7 +76,8 @@ def run_segment(step, system, work, mwork, alpha, t, y, t_stop, h, adaptive, tol
         if t + h_try >= t_stop - tiny:
             h_try = t_stop - t
             last = True
-        err = step(system, work, mwork, alpha, t, y, h_try, tols, y_new, stats)
+        err = native_step(method_id, system, work, mwork, alpha, t, y, h_try, tols, y_new,
+                          stats)
         ok = _state_ok(y_new, POSITION_BOUND)
         if adaptive:
             if not ok or not (err <= 1.0):
@@ -121,9 +123,9 @@ def run_segment(step, system, work, mwork, alpha, t, y, t_stop, h, adaptive, tol
 
 
 @njit(cache=True)
-def trial_switch(step, system, work, mwork, alpha, t, y, h, tols, y_out, stats, g):
+def trial_switch(method_id, system, work, mwork, alpha, t, y, h, tols, y_out, stats, g):
     """One step of size h from y, then the switch functions at its end (event location)."""
-    step(system, work, mwork, alpha, t, y, h, tols, y_out, stats)
+    native_step(method_id, system, work, mwork, alpha, t, y, h, tols, y_out, stats)
     stats[EVENT_STEPS] += 1
     switch_functions(system, alpha, y_out, g)
 
@@ -302,6 +304,7 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
             f"filament {k + 1} starts beyond its switch target (base angle past theta_"
             f"{'right' if alpha[k] > 0 else 'left'} for alpha={alpha[k]:+.0f})"
         )
+    method_id = NATIVE_IDS[info.name]
     chunk = 20000 if info.adaptive else 200000
     h_min = 1e-14 * max(1.0, t_end)
     t = 0.0
@@ -311,7 +314,7 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
     while t < t_end:
         stop = t_end if grid_stop is None else min(grid_stop, t_end)
         status, t, h_next, t_prev, h_taken = run_segment(
-            method.step, system, work, mwork, alpha, t, y, stop, h, info.adaptive, tols,
+            method_id, system, work, mwork, alpha, t, y, stop, h, info.adaptive, tols,
             float(info.order), chunk, stats, y_prev, y_new, g_new, settings["sample_dt"],
             rec.t, rec.y, rec.alpha, rec.count, h_min,
         )
@@ -343,16 +346,18 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
         else:
             switch_functions(system, alpha, y_prev, g_prev)
             best_tau, best_k = h_taken, int(triggered[0])
+            def g_of_tau(tau, k, t_prev=t_prev):
+                trial_switch(method_id, system, work, mwork, alpha, t_prev, y_prev, tau, tols,
+                             y_trial, stats, g_trial)
+                return g_trial[k]
+
             for k in triggered:
-                def g_of_tau(tau, k=k):
-                    trial_switch(method.step, system, work, mwork, alpha, t_prev, y_prev,
-                                 tau, tols, y_trial, stats, g_trial)
-                    return g_trial[k]
-                tau_k, _ = _illinois(g_of_tau, g_prev[k], g_new[k], h_taken, abs(t))
+                tau_k, _ = _illinois(lambda tau, k=k: g_of_tau(tau, k), g_prev[k], g_new[k],
+                                     h_taken, abs(t))
                 if tau_k < best_tau or k == triggered[0]:
                     best_tau, best_k = min(best_tau, tau_k), k
-            trial_switch(method.step, system, work, mwork, alpha, t_prev, y_prev, best_tau,
-                         tols, y, stats, g_trial)
+            trial_switch(method_id, system, work, mwork, alpha, t_prev, y_prev, best_tau, tols,
+                         y, stats, g_trial)
             stats[STEPS] += 1
             t_event = t_prev + best_tau
             # flip every filament that has reached its target at the event (round-off)

@@ -2,25 +2,19 @@
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
-import numpy as np
 from numba import njit
 
 from ..model.system import system_rhs
 from .base import RHS_EVALS, MethodInfo, NativeMethod
 
 
-class EulerWork(NamedTuple):
-    k1: np.ndarray
-
-
 @njit(cache=True)
 def euler_step(system, work, mwork, alpha, t, y, h, tols, y_out, stats):
-    system_rhs(system, work, alpha, y, mwork.k1)
+    k1 = mwork.stages[0]
+    system_rhs(system, work, alpha, y, k1)
     stats[RHS_EVALS] += 1
     for i in range(y.shape[0]):
-        y_out[i] = y[i] + h * mwork.k1[i]
+        y_out[i] = y[i] + h * k1[i]
     return 0.0
 
 
@@ -31,6 +25,4 @@ class Euler(NativeMethod):
         default_dt=1e-5, stability_radius=2.0,
     )
     step = staticmethod(euler_step)
-
-    def make_workspace(self, system) -> EulerWork:
-        return EulerWork(k1=np.zeros(2 * system.n_filaments * system.n_nodes))
+    n_stages = 1

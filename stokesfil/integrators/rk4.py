@@ -2,27 +2,17 @@
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
-import numpy as np
 from numba import njit
 
 from ..model.system import system_rhs
 from .base import RHS_EVALS, MethodInfo, NativeMethod
 
 
-class RK4Work(NamedTuple):
-    k1: np.ndarray
-    k2: np.ndarray
-    k3: np.ndarray
-    k4: np.ndarray
-    stage: np.ndarray
-
-
 @njit(cache=True)
 def rk4_step(system, work, mwork, alpha, t, y, h, tols, y_out, stats):
     n = y.shape[0]
-    k1, k2, k3, k4, stage = mwork.k1, mwork.k2, mwork.k3, mwork.k4, mwork.stage
+    st = mwork.stages
+    k1, k2, k3, k4, stage = st[0], st[1], st[2], st[3], st[4]
     system_rhs(system, work, alpha, y, k1)
     for i in range(n):
         stage[i] = y[i] + 0.5 * h * k1[i]
@@ -46,7 +36,4 @@ class RK4(NativeMethod):
         default_dt=2e-5, stability_radius=2.785,
     )
     step = staticmethod(rk4_step)
-
-    def make_workspace(self, system) -> RK4Work:
-        n = 2 * system.n_filaments * system.n_nodes
-        return RK4Work(*(np.zeros(n) for _ in range(5)))
+    n_stages = 5

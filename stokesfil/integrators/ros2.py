@@ -17,9 +17,9 @@ import numpy as np
 from numba import njit
 
 from ..model.system import system_rhs
-from .base import RHS_EVALS, MethodInfo, scaled_error_norm
+from .base import RHS_EVALS, MethodInfo, NativeMethod, scaled_error_norm
 from .linalg import lu_solve
-from .semi_implicit import LinearlyImplicitWork, factor_w, make_linearly_implicit_work
+from .semi_implicit import factor_w
 
 GAMMA = 1.0 + 1.0 / np.sqrt(2.0)
 
@@ -27,7 +27,7 @@ GAMMA = 1.0 + 1.0 / np.sqrt(2.0)
 @njit(cache=True)
 def ros2_step(system, work, mwork, alpha, t, y, h, tols, y_out, stats):
     n = y.shape[0]
-    k1, k2, stage = mwork.k1, mwork.k2, mwork.stage
+    k1, k2, stage = mwork.stages[0], mwork.stages[1], mwork.stages[2]
     if not factor_w(system, work, mwork, alpha, y, GAMMA * h, k1, stats):
         y_out[:] = np.nan
         return np.inf
@@ -45,13 +45,12 @@ def ros2_step(system, work, mwork, alpha, t, y, h, tols, y_out, stats):
     return scaled_error_norm(stage, y, y_out, tols)
 
 
-class ROS2:
+class ROS2(NativeMethod):
     info = MethodInfo(
         name="ros2", order=2, treatment="linearly implicit", adaptive=True,
         summary="2-stage Rosenbrock-W (Verwer 1999), embedded order 1, adaptive; 1 LU + 2 RHS",
         default_dt=1e-4, default_rtol=1e-5,
     )
     step = staticmethod(ros2_step)
-
-    def make_workspace(self, system) -> LinearlyImplicitWork:
-        return make_linearly_implicit_work(system)
+    n_stages = 3
+    needs_jacobian = True

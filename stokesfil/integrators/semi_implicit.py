@@ -9,8 +9,6 @@ First order, L-stable for the stiff elastic modes: stable at steps far beyond fo
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 from numba import njit
 
@@ -19,28 +17,12 @@ from .base import JAC_EVALS, LU_DECOMPS, RHS_EVALS, MethodInfo, NativeMethod
 from .linalg import lu_factor, lu_solve
 
 
-class LinearlyImplicitWork(NamedTuple):
-    jac: np.ndarray  # (n, n) M J_f, then overwritten by the LU of I - gamma h M J_f
-    piv: np.ndarray  # (n,) int64
-    k1: np.ndarray
-    k2: np.ndarray
-    stage: np.ndarray
-
-
-def make_linearly_implicit_work(system) -> LinearlyImplicitWork:
-    n = 2 * system.n_filaments * system.n_nodes
-    return LinearlyImplicitWork(
-        jac=np.zeros((n, n)), piv=np.zeros(n, dtype=np.int64),
-        k1=np.zeros(n), k2=np.zeros(n), stage=np.zeros(n),
-    )
-
-
 @njit(cache=True)
 def factor_w(system, work, mwork, alpha, y, gamma_h, k1, stats):
     """Build W = I - gamma_h M J_f at y, factor it in mwork.jac, and put f_sys(y) in k1.
 
-    Returns False if W is singular. The RHS value comes free with the Jacobian
-    (system_jacobian leaves M and f in work), so it costs one mobility product, not an RHS.
+    mwork.jac holds M J_f, then the LU of W. Returns False if W is singular. The RHS value
+    comes with the Jacobian (system_jacobian leaves M and f in work): one dense product.
     """
     n = y.shape[0]
     jac = mwork.jac
@@ -64,7 +46,7 @@ def factor_w(system, work, mwork, alpha, y, gamma_h, k1, stats):
 
 @njit(cache=True)
 def linearly_implicit_euler_step(system, work, mwork, alpha, t, y, h, tols, y_out, stats):
-    k1 = mwork.k1
+    k1 = mwork.stages[0]
     if not factor_w(system, work, mwork, alpha, y, h, k1, stats):
         y_out[:] = np.nan
         return 0.0
@@ -74,13 +56,12 @@ def linearly_implicit_euler_step(system, work, mwork, alpha, t, y, h, tols, y_ou
     return 0.0
 
 
-class LinearlyImplicitEuler:
+class LinearlyImplicitEuler(NativeMethod):
     info = MethodInfo(
         name="semi-implicit", order=1, treatment="linearly implicit", adaptive=False,
         summary="Rosenbrock-Euler: exact elastic Jacobian, mobility frozen; 1 LU per step",
         default_dt=2e-4,
     )
     step = staticmethod(linearly_implicit_euler_step)
-
-    def make_workspace(self, system) -> LinearlyImplicitWork:
-        return make_linearly_implicit_work(system)
+    n_stages = 1
+    needs_jacobian = True
