@@ -1,0 +1,178 @@
+"""Observables of MODEL.md section 6, computed from a :class:`RunResult`.
+
+Times are in T = l^4 mu / B. Frequencies are computed from the exact switch-event times the
+driver records, not from samples: omega is the number of left-side switches (alpha -> +1)
+per unit time over the late window [t_from, T], measured as (n - 1) / (t_n - t_1) over the n
+left switches in the window (a whole number of periods, so no partial-period bias).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..model.scene import phase_of
+
+
+def node_positions(result, filament: int) -> np.ndarray:
+    """Sampled nodes r_0..r_N of one filament, shape (S, N + 1, 2), base included."""
+    sc = result.scene
+    n = sc.n_segments
+    y = result.y.reshape(result.y.shape[0], sc.n_filaments, n, 2)[:, filament]
+    base = np.array([sc.filaments[filament].base_x, sc.base_height])
+    return np.concatenate([np.broadcast_to(base, (y.shape[0], 1, 2)), y], axis=1)
+
+
+def segment_angles(nodes: np.ndarray) -> np.ndarray:
+    """theta_n = atan2(dx_n, dz_n) of each segment, shape (..., N)."""
+    d = np.diff(nodes, axis=-2)
+    return np.arctan2(d[..., 0], d[..., 1])
+
+
+def base_angles(result) -> np.ndarray:
+    """theta_b(t) = arcsin(t_0 . e1), shape (S, F)."""
+    out = []
+    for k in range(result.scene.n_filaments):
+        d = node_positions(result, k)[:, 1] - node_positions(result, k)[:, 0]
+        out.append(np.arcsin(d[:, 0] / np.hypot(d[:, 0], d[:, 1])))
+    return np.stack(out, axis=1)
+
+
+def phases(result) -> np.ndarray:
+    """phi(t) in [0, 1], shape (S, F) (MODEL.md section 6, with the tilted-switch shift)."""
+    th = base_angles(result)
+    cols = []
+    for k, f in enumerate(result.scene.filaments):
+        cols.append(phase_of(th[:, k], result.alpha[:, k], f.theta_left, f.theta_right))
+    return np.clip(np.stack(cols, axis=1), 0.0, 1.0)
+
+
+def left_switch_times(result, filament: int) -> np.ndarray:
+    """Times of the switches alpha -> +1 (at theta_L) of one filament."""
+    sel = (result.event_filament == filament) & (result.event_alpha > 0)
+    return result.event_t[sel]
+
+
+def periods(result, filament: int, t_from: float = 0.0) -> np.ndarray:
+    """Successive beat periods (differences of left-switch times after t_from)."""
+    ts = left_switch_times(result, filament)
+    return np.diff(ts[ts >= t_from])
+
+
+def frequency(result, filament: int = 0, t_from: float | None = None) -> float:
+    """omega in cycles per unit time over [t_from, T] (NaN if fewer than two left switches).
+
+    t_from defaults to 3/4 of the run (the paper's T* / T = 15 / 20).
+    """
+    if t_from is None:
+        t_from = 0.75 * result.t_end
+    ts = left_switch_times(result, filament)
+    ts = ts[ts >= t_from]
+    if ts.size < 2:
+        return math.nan
+    return (ts.size - 1) / (ts[-1] - ts[0])
+
+
+def perpendicular_drag(a: float) -> float:
+    """xi_perp = 4 pi mu / ln(2 l / a) (MODEL.md section 6), with l = mu = 1."""
+    return 4.0 * math.pi / math.log(2.0 / a)
+
+
+def sperm_number(omega_cycles: float, a: float) -> dict[str, float]:
+    """Sp = (l^4 xi_perp omega / B)^(1/4) under both readings of omega.
+
+    Returns {"cycles": Sp with omega in cycles per T, "radians": Sp with 2 pi omega}.
+    """
+    xi = perpendicular_drag(a)
+    if not np.isfinite(omega_cycles) or omega_cycles <= 0:
+        return {"cycles": math.nan, "radians": math.nan}
+    return {"cycles": (xi * omega_cycles) ** 0.25,
+            "radians": (xi * 2.0 * math.pi * omega_cycles) ** 0.25}
+
+
+def curvature_sign_changes(nodes: np.ndarray, threshold: float = 1e-6) -> np.ndarray:
+    """Number of sign changes of the discrete curvature theta_n - theta_{n-1} along 0 < s < l.
+
+    nodes : (..., N + 1, 2). Joints with |curvature| * ds below ``threshold`` (rad) are
+    skipped, so a straight stretch does not count as a sign change. Returns shape (...).
+    """
+    kappa = np.diff(segment_angles(nodes), axis=-1)
+    flat = kappa.reshape(-1, kappa.shape[-1])
+    counts = np.empty(flat.shape[0], dtype=int)
+    for i, row in enumerate(flat):
+        s = np.sign(row[np.abs(row) > threshold])
+        counts[i] = int(np.count_nonzero(s[1:] != s[:-1]))
+    return counts.reshape(kappa.shape[:-1])
+
+
+def waviness(result, filament: int = 0, t_from: float | None = None) -> dict[str, float]:
+    """Curvature sign changes over the late window: mean and max over samples."""
+    if t_from is None:
+        t_from = 0.75 * result.t_end
+    sel = result.t >= t_from
+    counts = curvature_sign_changes(node_positions(result, filament)[sel])
+    if counts.size == 0:
+        return {"mean": math.nan, "max": math.nan}
+    return {"mean": float(counts.mean()), "max": float(counts.max())}
+
+
+def length_error_max(result) -> float:
+    """max over samples, filaments and segments of | |dr_n| - ds | / ds."""
+    ds = result.scene.ds
+    worst = 0.0
+    for k in range(result.scene.n_filaments):
+        d = np.diff(node_positions(result, k), axis=1)
+        worst = max(worst, float(np.max(np.abs(np.hypot(d[..., 0], d[..., 1]) - ds)) / ds))
+    return worst
+
+
+def alpha_history(result, filament: int) -> tuple[np.ndarray, np.ndarray]:
+    """Piecewise-constant alpha(t) of one filament: (switch times incl. 0, alpha after each)."""
+    sel = result.event_filament == filament
+    alpha0 = result.alpha[0, filament]
+    return (np.concatenate([[0.0], result.event_t[sel]]),
+            np.concatenate([[alpha0], result.event_alpha[sel]]))
+
+
+def sync_order_parameter(result, t_from: float, first: int = 0, second: int = 1) -> float:
+    """Q = -(1/(T - T*)) int_{T*}^{T} alpha_1 alpha_2 dt, exact from the switch events.
+
+    Q = -1 exactly in phase, +1 exactly anti-phase (MODEL.md section 6).
+    """
+    t_end = result.t_end
+    if not t_from < t_end:
+        return math.nan
+    t1, a1 = alpha_history(result, first)
+    t2, a2 = alpha_history(result, second)
+    cuts = np.unique(np.concatenate([t1, t2, [t_from, t_end]]))
+    cuts = cuts[(cuts >= t_from) & (cuts <= t_end)]
+    mids = 0.5 * (cuts[:-1] + cuts[1:])
+    v1 = a1[np.searchsorted(t1, mids, side="right") - 1]
+    v2 = a2[np.searchsorted(t2, mids, side="right") - 1]
+    return float(-np.sum(v1 * v2 * np.diff(cuts)) / (t_end - t_from))
+
+
+def summarize(result, t_from: float) -> dict[str, Any]:
+    """The numbers ``stokesfil run`` writes to summary.json."""
+    sc = result.scene
+    omegas = [frequency(result, k, t_from) for k in range(sc.n_filaments)]
+    sps = [sperm_number(w, sc.ds) for w in omegas]
+    per = [periods(result, k, t_from) for k in range(sc.n_filaments)]
+    out = {
+        "omega": omegas,
+        "omega_units": "left-side switches (cycles) per unit time T = l^4 mu / B",
+        "omega_window": [t_from, result.t_end],
+        "omega_radians": [2 * math.pi * w for w in omegas],
+        "sperm_number": [s["radians"] for s in sps],
+        "sperm_number_cycles": [s["cycles"] for s in sps],
+        "sperm_number_note": "sperm_number uses omega in radians per T (2 pi x cycles); "
+                             "sperm_number_cycles uses cycles per T",
+        "period_spread": [float(np.ptp(p)) if p.size else math.nan for p in per],
+        "waviness": [waviness(result, k, t_from) for k in range(sc.n_filaments)],
+        "Q": sync_order_parameter(result, t_from) if sc.n_filaments >= 2 else None,
+        "length_error_max": length_error_max(result),
+        "n_switches": int(result.event_t.size),
+    }
+    return out
