@@ -50,6 +50,7 @@ class MethodInfo:
     kind: str = "native"  # "native" (compiled step) or "peer" (external library)
     stability_radius: float | None = None  # real-axis stability interval, explicit methods
     requires: str | None = None  # optional extra that provides it
+    error_order: int | None = None  # order of the embedded estimate (step-size control)
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -59,18 +60,21 @@ class MethodWork(NamedTuple):
     argument a new cache entry in every process).
 
     stages : (n_stages, n) stage vectors; jac : (n, n) or (0, 0); piv : (n,) or (0,) int64
+    coefficients : (k,) the method's table, for methods written as data (else empty)
     """
 
     stages: np.ndarray
     jac: np.ndarray
     piv: np.ndarray
+    coefficients: np.ndarray
 
 
 def make_method_work(system, n_stages: int, needs_jacobian: bool) -> MethodWork:
     n = 2 * system.n_filaments * system.n_nodes
     m = n if needs_jacobian else 0
     return MethodWork(
-        stages=np.zeros((n_stages, n)), jac=np.zeros((m, m)), piv=np.zeros(m, dtype=np.int64)
+        stages=np.zeros((n_stages, n)), jac=np.zeros((m, m)), piv=np.zeros(m, dtype=np.int64),
+        coefficients=np.zeros(0),
     )
 
 

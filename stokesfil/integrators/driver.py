@@ -51,9 +51,9 @@ def _state_ok(y, bound):
 
 
 @njit(cache=True)
-def run_segment(method_id, system, work, mwork, alpha, t, y, t_stop, h, adaptive, tols, order,
-                chunk_steps, stats, y_prev, y_new, g_new, sample_dt, samples_t, samples_y,
-                samples_alpha, n_samples, h_min):
+def run_segment(method_id, system, work, mwork, alpha, t, y, t_stop, h, adaptive, tols,
+                error_order, chunk_steps, stats, y_prev, y_new, g_new, sample_dt, samples_t,
+                samples_y, samples_alpha, n_samples, h_min):
     """Advance y (in place) from t towards t_stop.
 
     Returns (status, t, h, t_prev, h_taken). On EVENT, y holds the state after the crossing
@@ -65,7 +65,7 @@ def run_segment(method_id, system, work, mwork, alpha, t, y, t_stop, h, adaptive
     t_prev = t
     h_taken = 0.0
     tiny = 1e-12 * max(1.0, abs(t_stop))
-    expo = -1.0 / (order + 1.0)
+    expo = -1.0 / (error_order + 1.0)
     while True:
         if t >= t_stop - tiny:
             return DONE, t_stop, h, t_prev, h_taken
@@ -160,7 +160,7 @@ class _Recorder:
     """Growable sample buffers shared with the compiled loop."""
 
     def __init__(self, n_dof: int, n_fil: int, t_end: float, sample_dt: float):
-        cap = int(math.ceil(t_end / sample_dt)) + 64
+        cap = min(int(math.ceil(t_end / sample_dt)) + 64, 1 << 16)  # grows on demand
         self.t = np.empty(cap)
         self.y = np.empty((cap, n_dof))
         self.alpha = np.empty((cap, n_fil))
@@ -238,6 +238,7 @@ def integrate(
     max_steps: int = 50_000_000,
     progress: bool = False,
     stop_after_events: int | None = None,
+    adaptive: bool | None = None,
 ) -> RunResult:
     """Integrate a scene from t = 0 to t_end with a registered method.
 
@@ -246,6 +247,8 @@ def integrate(
     events : "located" or "step-end" (module docstring)
     sample_dt : sampling interval of the stored trajectory
     stop_after_events : stop right after this many switch events (used by studies)
+    adaptive : False runs an adaptive method at the constant step dt (the step-size
+        controller is separate from the method, as in diffrax); None uses the method's own
     """
     info = get_method(method).info
     if info.kind != "native":
@@ -255,6 +258,10 @@ def integrate(
                               events=events, sample_dt=sample_dt, y0=y0, alpha0=alpha0,
                               progress=progress, stop_after_events=stop_after_events)
     settings = resolve_settings(info, t_end, dt, rtol, atol, events, sample_dt)
+    if adaptive is not None:
+        if adaptive and not info.adaptive:
+            raise ParameterError(f"{info.name} has no error estimate: it cannot adapt its step")
+        settings["adaptive"] = bool(adaptive)
     system = scene.system()
     y_start, a_start = scene.initial_state()
     y = np.array(y_start if y0 is None else y0, dtype=float)
@@ -282,6 +289,7 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
                       progress, stop_after_events) -> RunResult:
     info = method.info
     t_end, h, policy = settings["T"], settings["dt"], settings["events"]
+    adaptive = settings.get("adaptive", info.adaptive)
     work = make_system_work(system)
     mwork = method.make_workspace(system)
     tols = np.array([settings.get("rtol", 0.0), settings.get("atol", 0.0)])
@@ -305,7 +313,7 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
             f"{'right' if alpha[k] > 0 else 'left'} for alpha={alpha[k]:+.0f})"
         )
     method_id = NATIVE_IDS[info.name]
-    chunk = 20000 if info.adaptive else 200000
+    chunk = 20000 if adaptive else 200000
     h_min = 1e-14 * max(1.0, t_end)
     t = 0.0
     grid_stop = None  # fixed-step methods return to their grid after a located event
@@ -314,11 +322,11 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
     while t < t_end:
         stop = t_end if grid_stop is None else min(grid_stop, t_end)
         status, t, h_next, t_prev, h_taken = run_segment(
-            method_id, system, work, mwork, alpha, t, y, stop, h, info.adaptive, tols,
-            float(info.order), chunk, stats, y_prev, y_new, g_new, settings["sample_dt"],
-            rec.t, rec.y, rec.alpha, rec.count, h_min,
+            method_id, system, work, mwork, alpha, t, y, stop, h, adaptive, tols,
+            float(info.error_order or info.order), chunk, stats, y_prev, y_new, g_new,
+            settings["sample_dt"], rec.t, rec.y, rec.alpha, rec.count, h_min,
         )
-        if info.adaptive:
+        if adaptive:
             h = h_next
         if bar is not None:
             bar.update(t - bar.n)
@@ -364,7 +372,7 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
             triggered = np.flatnonzero(g_trial >= -1e-12)
             if best_k not in triggered:
                 triggered = np.append(triggered, best_k)
-            if not info.adaptive and best_tau < h_taken:
+            if not adaptive and best_tau < h_taken:
                 grid_stop = t_prev + h_taken
             t = t_event
         for k in triggered:

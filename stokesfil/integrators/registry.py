@@ -10,10 +10,9 @@ from ..errors import ParameterError
 from .base import MethodInfo
 from .euler import Euler
 from .rk4 import RK4
-from .ros2 import ROS2
-from .semi_implicit import LinearlyImplicitEuler
+from .rosenbrock import ROS2, ROS34PW2, SEMI_IMPLICIT
 
-_NATIVE = {m.info.name: m for m in (Euler(), RK4(), LinearlyImplicitEuler(), ROS2())}
+_NATIVE = {m.info.name: m for m in (Euler(), RK4(), SEMI_IMPLICIT, ROS2, ROS34PW2)}
 
 
 class PeerMethod:

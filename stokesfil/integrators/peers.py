@@ -1,0 +1,397 @@
+"""Peer integrators: scipy ``solve_ivp`` (BDF, Radau, LSODA) and SUNDIALS CVODE (BDF, through
+scikit-sundae), run on the same compiled right-hand side and Jacobian as the native methods.
+
+The switch is treated as a hybrid system (../shared/ANCHORS.md, Part B sections 0.1, 1.4 and
+1.5): within a mode alpha the RHS is smooth; the switch functions g_k(y, alpha) of
+:func:`~stokesfil.model.system.switch_functions` are terminal events with direction +1,
+located by the library's own root finder (scipy: ``brentq`` on the step's dense output,
+CVODE: its Illinois root finder on the Nordsieck interpolant). At the event alpha is flipped
+and the solver is **restarted** from the event state (a fresh ``solve_ivp`` call, or
+``CVodeReInit``), so no multistep history crosses the discontinuity.
+
+Corner cases (../shared/ANCHORS.md, Part B section 1.6):
+
+* After a flip the flipped filament's g_k is -(theta_R - theta_L) < 0, strictly negative, so
+  the restarted solver cannot re-detect the same event at its first point. Any other filament
+  within round-off of its target at the event (g >= -EVENT_SLACK) is flipped together with
+  it, so no event can sit at the start of the next segment either.
+* scipy's ``OdeSolution`` fails on duplicate step times when a terminal root equals the
+  bracket start (scipy#17066). It is never built here: samples come from ``t_eval`` (the
+  per-step dense output) and steps are counted by a thin subclass of the scipy solver.
+* A segment that makes no progress (event at its start) is an error, not a silent loop.
+
+Work counts (``RunResult.stats``): ``steps`` are accepted steps (scipy: successful
+``OdeSolver.step`` calls; CVODE: ``CV_ONE_STEP`` returns), ``rhs_evals`` = nfev,
+``jacobian_evals`` = njev, ``lu_decompositions`` = nlu (scipy). Counts a library does not
+report are ``None`` (scipy: rejected steps; CVODE through scikit-sundae: rejected steps and
+LU decompositions). ``event_location_steps`` is 0 (the libraries locate events on dense
+output, without extra steps); ``event_function_evals`` counts calls of the switch functions.
+
+The RHS callbacks copy y into a contiguous writable buffer before calling the compiled RHS:
+scipy may pass non-contiguous views and scikit-sundae passes read-only views, either of
+which would give the numba function a new signature (../shared/ANCHORS.md, Part B s. 3.3).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from ..errors import IntegrationError, ParameterError
+from ..model.scene import Scene
+from ..model.system import make_system_work, switch_functions, system_jacobian, system_rhs
+from .base import STAT_NAMES
+from .driver import POSITION_BOUND, RunResult, _progress_bar, _Recorder, resolve_settings
+
+#: filaments whose g is within this of zero at an event flip together (round-off of g)
+EVENT_SLACK = 1e-12
+SCIPY_METHODS = {"scipy-bdf": "BDF", "scipy-radau": "Radau", "scipy-lsoda": "LSODA"}
+PEER_METHODS = (*SCIPY_METHODS, "cvode")
+
+
+class _Problem:
+    """The compiled system wrapped as Python callables, with the mode alpha held by reference.
+
+    ``alpha`` is flipped in place between segments; every callback reads it at call time.
+    """
+
+    def __init__(self, scene: Scene, alpha: np.ndarray):
+        self.system = scene.system()
+        self.work = make_system_work(self.system)
+        self.alpha = alpha
+        n = scene.dof
+        self.n = n
+        self._y = np.empty(n)
+        self._rhs = np.empty(n)
+        self._jac = np.empty((n, n))
+        self._g = np.empty(self.system.n_filaments)
+        self.event_evals = 0
+
+    def _load(self, y: np.ndarray) -> np.ndarray:
+        self._y[:] = y  # contiguous, writable copy (views from scipy / sksundae)
+        return self._y
+
+    def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        """dy/dt, a fresh (n,) array (scipy keeps references to returned values)."""
+        out = np.empty(self.n)
+        system_rhs(self.system, self.work, self.alpha, self._load(y), out)
+        return out
+
+    def rhs_into(self, y: np.ndarray, out: np.ndarray) -> None:
+        """out[:] = dy/dt (out may be a foreign buffer: computed in our own, then copied)."""
+        system_rhs(self.system, self.work, self.alpha, self._load(y), self._rhs)
+        out[:] = self._rhs
+
+    def jacobian(self, t: float, y: np.ndarray) -> np.ndarray:
+        """M(y) J_f(y), a fresh (n, n) array."""
+        system_jacobian(self.system, self.work, self.alpha, self._load(y), self._jac)
+        return self._jac.copy()
+
+    def jacobian_into(self, y: np.ndarray, out: np.ndarray) -> None:
+        system_jacobian(self.system, self.work, self.alpha, self._load(y), self._jac)
+        out[:, :] = self._jac
+
+    def switches(self, y: np.ndarray) -> np.ndarray:
+        """g_k(y, alpha), shape (F,), in an internal buffer."""
+        self.event_evals += 1
+        switch_functions(self.system, self.alpha, self._load(y), self._g)
+        return self._g
+
+
+def _sample_times(t_start: float, t_stop: float, sample_dt: float,
+                  include_stop: bool = False) -> np.ndarray:
+    """Multiples of sample_dt in (t_start, t_stop] (to round-off), plus t_stop itself if
+    include_stop and it is not one of them."""
+    tiny = 1e-9 * sample_dt
+    first = math.floor((t_start + tiny) / sample_dt) + 1
+    last = math.floor((t_stop + tiny) / sample_dt)
+    times = np.minimum(np.arange(first, last + 1) * sample_dt, t_stop)
+    if include_stop and t_stop > t_start and (times.size == 0 or times[-1] < t_stop - tiny):
+        times = np.append(times, t_stop)
+    return times
+
+
+def _state_ok(y: np.ndarray) -> bool:
+    return bool(np.all(np.abs(y) <= POSITION_BOUND))  # False for NaN too
+
+
+def integrate_peer(
+    scene: Scene,
+    method: str,
+    t_end: float,
+    *,
+    dt: float | None = None,
+    rtol: float | None = None,
+    atol: float | None = None,
+    events: str = "located",
+    sample_dt: float = 2e-3,
+    y0: np.ndarray | None = None,
+    alpha0: np.ndarray | None = None,
+    progress: bool = False,
+    stop_after_events: int | None = None,
+) -> RunResult:
+    """Integrate a scene with a peer library (module docstring); same result as the driver.
+
+    method : "scipy-bdf", "scipy-radau", "scipy-lsoda" or "cvode"
+    dt : first step (None: the library chooses); rtol, atol : tolerances (atol defaults to
+    rtol; positions are O(l)); events : only "located" (the library's root finder)
+    """
+    from .registry import get
+
+    info = get(method).info
+    if info.kind != "peer":
+        raise ParameterError(f"integrate_peer needs a peer method {PEER_METHODS}, got {method!r}")
+    settings = resolve_settings(info, t_end, dt, rtol, atol, events, sample_dt)
+    if settings["events"] != "located":
+        raise ParameterError(
+            f"events must be 'located' for the peer integrator {method} (the library locates "
+            f"the switch with its root finder; 'step-end' has no meaning there), got {events!r}"
+        )
+    y_start, a_start = scene.initial_state()
+    y = np.array(y_start if y0 is None else y0, dtype=float)
+    alpha = np.array(a_start if alpha0 is None else alpha0, dtype=float)
+    if y.shape != (scene.dof,) or alpha.shape != (scene.n_filaments,):
+        raise ParameterError(
+            f"y0 must have shape ({scene.dof},) and alpha0 ({scene.n_filaments},), got "
+            f"{y.shape} and {alpha.shape}"
+        )
+    problem = _Problem(scene, alpha)
+    g0 = problem.switches(y)
+    if np.any(g0 >= 0):
+        k = int(np.argmax(g0))
+        raise ParameterError(
+            f"filament {k + 1} starts beyond its switch target (base angle past theta_"
+            f"{'right' if alpha[k] > 0 else 'left'} for alpha={alpha[k]:+.0f})"
+        )
+    runner = _CvodeRunner(problem, settings) if method == "cvode" else \
+        _ScipyRunner(problem, settings, SCIPY_METHODS[method])
+    rec = _Recorder(scene.dof, scene.n_filaments, settings["T"], settings["sample_dt"])
+    rec.add(0.0, y, alpha)
+    ev_t: list[float] = []
+    ev_k: list[int] = []
+    ev_a: list[float] = []
+    bar = _progress_bar(progress, settings["T"], method)
+    runner.bar = bar
+    t = 0.0
+    stalled = 0
+    wall0 = time.perf_counter()
+    try:
+        while t < settings["T"]:
+            t_new, y, event = runner.segment(t, y, rec)
+            if not _state_ok(y):
+                raise IntegrationError(
+                    f"{method} diverged at t={t_new:.6g}: the state left |r| < "
+                    f"{POSITION_BOUND:g} or stopped being finite"
+                )
+            if event is None:
+                t = t_new
+                break
+            # an event at the start of a segment is harmless (the reporting filament is
+            # flipped below, so each event makes progress), but a chain of them is a bug
+            stalled = stalled + 1 if t_new <= t else 0
+            if stalled > 2 * scene.n_filaments:
+                raise IntegrationError(
+                    f"{method} made no progress at t={t_new:.6g}: repeated switch events at "
+                    f"the start of restarted segments"
+                )
+            t = t_new
+            g = problem.switches(y)
+            triggered = set(np.flatnonzero(g >= -EVENT_SLACK).tolist()) | {event}
+            for k in sorted(triggered):
+                alpha[k] = -alpha[k]
+                ev_t.append(t)
+                ev_k.append(int(k))
+                ev_a.append(float(alpha[k]))
+            rec.add(t, y, alpha)
+            if bar is not None:
+                bar.update(t - bar.n)
+            if stop_after_events is not None and len(ev_t) >= stop_after_events:
+                break
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - wall0
+    ts, ys, als = rec.arrays()
+    stats = {name: 0 for name in STAT_NAMES}
+    stats.update(runner.stats())
+    stats["event_function_evals"] = problem.event_evals
+    return RunResult(
+        scene=scene, integrator=method, settings=settings, t=ts, y=ys, alpha=als,
+        event_t=np.array(ev_t), event_filament=np.array(ev_k, dtype=int),
+        event_alpha=np.array(ev_a), stats=stats, wall_seconds=wall, t_end=t,
+        y_end=y.copy(), alpha_end=alpha.copy(),
+    )
+
+
+def _counting_solver(base: type, counter: list[int]) -> type:
+    """A subclass of a scipy OdeSolver that counts its accepted steps in counter[0]."""
+
+    class CountingSolver(base):
+        def _step_impl(self):
+            success, message = super()._step_impl()
+            if success:
+                counter[0] += 1
+            return success, message
+
+    CountingSolver.__name__ = f"Counting{base.__name__}"
+    return CountingSolver
+
+
+class _ScipyRunner:
+    """Segments of ``scipy.integrate.solve_ivp`` with terminal switch events."""
+
+    def __init__(self, problem: _Problem, settings: dict[str, Any], scipy_name: str):
+        import scipy.integrate as si
+
+        self.problem = problem
+        self.settings = settings
+        self.name = "scipy-" + scipy_name.lower()
+        self.counter = [0]
+        self.solver_class = _counting_solver(getattr(si, scipy_name), self.counter)
+        self.nfev = self.njev = self.nlu = 0
+        self.bar = None
+        self.events = [self._event(k) for k in range(problem.system.n_filaments)]
+
+    def _event(self, k: int):
+        def g_k(t: float, y: np.ndarray) -> float:
+            if self.bar is not None and t - self.bar.n > 0.01 * self.bar.total:
+                self.bar.update(t - self.bar.n)
+            return float(self.problem.switches(y)[k])
+
+        g_k.terminal = True
+        g_k.direction = 1.0
+        return g_k
+
+    def segment(self, t0: float, y0: np.ndarray, rec: _Recorder):
+        """Integrate from t0 to T or the first switch; returns (t, y, filament or None)."""
+        from scipy.integrate import solve_ivp
+
+        t_end = self.settings["T"]
+        options: dict[str, Any] = {"rtol": self.settings["rtol"], "atol": self.settings["atol"],
+                                   "jac": self.problem.jacobian}
+        if self.settings["dt"] is not None:
+            options["first_step"] = min(self.settings["dt"], t_end - t0)
+        samples = _sample_times(t0, t_end, self.settings["sample_dt"], include_stop=True)
+        try:
+            sol = solve_ivp(self.problem.rhs, (t0, t_end), y0, method=self.solver_class,
+                            t_eval=samples, events=self.events, **options)
+        except (ValueError, ArithmeticError) as exc:
+            raise IntegrationError(f"{self.name} failed after t={t0:.6g}: {exc}") from None
+        self.nfev += int(sol.nfev)
+        self.njev += int(sol.njev)
+        self.nlu += int(sol.nlu)
+        for ts, ys in zip(sol.t, sol.y.T, strict=True):
+            if not _state_ok(ys):
+                raise IntegrationError(
+                    f"{self.name} diverged at t={ts:.6g}: the state left |r| < "
+                    f"{POSITION_BOUND:g} or stopped being finite"
+                )
+            rec.add(float(ts), ys, self.problem.alpha)
+        if sol.status == -1:
+            t_fail = float(sol.t[-1]) if sol.t.size else t0
+            raise IntegrationError(
+                f"{self.name} failed near t={t_fail:.6g} (segment from t={t0:.6g}): "
+                f"{sol.message}"
+            )
+        if sol.status == 1:
+            # earliest terminal event; ties (same root) are flipped together by the caller
+            firsts = [(te[0], k) for k, te in enumerate(sol.t_events) if te.size]
+            t_event, k = min(firsts)
+            return float(t_event), np.array(sol.y_events[k][0]), int(k)
+        # t_eval always ends at T (see _sample_times), so the last sample is y(T)
+        return t_end, np.array(sol.y[:, -1]), None
+
+    def stats(self) -> dict[str, int | None]:
+        return {"steps": self.counter[0], "rejected_steps": None, "rhs_evals": self.nfev,
+                "jacobian_evals": self.njev, "lu_decompositions": self.nlu,
+                "event_location_steps": 0}
+
+
+class _CvodeRunner:
+    """Segments of CVODE (BDF, dense linear solver, user Jacobian) with root finding."""
+
+    def __init__(self, problem: _Problem, settings: dict[str, Any]):
+        try:
+            import sksundae
+        except ImportError:
+            raise ParameterError(
+                "integrator cvode needs scikit-sundae: pip install -e '.[peers]'"
+            ) from None
+        self.problem = problem
+        self.settings = settings
+        self.bar = None
+        self.steps = self.nfev = self.njev = 0
+        n_fil = problem.system.n_filaments
+
+        def rhsfn(t, y, yp):
+            problem.rhs_into(y, yp)
+
+        def jacfn(t, y, yp, jj):
+            problem.jacobian_into(y, jj)
+
+        def eventsfn(t, y, events):
+            events[:] = problem.switches(y)
+
+        eventsfn.terminal = [True] * n_fil
+        eventsfn.direction = [1] * n_fil
+        options: dict[str, Any] = dict(
+            method="BDF", rtol=settings["rtol"], atol=settings["atol"], linsolver="dense",
+            jacfn=jacfn, eventsfn=eventsfn, num_events=n_fil, max_num_steps=100_000,
+        )
+        if settings["dt"] is not None:
+            options["first_step"] = settings["dt"]
+        self.solver = sksundae.cvode.CVODE(rhsfn, **options)
+
+    def segment(self, t0: float, y0: np.ndarray, rec: _Recorder):
+        """Integrate from t0 to T or the first root; returns (t, y, filament or None)."""
+        t_end = self.settings["T"]
+        sample_dt = self.settings["sample_dt"]
+        solver = self.solver
+        start = solver.init_step(t0, y0)  # CVodeInit / CVodeReInit: fresh BDF history
+        if not start.success:
+            raise IntegrationError(f"cvode could not start at t={t0:.6g}: {start.message}")
+        nfev0 = njev0 = 0
+        t_last = t0
+        try:
+            while True:
+                res = solver.step(t_end, method="onestep", tstop=t_end)
+                if not res.success:
+                    raise IntegrationError(
+                        f"cvode failed at t={float(res.t):.6g} (segment from t={t0:.6g}): "
+                        f"{res.message}"
+                    )
+                self.steps += 1
+                t_now = float(res.t)
+                y_now = res.y.copy()
+                if not _state_ok(y_now):
+                    raise IntegrationError(
+                        f"cvode diverged at t={t_now:.6g}: the state left |r| < "
+                        f"{POSITION_BOUND:g} or stopped being finite"
+                    )
+                # samples inside the last step, from CVODE's interpolant (CVodeGetDky)
+                for ts in _sample_times(t_last, t_now, sample_dt):
+                    if ts < t_now:
+                        rec.add(float(ts), solver.step(float(ts), method="normal").y,
+                                self.problem.alpha)
+                    else:
+                        rec.add(t_now, y_now, self.problem.alpha)
+                t_last = t_now
+                nfev0, njev0 = int(res.nfev), int(res.njev)
+                if self.bar is not None and t_now - self.bar.n > 0.01 * self.bar.total:
+                    self.bar.update(t_now - self.bar.n)
+                if res.status == 2:  # CV_ROOT_RETURN
+                    k = int(np.flatnonzero(np.asarray(res.i_events)[-1])[0])
+                    return t_now, y_now, k
+                if res.status == 1 or t_now >= t_end:  # CV_TSTOP_RETURN
+                    return t_end, y_now, None
+        finally:
+            self.nfev += nfev0
+            self.njev += njev0
+
+    def stats(self) -> dict[str, int | None]:
+        return {"steps": self.steps, "rejected_steps": None, "rhs_evals": self.nfev,
+                "jacobian_evals": self.njev, "lu_decompositions": None,
+                "event_location_steps": 0}

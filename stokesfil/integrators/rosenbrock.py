@@ -1,0 +1,193 @@
+"""Linearly implicit (Rosenbrock-W) methods, written as data tables and one compiled step.
+
+Every method here solves, per stage, a linear system with the same matrix
+
+    W = I - gamma h A,   A = M(y0) J_f(y0)
+
+where J_f is the exact Jacobian of the elastic node forces and the mobility M is frozen at
+the step start. A is not the full RHS Jacobian (the (dM/dy) f term is left out), which is
+why only W-methods (order conditions that hold for any A) keep their order here.
+
+Tables are given in the Hairer-Wanner form (gamma, alpha, Gamma, b, b_hat) and run in the
+transformed variables u_i = sum_j Gamma_ij k_j (Hairer & Wanner, Solving ODEs II, IV.7),
+which need no matrix-vector products with A:
+
+    W u_i = gamma [ h F(y0 + sum_{j<i} a_ij u_j) + sum_{j<i} c_ij u_j ]
+    y1 = y0 + sum_i m_i u_i,      error = sum_i (m_i - m_hat_i) u_i
+
+with G = (Gamma + gamma I)^-1, a = alpha G, c = diag(1/gamma) - G, m = b G, m_hat = b_hat G.
+
+Methods:
+- ``semi-implicit``: linearly implicit Euler (s = 1, gamma = 1), order 1, L-stable.
+- ``ros2``: Verwer, Spee, Blom & Hundsdorfer, SIAM J. Sci. Comput. 20 (1999) 1456;
+  2 stages, order 2 for any A, embedded order 1, L-stable.
+- ``ros34pw2``: Rang & Angermann, BIT 45 (2005) 761; 4 stages, W-method of order 3,
+  embedded order 2, L-stable and stiffly accurate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..model.system import system_jacobian, system_rhs
+from .base import (
+    JAC_EVALS,
+    LU_DECOMPS,
+    RHS_EVALS,
+    MethodInfo,
+    MethodWork,
+    NativeMethod,
+    scaled_error_norm,
+)
+from .linalg import lu_factor, lu_solve
+
+
+def transformed_table(gamma: float, alpha, big_gamma, b, b_hat=None) -> np.ndarray:
+    """Pack (s, gamma, a, c, m, m - m_hat) into one float array for the compiled step."""
+    alpha = np.atleast_2d(np.asarray(alpha, dtype=float))
+    s = alpha.shape[0]
+    g_full = np.asarray(big_gamma, dtype=float) + gamma * np.eye(s)
+    g_inv = np.linalg.inv(g_full)
+    a = alpha @ g_inv
+    c = np.diag(np.full(s, 1.0 / gamma)) - g_inv
+    m = np.asarray(b, dtype=float) @ g_inv
+    err = np.zeros(s) if b_hat is None else m - np.asarray(b_hat, dtype=float) @ g_inv
+    return np.concatenate([[s, gamma], np.tril(a, -1).ravel(), np.tril(c, -1).ravel(), m, err])
+
+
+_G2 = 1.0 + 1.0 / np.sqrt(2.0)
+_G34 = 4.3586652150845900e-01
+#: method name -> packed table
+TABLES = {
+    "semi-implicit": transformed_table(1.0, [[0.0]], [[0.0]], [1.0]),
+    "ros2": transformed_table(_G2, [[0, 0], [1.0, 0]], [[0, 0], [-2.0 * _G2, 0]],
+                              [0.5, 0.5], [1.0, 0.0]),
+    "ros34pw2": transformed_table(
+        _G34,
+        [[0, 0, 0, 0],
+         [8.7173304301691801e-01, 0, 0, 0],
+         [8.4457060015369423e-01, -1.1299064236484185e-01, 0, 0],
+         [0, 0, 1.0, 0]],
+        [[0, 0, 0, 0],
+         [-8.7173304301691801e-01, 0, 0, 0],
+         [-9.0338057013044082e-01, 5.4180672388095326e-02, 0, 0],
+         [2.4212380706095346e-01, -1.2232505839045147e00, 5.4526025533510214e-01, 0]],
+        [2.4212380706095346e-01, -1.2232505839045147e00, 1.5452602553351020e00,
+         4.3586652150845900e-01],
+        [3.7810903145819369e-01, -9.6042292212423178e-02, 0.5, 2.1793326075422950e-01],
+    ),
+}
+
+
+@njit(cache=True)
+def factor_w(system, work, mwork, alpha, y, gamma_h, f_out, stats):
+    """Build W = I - gamma_h M J_f at y, LU-factor it in mwork.jac; f_out = M f at y.
+
+    Returns False if W is singular. M and f come with the Jacobian (system_jacobian
+    leaves them in work), so the first-stage RHS costs one dense product, not a new RHS.
+    """
+    n = y.shape[0]
+    jac = mwork.jac
+    system_jacobian(system, work, alpha, y, jac)
+    stats[JAC_EVALS] += 1
+    f = work.forces.reshape(-1)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += work.mobility[i, j] * f[j]
+        f_out[i] = acc
+    stats[RHS_EVALS] += 1
+    for i in range(n):
+        for j in range(n):
+            jac[i, j] = -gamma_h * jac[i, j]
+        jac[i, i] += 1.0
+    stats[LU_DECOMPS] += 1
+    return lu_factor(jac, mwork.piv)
+
+
+@njit(cache=True)
+def rosenbrock_w_step(system, work, mwork, alpha, t, y, h, tols, y_out, stats):
+    """One step of the Rosenbrock-W method whose table is mwork.coefficients.
+
+    mwork.stages rows: 0..s-1 the u_i, s the stage state, s + 1 the stage RHS.
+    Returns the scaled error norm (0.0 for a method without an embedded estimate).
+    """
+    tab = mwork.coefficients
+    s = int(tab[0])
+    gamma = tab[1]
+    a0 = 2
+    c0 = a0 + s * s
+    m0 = c0 + s * s
+    e0 = m0 + s
+    n = y.shape[0]
+    u = mwork.stages
+    stage = u[s]
+    rhs = u[s + 1]
+    if not factor_w(system, work, mwork, alpha, y, gamma * h, rhs, stats):
+        y_out[:] = np.nan
+        return np.inf
+    for i in range(s):
+        if i > 0:
+            for q in range(n):
+                acc = y[q]
+                for j in range(i):
+                    acc += tab[a0 + i * s + j] * u[j, q]
+                stage[q] = acc
+            system_rhs(system, work, alpha, stage, rhs)
+            stats[RHS_EVALS] += 1
+        for q in range(n):
+            acc = h * rhs[q]
+            for j in range(i):
+                acc += tab[c0 + i * s + j] * u[j, q]
+            u[i, q] = gamma * acc
+        lu_solve(mwork.jac, mwork.piv, u[i])
+    has_error = False
+    for i in range(s):
+        if tab[e0 + i] != 0.0:
+            has_error = True
+    for q in range(n):
+        acc = y[q]
+        err = 0.0
+        for i in range(s):
+            acc += tab[m0 + i] * u[i, q]
+            err += tab[e0 + i] * u[i, q]
+        y_out[q] = acc
+        stage[q] = err
+    if not has_error:
+        return 0.0
+    return scaled_error_norm(stage, y, y_out, tols)
+
+
+class RosenbrockW(NativeMethod):
+    """A Rosenbrock-W method given by its table in :data:`TABLES`."""
+
+    step = staticmethod(rosenbrock_w_step)
+    needs_jacobian = True
+
+    def __init__(self, info: MethodInfo):
+        self.info = info
+        self.table = TABLES[info.name]
+        self.n_stages = int(self.table[0]) + 2
+
+    def make_workspace(self, system) -> MethodWork:
+        work = super().make_workspace(system)
+        return work._replace(coefficients=self.table.copy())
+
+
+SEMI_IMPLICIT = RosenbrockW(MethodInfo(
+    name="semi-implicit", order=1, treatment="linearly implicit", adaptive=False,
+    summary="linearly implicit Euler: exact elastic Jacobian, mobility frozen; 1 LU/step",
+    default_dt=2e-4,
+))
+ROS2 = RosenbrockW(MethodInfo(
+    name="ros2", order=2, treatment="linearly implicit", adaptive=True,
+    summary="2-stage Rosenbrock-W (Verwer 1999), embedded order 1; 1 LU + 2 RHS per step",
+    default_dt=1e-4, default_rtol=1e-5, error_order=1,
+))
+ROS34PW2 = RosenbrockW(MethodInfo(
+    name="ros34pw2", order=3, treatment="linearly implicit", adaptive=True,
+    summary="4-stage Rosenbrock-W of order 3 (Rang & Angermann 2005), embedded order 2; "
+            "1 LU + 4 RHS per step",
+    default_dt=1e-4, default_rtol=1e-5, error_order=2,
+))
