@@ -222,12 +222,15 @@ def _add_other_parsers(sub) -> None:
     g.add_argument("--full", action="store_true", help="paper-sized studies")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run only these checks")
     p.add_argument("--out", default="reports", help="output directory (default reports)")
-    p = sub.add_parser("bench", help="benchmarks: work-precision diagrams")
+    p = sub.add_parser("bench", help="benchmarks: work-precision diagrams, RHS scaling")
     bsub = p.add_subparsers(dest="bench_command", required=True)
     w = bsub.add_parser("work-precision", help="error against time for every integrator")
     w.add_argument("--quick", action="store_true", help="fewer settings, shorter runs")
     w.add_argument("--out", default="reports", help="output directory (default reports)")
     w.add_argument("--methods", nargs="+", help="integrators to include (default: all)")
+    c = bsub.add_parser("scaling", help="RHS cost against the number of nodes (log-log)")
+    c.add_argument("--quick", action="store_true", help="fewer, smaller sizes")
+    c.add_argument("--out", default="reports", help="output directory (default reports)")
 
 
 def cmd_stability(args: argparse.Namespace) -> int:

@@ -73,19 +73,29 @@ def bent_filaments(draw, max_segments: int = 24, max_strain: float = 0.05):
 drives = st.tuples(st.sampled_from([1.0, -1.0]), st.floats(0.0, 3.0))
 
 
+def straight_nodes(n: int, tilt: float, base_x: float) -> np.ndarray:
+    """Nodes (n + 1, 2) of a straight, unstrained filament of length 1 from (base_x, 0)."""
+    j = np.arange(n + 1)
+    return np.column_stack([base_x + j / n * math.sin(tilt), j / n * math.cos(tilt)])
+
+
+@pytest.mark.parametrize("base_x", [0.0, 0.7])
+@pytest.mark.parametrize("tilt", [-1.2, -0.3, 0.0, 0.47, 1.4])
+def test_straight_unloaded_filament_exerts_no_force(tilt, base_x):
+    """Paper's N = 20, K = 5000, M_b = 0, straight and unstrained: |f_n| <= 1e-10."""
+    for alpha in (1.0, -1.0):
+        assert np.abs(forces_of(straight_nodes(20, tilt, base_x), alpha, 0.0)).max() <= 1e-10
+
+
 @given(n=st.integers(2, 40), tilt=st.floats(-1.4, 1.4), base_x=st.floats(-1, 1),
        alpha=st.sampled_from([1.0, -1.0]), stiffness=st.sampled_from([1.0, STIFFNESS]))
-def test_straight_unloaded_filament_exerts_no_force(n, tilt, base_x, alpha, stiffness):
-    """M_b = 0, no bend, no strain: every node force vanishes (to 1e-10).
-
-    The floor is the round-off of the node coordinates themselves: a strain of
-    ~eps_mach |r| / ds times K, about 3e-11 at K = 5000, N = 40, |r| ~ 2.
-    """
-    ds = 1.0 / n
-    j = np.arange(n + 1)
-    nodes = np.column_stack([base_x + j * ds * math.sin(tilt), j * ds * math.cos(tilt)])
-    forces = forces_of(nodes, alpha, 0.0, stiffness)
-    assert np.abs(forces).max() <= 1e-10
+def test_straight_unloaded_filament_force_is_round_off(n, tilt, base_x, alpha, stiffness):
+    """Any N, tilt, base: the force left is the round-off of the node coordinates: a strain
+    ~eps_mach N |r| times K (tension; coefficient 2.1e-12 seen at K = 5000) and an angle
+    error ~eps_mach over ds^2 (moments)."""
+    forces = forces_of(straight_nodes(n, tilt, base_x), alpha, 0.0, stiffness)
+    bound = (5e-12 * n * stiffness / STIFFNESS + 1e-14 * n * n) * (1 + abs(base_x))
+    assert np.abs(forces).max() <= bound
 
 
 @given(nodes=bent_filaments(), drive=drives, shift=st.floats(-2.0, 2.0))
@@ -116,9 +126,7 @@ def test_rotation_check_is_sensitive_to_the_base_moment():
     n = 20
     ds = 1.0 / n
     for tilt in (0.0, 0.5):
-        j = np.arange(n + 1)
-        nodes = np.column_stack([j * ds * math.sin(tilt), j * ds * math.cos(tilt)])
-        forces = forces_of(nodes, 1.0, 2.0)
+        forces = forces_of(straight_nodes(n, tilt, 0.0), 1.0, 2.0)
         # f_1 perpendicular to the first segment: M_0 (e2 x t_0) / ds = M_0 (cos, -sin) / ds
         np.testing.assert_allclose(forces[0], 2.0 / ds * np.array([math.cos(tilt),
                                                                    -math.sin(tilt)]),

@@ -3,7 +3,8 @@
 Times are in T = l^4 mu / B. Frequencies are computed from the exact switch-event times the
 driver records, not from samples: omega is the number of left-side switches (alpha -> +1)
 per unit time over the late window [t_from, T], measured as (n - 1) / (t_n - t_1) over the n
-left switches in the window (a whole number of periods, so no partial-period bias).
+left switches in the window (a whole number of periods, so no partial-period bias); a beat
+slower than the window uses its last full period instead (``frequency_window``).
 """
 
 from __future__ import annotations
@@ -61,15 +62,22 @@ def periods(result, filament: int, t_from: float = 0.0) -> np.ndarray:
     return np.diff(ts[ts >= t_from])
 
 
-def frequency(result, filament: int = 0, t_from: float | None = None) -> float:
-    """omega in cycles per unit time over [t_from, T] (NaN if fewer than two left switches).
+def frequency_window(result, filament: int = 0, t_from: float | None = None):
+    """The left-switch times used for omega: those in [t_from, T], or, when the beat is so
+    slow that fewer than two fall there, the last two of the run (one full late period).
 
     t_from defaults to 3/4 of the run (the paper's T* / T = 15 / 20).
     """
     if t_from is None:
         t_from = 0.75 * result.t_end
     ts = left_switch_times(result, filament)
-    ts = ts[ts >= t_from]
+    late = ts[ts >= t_from]
+    return late if late.size >= 2 else ts[-2:]
+
+
+def frequency(result, filament: int = 0, t_from: float | None = None) -> float:
+    """omega in cycles per unit time from :func:`frequency_window` (NaN with < 2 switches)."""
+    ts = frequency_window(result, filament, t_from)
     if ts.size < 2:
         return math.nan
     return (ts.size - 1) / (ts[-1] - ts[0])
@@ -163,7 +171,10 @@ def summarize(result, t_from: float) -> dict[str, Any]:
     out = {
         "omega": omegas,
         "omega_units": "left-side switches (cycles) per unit time T = l^4 mu / B",
-        "omega_window": [t_from, result.t_end],
+        "omega_window": [
+            [float(w[0]), float(w[-1])] if w.size >= 2 else None
+            for w in (frequency_window(result, k, t_from) for k in range(sc.n_filaments))
+        ],
         "omega_radians": [2 * math.pi * w for w in omegas],
         "sperm_number": [s["radians"] for s in sps],
         "sperm_number_cycles": [s["cycles"] for s in sps],
