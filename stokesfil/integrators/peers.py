@@ -283,7 +283,11 @@ class _ScipyRunner:
         self.nfev += int(sol.nfev)
         self.njev += int(sol.njev)
         self.nlu += int(sol.nlu)
-        for ts, ys in zip(sol.t, sol.y.T, strict=True):
+        # solve_ivp returns lists, not arrays, when no t_eval point fell in the segment
+        # (two switches closer than sample_dt)
+        sol_t = np.asarray(sol.t, dtype=float)
+        sol_y = np.reshape(np.asarray(sol.y, dtype=float), (y0.size, sol_t.size))
+        for ts, ys in zip(sol_t, sol_y.T, strict=True):
             if not _state_ok(ys):
                 raise IntegrationError(
                     f"{self.name} diverged at t={ts:.6g}: the state left |r| < "
@@ -291,7 +295,7 @@ class _ScipyRunner:
                 )
             rec.add(float(ts), ys, self.problem.alpha)
         if sol.status == -1:
-            t_fail = float(sol.t[-1]) if sol.t.size else t0
+            t_fail = float(sol_t[-1]) if sol_t.size else t0
             raise IntegrationError(
                 f"{self.name} failed near t={t_fail:.6g} (segment from t={t0:.6g}): "
                 f"{sol.message}"
