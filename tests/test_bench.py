@@ -1,0 +1,165 @@
+"""The work-precision benchmark machinery (stokesfil.bench) on a tiny study.
+
+One filament at M_b = 2 integrated to T = 0.5 (omega over [0.1, 0.5], about three beats),
+a couple of settings, each run once (no repeats). No timing is asserted; work counts are.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from stokesfil import bench
+from stokesfil.bench import BenchCase, Plan, References, Setting
+from stokesfil.cli import main as cli_main
+from stokesfil.model.scene import single_scene
+from stokesfil.stability_estimate import spectral_dt_limit
+
+T_END = 0.5  # a multiple of every dt below, so fixed-step runs end on their grid
+REQUIRED_KEYS = {"integrator", "setting", "error_omega", "error_state", "wall_seconds", "steps",
+                 "rhs_evals", "status"}
+UNSTABLE_EULER = Setting("euler", dt=2.0**-14)  # 6.1e-5, four times the stability limit
+STABLE_EULER = Setting("euler", dt=2.0**-16)  # 1.53e-5, just below the limit 1.54e-5
+ROS2 = Setting("ros2", rtol=1e-4)
+
+
+@pytest.fixture(scope="module")
+def records():
+    case = BenchCase("single", single_scene(base_moment=2.0), T_END, 0.1)
+    plan = Plan(
+        cases=[case],
+        settings={"single": [UNSTABLE_EULER, STABLE_EULER, ROS2]},
+        references={"single": References(
+            omega=(Setting("rk4", dt=2.0**-16), Setting("ros2", rtol=1e-6)),
+            state=(Setting("rk4", dt=2.0**-18), Setting("ros2", rtol=1e-8)),
+        )},
+        max_repeats=1,
+    )
+    return bench.run_work_precision(plan, log=lambda _: None)
+
+
+def _record(records, setting: Setting) -> dict:
+    found = [r for r in records if r["integrator"] == setting.method
+             and r["setting"] == setting.label]
+    assert len(found) == 1, f"expected one record of {setting}, got {len(found)}"
+    return found[0]
+
+
+def test_every_setting_and_reference_gives_one_record_with_all_keys(records):
+    # 3 sweep settings + 2 omega references + 2 state references, none dropped
+    assert len(records) == 7
+    for r in records:
+        assert REQUIRED_KEYS <= set(r), f"missing {REQUIRED_KEYS - set(r)}"
+        assert isinstance(r["status"], str) and r["status"]
+        for key in ("error_omega", "error_state"):
+            assert r[key] is None or (math.isfinite(r[key]) and r[key] >= 0.0)
+        if r["status"] == "ok":
+            assert r["wall_seconds"] > 0 and r["steps"] > 0 and r["rhs_evals"] >= r["steps"]
+            assert r["error_omega"] is not None
+
+
+def test_unstable_euler_is_recorded_with_its_error_message(records):
+    r = _record(records, UNSTABLE_EULER)
+    assert r["status"] != "ok" and "diverged" in r["status"]
+    assert r["status_state"] != "ok"
+    assert r["error_omega"] is None and r["error_state"] is None and r["steps"] is None
+
+
+def test_sweep_straddles_the_explicit_stability_limits():
+    scene = single_scene(base_moment=2.0)
+    system = scene.system()
+    _, alpha = scene.initial_state()
+    for method in ("euler", "rk4"):
+        limit = spectral_dt_limit(system, alpha, method=method)
+        dts = [s.dt for s in bench.sweep_for(method, "single", quick=False)]
+        assert min(dts) < limit < max(dts), (method, limit, dts)
+        assert max(dts) > 2 * limit  # clearly unstable settings are part of the sweep
+
+
+def test_euler_work_counts_are_exact(records):
+    r = _record(records, STABLE_EULER)
+    assert r["status"] == "ok"
+    grid_steps = round(T_END / STABLE_EULER.dt)
+    assert grid_steps * STABLE_EULER.dt == T_END
+    # each located switch splits a step: the crossing step (discarded), the partial step to
+    # the event and the rest of the grid step are each counted once
+    assert r["steps"] == grid_steps + 2 * r["n_events"]
+    # one RHS per step, per trial step of the event location (which includes the final
+    # partial step, counted in both), nothing else
+    stats = r["stats"]
+    assert stats["rhs_evals"] == r["steps"] - r["n_events"] + stats["event_location_steps"]
+    assert 4 <= r["n_events"] <= 10  # about 3.5 beats of 2 switches in T = 0.5
+    # t_state is on the 2^-10 grid and before the first switch: exactly t_state / dt steps
+    assert r["steps_state"] == round(r["t_state"] / STABLE_EULER.dt)
+
+
+def test_ros2_work_counts_are_bounded(records):
+    r = _record(records, ROS2)
+    assert r["status"] == "ok"
+    # ~450 accepted steps measured (ros2, rtol 1e-4, T = 0.5); 3x headroom
+    assert r["steps"] < 1500
+    assert r["stats"]["rejected_steps"] < r["steps"]
+
+
+def test_errors_are_taken_against_a_different_method(records):
+    for r in records:
+        ref_method = r["reference_omega"].split()[0]
+        assert ref_method != r["integrator"]
+        assert r["reference_state"].split()[0] != r["integrator"]
+    euler = _record(records, STABLE_EULER)
+    ros2 = _record(records, ROS2)
+    # first-order Euler at dt 1.5e-5 is far more accurate in omega than ros2 at rtol 1e-4
+    # (measured 1.7e-4 and 4.4e-3); both must be clearly non-zero and below 5 %
+    assert 1e-6 < euler["error_omega"] < ros2["error_omega"] < 0.05
+    assert 0 < euler["error_state"] < 1e-3
+
+
+def test_reference_cross_check_is_small(records):
+    rk4 = _record(records, Setting("rk4", dt=2.0**-16))
+    ros2 = _record(records, Setting("ros2", rtol=1e-6))
+    # each reference's error is its difference from the other one (relative omega)
+    assert rk4["error_omega"] == pytest.approx(ros2["error_omega"], rel=1e-2)
+    assert rk4["error_omega"] < 1e-4
+    state_only = _record(records, Setting("rk4", dt=2.0**-18))
+    assert state_only["status"] == bench.STATE_ONLY and state_only["error_state"] < 1e-6
+
+
+def test_reports_are_written(records, tmp_path):
+    paths = bench.write_work_precision(records, tmp_path, "test", quick=True)
+    data = json.loads(paths[0].read_text())
+    assert isinstance(data, list) and len(data) == len(records)
+    assert paths[1].stat().st_size > 10_000
+    md = paths[2].read_text()
+    assert "Cheapest setting of each method at omega error <= 0.001" in md
+    assert "Forward Euler per-step cost" in md and "diverged" in md
+
+
+def test_speedups_compare_the_cheapest_settings_meeting_the_target():
+    def rec(method, setting, err, wall, dt=None):
+        return {"case": "c", "integrator": method, "setting": setting, "error_omega": err,
+                "wall_seconds": wall, "status": "ok", "dt": dt, "rtol": None if dt else 1.0}
+
+    records = [
+        rec("euler", "a", 1e-4, 8.0, dt=1e-5), rec("euler", "b", 1e-5, 16.0, dt=5e-6),
+        rec("ros2", "x", 2e-3, 0.1), rec("ros2", "y", 5e-4, 0.5), rec("ros2", "z", 1e-5, 2.0),
+        rec("scipy-bdf", "p", 8e-4, 4.0), rec("cvode", "q", 1e-3, 1.0),
+    ]
+    sp = bench.speedups(records, "c")
+    assert sp["best"]["setting"] == "y"  # cheapest ros2 run with error <= 1e-3
+    assert sp["vs_euler"] == pytest.approx(16.0)  # Euler at its largest stable dt
+    assert sp["vs_scipy"] == pytest.approx(8.0)
+    assert sp["vs_cvode"] == pytest.approx(2.0)
+
+
+def test_setting_labels():
+    assert Setting("euler", dt=2.0**-15.5).label == "dt=2^-15.5"
+    assert Setting("ros2", rtol=10**-2.5).label == "rtol=0.00316"
+    assert Setting("semi-implicit", dt=3e-4).label == "dt=0.0003"
+
+
+def test_unknown_method_is_a_one_line_error(capsys):
+    assert cli_main(["bench", "work-precision", "--methods", "nope", "--out", "unused"]) == 2
+    err = capsys.readouterr().err
+    assert "integrator must be one of" in err and err.count("\n") == 1
