@@ -92,9 +92,10 @@ def test_straight_unloaded_filament_exerts_no_force(tilt, base_x):
 def test_straight_unloaded_filament_force_is_round_off(n, tilt, base_x, alpha, stiffness):
     """Any N, tilt, base: the force left is the round-off of the node coordinates: a strain
     ~eps_mach N |r| times K (tension; coefficient 2.1e-12 seen at K = 5000) and an angle
-    error ~eps_mach over ds^2 (moments)."""
+    error ~eps_mach N |r| turned into a force by two divisions by ds (bending moments,
+    coefficient 4.4e-16 N^3 seen)."""
     forces = forces_of(straight_nodes(n, tilt, base_x), alpha, 0.0, stiffness)
-    bound = (5e-12 * n * stiffness / STIFFNESS + 1e-14 * n * n) * (1 + abs(base_x))
+    bound = (5e-12 * n * stiffness / STIFFNESS + 2e-15 * n**3) * (1 + abs(base_x))
     assert np.abs(forces).max() <= bound
 
 

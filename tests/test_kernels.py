@@ -319,7 +319,8 @@ def test_planar_mobility_matrix_is_xz_block_of_3d_matrix(wall, cloud):
     pos3 = np.column_stack([pos[:, 0], np.zeros(len(pos)), pos[:, 1]])
     full = mobility_matrix(pos3, eps, wall=wall)
     keep = np.sort(np.concatenate([3 * np.arange(len(pos)), 3 * np.arange(len(pos)) + 2]))
-    assert np.abs(planar - full[np.ix_(keep, keep)]).max() <= 1e-13 * np.abs(full).max()
+    scale = np.abs(mobility_matrix(pos, eps, wall=False)).max()  # free-space magnitude
+    assert np.abs(planar - full[np.ix_(keep, keep)]).max() <= 1e-13 * scale
 
 
 def _product(wall, pos, force, eps, group, coupled):
@@ -363,7 +364,7 @@ def test_mobility_product_equals_dense_matrix(wall, coupled, cloud):
     dense = mobility_matrix(pos, eps, wall=wall, nodes_per_group=group, coupled=coupled)
     product = _product(wall, pos, force, eps, group, coupled)
     expected = (dense @ force.ravel()).reshape(-1, 2)
-    scale = np.abs(dense).max() * np.abs(force).sum() + 1e-300
+    scale = np.abs(mobility_matrix(pos, eps, wall=False)).max() * np.abs(force).sum() + 1e-300
     assert np.abs(product - expected).max() <= 1e-13 * scale
     if not coupled:
         # no interaction between groups: the dense matrix is block diagonal and the product
