@@ -16,6 +16,11 @@ Switch events (MODEL.md section 5) follow one of two policies:
 ``step-end``
     The paper's policy: the switch is checked after each step and alpha flipped at the step
     end. It caps every method at first order.
+
+Work counts: ``steps`` counts every step the method took, so a located event in a fixed-step
+run adds two to T/dt (the crossing step, which is then redone, the step that lands on the
+event, and the remainder back to the grid, in place of one grid step); the extra steps of
+the root search are in ``event_location_steps``.
 """
 
 from __future__ import annotations
