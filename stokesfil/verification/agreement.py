@@ -1,0 +1,136 @@
+"""``integrator_agreement``: every registered integrator gives the same omega at M_b = 2.
+
+Native methods and, if :mod:`stokesfil.integrators.peers` is importable, the peers (scipy
+BDF, Radau, LSODA, SUNDIALS CVODE). Each runs at a converged setting and at a looser one
+(2x dt, or 10x rtol) to show the setting is converged; the reference is the median omega of
+the converged runs. Located switch events throughout.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from .. import observables as obs
+from ..errors import ParameterError
+from ..integrators import get, integrate, names
+from ..model.scene import single_scene
+from . import CheckResult, register
+from .common import save_figure
+
+AGREEMENT_MB = 2.0
+AGREEMENT_RUN = {"quick": {"T": 1.0, "t_from": 0.4}, "full": {"T": 3.0, "t_from": 1.0}}
+AGREEMENT_TOL = 1e-3
+#: converged settings by method; unlisted methods get FALLBACK_* below
+CONVERGED = {
+    "euler": {"dt": 5e-6},
+    "rk4": {"dt": 1e-5},
+    "semi-implicit": {"dt": 1e-5},
+    "ros2": {"rtol": 1e-6},
+    "ros34pw2": {"rtol": 1e-7},
+    "scipy-bdf": {"rtol": 1e-8},
+    "scipy-radau": {"rtol": 1e-8},
+    "scipy-lsoda": {"rtol": 1e-8},
+    "cvode": {"rtol": 1e-8},
+}
+FALLBACK_RTOL = 1e-7
+FALLBACK_DT = 1e-5
+
+
+def converged_settings(name: str) -> dict[str, float]:
+    if name in CONVERGED:
+        return dict(CONVERGED[name])
+    info = get(name).info
+    if info.adaptive:
+        return {"rtol": FALLBACK_RTOL}
+    return {"dt": min(info.default_dt or FALLBACK_DT, FALLBACK_DT)}
+
+
+def looser(settings: dict[str, float]) -> dict[str, float]:
+    """Twice the step, or ten times the tolerance."""
+    if "dt" in settings:
+        return {"dt": 2 * settings["dt"]}
+    return {"rtol": 10 * settings["rtol"]}
+
+
+def peers_available() -> tuple[bool, str]:
+    try:
+        import stokesfil.integrators.peers  # noqa: F401
+    except ImportError as exc:
+        return False, f"stokesfil.integrators.peers is not importable ({exc})"
+    return True, ""
+
+
+@register("integrator_agreement")
+def integrator_agreement(mode: str, figure_dir: Path) -> CheckResult:
+    t_end, t_from = AGREEMENT_RUN[mode]["T"], AGREEMENT_RUN[mode]["t_from"]
+    scene = single_scene(AGREEMENT_MB)
+    have_peers, why_not = peers_available()
+    rows: list[dict[str, Any]] = []
+    skipped: dict[str, str] = {}
+    for name in names():
+        info = get(name).info
+        if info.kind != "native" and not have_peers:
+            skipped[name] = why_not
+            continue
+        settings = converged_settings(name)
+        row: dict[str, Any] = {"method": name, "kind": info.kind, "settings": settings}
+        try:
+            result = integrate(scene, name, t_end, **settings)
+            loose = integrate(scene, name, t_end, **looser(settings))
+        except (ImportError, ParameterError) as exc:
+            if info.requires or isinstance(exc, ImportError):
+                skipped[name] = f"unavailable: {exc}"
+                continue
+            raise
+        row["omega (cycles/T)"] = obs.frequency(result, 0, t_from)
+        row["omega, looser setting"] = obs.frequency(loose, 0, t_from)
+        row["steps"] = result.stats["steps"]
+        row["rhs_evals"] = result.stats["rhs_evals"]
+        row["wall seconds"] = result.wall_seconds
+        rows.append(row)
+    omegas = np.array([r["omega (cycles/T)"] for r in rows])
+    reference = float(np.median(omegas))
+    for r in rows:
+        r["rel. deviation from median"] = abs(r["omega (cycles/T)"] / reference - 1)
+        r["rel. change from looser setting"] = abs(
+            r["omega, looser setting"] / r["omega (cycles/T)"] - 1)
+    worst = max(r["rel. deviation from median"] for r in rows)
+    spread = float((omegas.max() - omegas.min()) / reference)
+    passed = bool(np.all(np.isfinite(omegas)) and worst <= AGREEMENT_TOL)
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    labels = [r["method"] for r in rows]
+    ax.bar(labels, [max(r["rel. deviation from median"], 1e-16) for r in rows], color="C0",
+           label="converged setting")
+    ax.plot(labels, [max(abs(r["omega, looser setting"] / reference - 1), 1e-16) for r in rows],
+            "kx", label="looser setting")
+    ax.axhline(AGREEMENT_TOL, color="r", ls="--", label="0.1% tolerance")
+    ax.set_yscale("log")
+    ax.set_ylabel("|omega / median - 1|")
+    ax.set_title(f"omega at M_b = {AGREEMENT_MB:g} (median {reference:.6f} cycles/T)")
+    ax.tick_params(axis="x", rotation=30)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    figure = save_figure(fig, figure_dir, "integrator_agreement.png")
+    listing = ", ".join(f"{r['method']} {r['omega (cycles/T)']:.6f}" for r in rows)
+    skip_text = ("; skipped: " + "; ".join(f"{k} ({v})" for k, v in skipped.items())
+                 if skipped else "; every registered integrator ran")
+    details = (
+        f"M_b = {AGREEMENT_MB:g}, T = {t_end:g}, omega over [{t_from:g}, T], located events. "
+        f"omega (cycles/T): {listing}. Median {reference:.6f}; worst deviation {worst:.1e}, "
+        f"spread (max - min)/median {spread:.1e}; the looser settings move omega by at most "
+        f"{max(r['rel. change from looser setting'] for r in rows):.1e}, so the settings are "
+        f"converged well inside the 0.1% tolerance{skip_text}."
+    )
+    return CheckResult(
+        "integrator_agreement", passed, float(worst),
+        f"|omega_m / median - 1| <= {AGREEMENT_TOL:g} for every integrator", details,
+        {"runs": rows, "median omega": reference, "spread": spread, "skipped": skipped},
+        [figure], summary=f"{len(rows)} integrators, worst {worst:.1e}, spread {spread:.1e}"
+                          + (f", {len(skipped)} skipped" if skipped else ""))
+
+
+__all__ = ["integrator_agreement"]

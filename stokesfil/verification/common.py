@@ -1,0 +1,137 @@
+"""Helpers shared by the verification studies: cached runs, BLAS threads, figures."""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import math
+import re
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .. import observables as obs  # noqa: E402
+from ..integrators import integrate  # noqa: E402
+from ..model.scene import Scene  # noqa: E402
+
+_OPENBLAS_SETTERS = ("openblas_set_num_threads", "scipy_openblas_set_num_threads",
+                     "scipy_openblas_set_num_threads64_", "openblas_set_num_threads64_")
+
+
+def limit_blas_threads(threads: int = 1) -> list[str]:
+    """Set the thread count of every OpenBLAS loaded in this process; returns their names.
+
+    The studies factor and multiply dense matrices of size 40-320. At those sizes OpenBLAS's
+    threads only add synchronisation, and on a shared 2-core machine they spin against
+    other processes: a (160, 160) product measured 45 ms threaded against 1 ms on one
+    thread. Linux only (reads /proc/self/maps); elsewhere it does nothing.
+    """
+    import scipy.linalg.cython_blas  # noqa: F401  (loads scipy's OpenBLAS, which numba uses)
+
+    try:
+        maps = Path("/proc/self/maps").read_text()
+    except OSError:
+        return []
+    libs = sorted({line.split()[-1] for line in maps.splitlines()
+                   if re.search(r"openblas[^/]*\.so", line.split()[-1])})
+    done = []
+    for path in libs:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for symbol in _OPENBLAS_SETTERS:
+            setter = getattr(lib, symbol, None)
+            if setter is not None:
+                setter.argtypes = [ctypes.c_int]
+                setter(int(threads))
+                done.append(Path(path).name)
+                break
+    return done
+
+
+@functools.lru_cache(maxsize=64)
+def cached_run(scene: Scene, method: str, t_end: float, settings: tuple = ()):
+    """``integrate(scene, method, t_end, **dict(settings))``, memoised for this process.
+
+    Several checks use the same runs (the M_b sweep feeds the frequency study and the beat
+    figures); ``settings`` is a sorted tuple of (key, value) pairs so it can be hashed.
+    """
+    return integrate(scene, method, t_end, **dict(settings))
+
+
+def run(scene: Scene, method: str, t_end: float, **settings: Any):
+    """:func:`cached_run` with keyword settings."""
+    return cached_run(scene, method, float(t_end), tuple(sorted(settings.items())))
+
+
+def event_sample_index(result, t_event: float) -> int:
+    """Index of the sample the driver stores at a switch event (the state at the event)."""
+    idx = int(np.argmin(np.abs(result.t - t_event)))
+    if abs(result.t[idx] - t_event) > 1e-12 * max(1.0, t_event):
+        raise ValueError(f"no sample at the event time {t_event}")
+    return idx
+
+
+def shape_at_left_switch(result, filament: int = 0, which: int = -1) -> np.ndarray:
+    """Nodes (N + 1, 2) of one filament at a left switch (phase 0); ``which`` indexes them."""
+    ts = obs.left_switch_times(result, filament)
+    return obs.node_positions(result, filament)[event_sample_index(result, ts[which])]
+
+
+def resample_by_arclength(nodes: np.ndarray, points: int = 101) -> np.ndarray:
+    """Positions at ``points`` equally spaced fractions of the polygon's arclength."""
+    seg = np.hypot(*np.diff(nodes, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    target = np.linspace(0.0, s[-1], points)
+    return np.column_stack([np.interp(target, s, nodes[:, 0]),
+                            np.interp(target, s, nodes[:, 1])])
+
+
+def shape_distance(nodes_a: np.ndarray, nodes_b: np.ndarray) -> float:
+    """Max distance between two filament shapes compared at equal arclength fraction (l)."""
+    a = resample_by_arclength(nodes_a)
+    b = resample_by_arclength(nodes_b)
+    return float(np.max(np.hypot(*(a - b).T)))
+
+
+def finite_positive(values: Sequence[float]) -> bool:
+    arr = np.asarray(values, dtype=float)
+    return bool(arr.size and np.all(np.isfinite(arr)) and np.all(arr > 0))
+
+
+def loglog_with_slopes(ax, x, y, label: str, slopes: Sequence[int] = (), marker: str = "o",
+                       **style) -> None:
+    """Plot y(x) on log-log axes, with dashed reference lines of the given slopes through
+    the last point (labelled ``O(h^p)``)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(y) & (y > 0)
+    line, = ax.loglog(x[ok], y[ok], marker=marker, label=label, **style)
+    if not ok.any():
+        return
+    x0, y0 = x[ok][-1], y[ok][-1]
+    xs = np.array([x[ok].min(), x[ok].max()])
+    for p in slopes:
+        ax.loglog(xs, y0 * (xs / x0) ** p, ls="--", lw=0.8, color=line.get_color(), alpha=0.6)
+
+
+def save_figure(fig, figure_dir: Path, name: str) -> str:
+    """Save a figure as ``figure_dir/name`` (PNG) and close it; returns the file name."""
+    path = Path(figure_dir) / name
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return name
+
+
+def fmt(value: float, digits: int = 3) -> str:
+    """Compact number for tables and details text."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "nan"
+    return f"{value:.{digits}g}"

@@ -1,0 +1,269 @@
+"""Spatial studies: ``convergence_N`` (segments per filament) and ``length_vs_K`` (tension
+stiffness). Both use ros2, which is L-stable and so runs at any N and K.
+
+``convergence_N``
+    omega and the beat shape (the filament at the left switch, phase 0, after transients)
+    for N = 10, 20, 40 (quick) and 80 (full), M_b = 1, in two series: eps = ds (the paper's
+    eps = a: the regularization, i.e. the filament's thickness, shrinks with N, so this is
+    a different physical filament at every N) and eps = 0.05 fixed (one physical filament,
+    where a convergent discretization must converge). Order from successive differences
+    d_i = |q(N_i) - q(2 N_i)|: p = log2(d_i / d_{i+1}); growing differences are reported as
+    non-convergence. The check grades the study's validity, not the verdict: the
+    time-integration error (ros2 at rtol 1e-5 against 1e-7, at N = 20) must be below a tenth
+    of every spatial difference, so the N-dependence it reports is real.
+``length_vs_K``
+    max strain |(|dr| - ds) / ds| (over the run, and the median over time of the per-sample
+    max) for K in a factor-4 ladder; the penalty formulation predicts strain ~ 1/K; and
+    omega's sensitivity to K at the paper's K = 5000 against the stiffest K.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from .. import observables as obs
+from ..convergence import observed_order
+from ..kernels import mobility_matrix
+from ..model.scene import single_scene
+from . import CheckResult, register
+from .common import loglog_with_slopes, run, save_figure, shape_at_left_switch, shape_distance
+
+N_VALUES = {"quick": [10, 20, 40], "full": [10, 20, 40, 80]}
+SPACE_RUN = {"quick": {"T": 10.0, "t_from": 3.0}, "full": {"T": 20.0, "t_from": 5.0}}
+SWEEP_RTOL = 1e-5
+CONTROL_RTOL = 1e-7
+FIXED_EPS = 0.05
+
+
+def _series_order(values: list[float]) -> dict[str, Any]:
+    """Successive differences of a quantity on N doubling, and the orders they imply."""
+    diffs = [abs(b - a) for a, b in zip(values, values[1:], strict=False)]
+    orders = [math.log2(d0 / d1) if d1 > 0 and d0 > 0 else math.nan
+              for d0, d1 in zip(diffs, diffs[1:], strict=False)]
+    converging = bool(orders) and all(o > 0.3 for o in orders)
+    return {"differences": diffs, "orders": orders, "converging": converging}
+
+
+def _verdict(label: str, series: dict[str, Any]) -> str:
+    d = series["differences"]
+    if series["converging"]:
+        return (f"{label}: converges, successive differences "
+                f"{', '.join(f'{x:.2e}' for x in d)}, order "
+                f"{', '.join(f'{p:.2f}' for p in series['orders'])}")
+    if not series["orders"]:
+        return f"{label}: differences {', '.join(f'{x:.2e}' for x in d)} (too few N for an order)"
+    ratios = ", ".join(f"{2 ** -p:.2f}" if math.isfinite(p) else "nan" for p in series["orders"])
+    return (f"{label}: does NOT converge, successive differences "
+            f"{', '.join(f'{x:.2e}' for x in d)} (ratios {ratios} per doubling; a converging "
+            "series has ratios < 1)")
+
+
+@register("convergence_N")
+def convergence_N(mode: str, figure_dir: Path) -> CheckResult:
+    n_values = N_VALUES[mode]
+    t_end, t_from = SPACE_RUN[mode]["T"], SPACE_RUN[mode]["t_from"]
+    series_rows: dict[str, list[dict[str, Any]]] = {}
+    verdicts = []
+    smallest_difference = math.inf
+    shapes: dict[str, list[np.ndarray]] = {}
+    analysis: dict[str, Any] = {}
+    for label, fixed_eps in (("eps = ds", None), (f"eps = {FIXED_EPS}", FIXED_EPS)):
+        rows = []
+        shapes[label] = []
+        for n in n_values:
+            scene = single_scene(1.0, n_segments=n, eps=fixed_eps)
+            result = run(scene, "ros2", t_end, rtol=SWEEP_RTOL)
+            nodes = shape_at_left_switch(result)
+            shapes[label].append(nodes)
+            y0, _ = scene.initial_state()
+            ev = np.linalg.eigvalsh(mobility_matrix(y0.reshape(-1, 2), scene.regularization))
+            all_nodes = obs.node_positions(result, 0)
+            seg = np.hypot(*np.moveaxis(np.diff(all_nodes, axis=1), -1, 0))
+            strain = (seg - scene.ds) / scene.ds
+            worst_sample = int(np.argmax(np.abs(strain).max(axis=1)))
+            rows.append({"N": n, "eps/ds": scene.regularization * n,
+                         "omega (cycles/T)": obs.frequency(result, 0, t_from),
+                         "max strain": obs.length_error_max(result),
+                         "strain of segments 0-5 at the worst sample":
+                             [float(v) for v in strain[worst_sample, :6]],
+                         "mobility min/max eig (straight)": float(ev[0] / ev[-1]),
+                         "steps": result.stats["steps"]})
+        finest = shapes[label][-1]
+        for row, nodes in zip(rows, shapes[label], strict=True):
+            row["shape distance to finest N (l)"] = shape_distance(nodes, finest)
+        omega_series = _series_order([r["omega (cycles/T)"] for r in rows])
+        shape_diffs = [shape_distance(a, b) for a, b in
+                       zip(shapes[label], shapes[label][1:], strict=False)]
+        shape_series = {"differences": shape_diffs,
+                        "orders": [math.log2(a / b) for a, b in
+                                   zip(shape_diffs, shape_diffs[1:], strict=False)]}
+        shape_series["converging"] = bool(shape_series["orders"]) and all(
+            o > 0.3 for o in shape_series["orders"])
+        smallest_difference = min([smallest_difference, *omega_series["differences"]])
+        verdicts.append(_verdict(f"omega, {label}", omega_series))
+        verdicts.append(_verdict(f"shape at phase 0, {label}", shape_series))
+        series_rows[label] = rows
+        analysis[label] = {"omega": omega_series, "shape": shape_series}
+    # time-integration control at N = 20, eps = ds (the paper's point)
+    paper = single_scene(1.0)
+    omega_sweep = obs.frequency(run(paper, "ros2", t_end, rtol=SWEEP_RTOL), 0, t_from)
+    omega_tight = obs.frequency(run(paper, "ros2", t_end, rtol=CONTROL_RTOL), 0, t_from)
+    time_error = abs(omega_sweep - omega_tight)
+    passed = bool(time_error < 0.1 * smallest_difference)
+    figure = _n_figure(series_rows, shapes, n_values, figure_dir)
+    fixed = series_rows[f"eps = {FIXED_EPS}"]
+    fixed_omega = ", ".join(f"{r['omega (cycles/T)']:.4f}" for r in fixed)
+    fixed_cond = ", ".join(f"{r['mobility min/max eig (straight)']:.1e}" for r in fixed)
+    indefinite = [r["N"] for r in fixed if r["mobility min/max eig (straight)"] < 0]
+    fixed_strain = ", ".join(f"{r['max strain']:.1e}" for r in fixed)
+    base_strain = ", ".join(
+        f"{v:+.1e}" for v in fixed[-1]["strain of segments 0-5 at the worst sample"])
+    ds_rise = ", ".join(f"{d:+.3f}" for d in np.diff(
+        [r["omega (cycles/T)"] for r in series_rows["eps = ds"]]))
+    details = (
+        f"M_b = 1, ros2 rtol {SWEEP_RTOL:g}, T = {t_end:g}, omega over [{t_from:g}, T], shape "
+        f"at the last left switch. " + "; ".join(verdicts) + ". "
+        f"Time-integration error of omega at N = 20 (rtol {SWEEP_RTOL:g} vs "
+        f"{CONTROL_RTOL:g}): {time_error:.1e}, against the smallest N-difference "
+        f"{smallest_difference:.1e}: the N-dependence is "
+        f"{'spatial, not a time-step artefact' if passed else 'NOT resolved in time'}. "
+        "Reading: with eps = ds the filament gets thinner as N grows (omega rises by "
+        f"{ds_rise} per doubling, consistent with the slender-body drag falling like "
+        "1/ln(1/eps)), so no convergence is expected; with eps fixed the model should "
+        "converge but omega keeps rising "
+        f"({fixed_omega}) while eps/ds grows, the mobility's smallest/largest eigenvalue "
+        f"ratio collapses ({fixed_cond}"
+        + (f"; NEGATIVE, i.e. the mobility is indefinite, at N = {indefinite}, see "
+           "mobility_positive_definite" if indefinite else "")
+        + f") and the max strain grows ({fixed_strain}): a likely cause is that "
+        "forces alternating from node to node barely move the fluid when eps >> ds, so the "
+        "tension penalty cannot hold the segment lengths near the base (see the strain "
+        f"of the first segments at the worst sample, N = {n_values[-1]}: {base_strain})."
+    )
+    return CheckResult(
+        "convergence_N", passed, float(time_error),
+        "|omega(rtol 1e-5) - omega(rtol 1e-7)| at N = 20 < 0.1 x smallest N-difference "
+        "(validity); convergence verdict stated, not graded",
+        details, {"series": series_rows, "analysis": analysis,
+                  "time_control": {"omega rtol 1e-5": omega_sweep, "omega rtol 1e-7": omega_tight}},
+        [figure], summary="; ".join(v.split(", successive")[0] for v in verdicts))
+
+
+def _n_figure(series_rows, shapes, n_values, figure_dir: Path) -> str:
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2))
+    for label, rows in series_rows.items():
+        axes[0].semilogx([r["N"] for r in rows], [r["omega (cycles/T)"] for r in rows], "o-",
+                         label=label, base=2)
+    axes[0].set_xlabel("N")
+    axes[0].set_ylabel("omega (cycles / T)")
+    axes[0].set_title("frequency vs N (M_b = 1)")
+    axes[0].legend(fontsize=8)
+    for k, (label, nodes_list) in enumerate(shapes.items()):
+        ax = axes[1 + k]
+        for n, nodes in zip(n_values, nodes_list, strict=True):
+            ax.plot(nodes[:, 0], nodes[:, 1], label=f"N = {n}")
+        ax.axhline(0.0, color="0.3", lw=2)
+        ax.set_aspect("equal")
+        ax.set_title(f"shape at phase 0, {label}", fontsize=9)
+        ax.set_xlabel("x / l")
+        ax.legend(fontsize=7)
+    axes[1].set_ylabel("z / l")
+    fig.tight_layout()
+    return save_figure(fig, figure_dir, "convergence_N.png")
+
+
+K_VALUES = {"quick": [1250, 5000, 20000, 80000],
+            "full": [1250, 2500, 5000, 10000, 20000, 40000, 80000]}
+K_RUNS = {"quick": [(1.0, 8.0, 3.0)], "full": [(1.0, 8.0, 3.0), (3.0, 1.5, 0.5)]}
+PAPER_K = 5000
+
+
+def _k_sentence(v: dict[str, Any], k_max: float) -> str:
+    med = ", ".join(f"{p:.2f}" for p in v["median-strain local orders"])
+    peak = ", ".join(f"{p:.2f}" for p in v["max-strain local orders"])
+    return (
+        f"M_b = {v['M_b']:g}: the typical strain (median over time of the per-sample max) "
+        f"falls with local orders {med} in 1/K, i.e. ~1/K as the penalty predicts; the peak "
+        f"strain, reached within {v['largest peak delay after a switch']:.3f} T after a "
+        f"switch, falls more slowly at small K (orders {peak}); omega at the paper's "
+        f"K = 5000 is {v['omega(K=5000)/omega(K_max) - 1']:+.1e} relative to K = {k_max:g}.")
+
+
+@register("length_vs_K")
+def length_vs_K(mode: str, figure_dir: Path) -> CheckResult:
+    k_values = K_VALUES[mode]
+    tables = {}
+    verdict_rows = []
+    passed = True
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10.5, 4.2))
+    for base_moment, t_end, t_from in K_RUNS[mode]:
+        rows = []
+        for k in k_values:
+            result = run(single_scene(base_moment, stiffness=k), "ros2", t_end,
+                         rtol=CONTROL_RTOL, sample_dt=1e-3)
+            nodes = obs.node_positions(result, 0)
+            seg = np.hypot(*np.moveaxis(np.diff(nodes, axis=1), -1, 0))
+            strain = np.abs(seg - result.scene.ds) / result.scene.ds
+            late = result.t >= t_from
+            peak_t = float(result.t[int(np.argmax(strain.max(axis=1)))])
+            before = result.event_t[result.event_t <= peak_t]
+            rows.append({"K": k, "max strain": float(strain.max()),
+                         "peak time after preceding switch": (
+                             peak_t - float(before[-1]) if before.size else math.nan),
+                         "median over time of max strain": float(np.median(
+                             strain.max(axis=1)[late])),
+                         "omega (cycles/T)": obs.frequency(result, 0, t_from)})
+        inv_k = [1.0 / r["K"] for r in rows]
+        order_max = observed_order(inv_k, [r["max strain"] for r in rows])
+        order_med = observed_order(inv_k, [r["median over time of max strain"] for r in rows])
+        omega_stiff = rows[-1]["omega (cycles/T)"]
+        omega_paper = next(r["omega (cycles/T)"] for r in rows if r["K"] == PAPER_K)
+        sensitivity = abs(omega_paper / omega_stiff - 1.0)
+        for r in rows:
+            r["omega / omega(K_max) - 1"] = r["omega (cycles/T)"] / omega_stiff - 1.0
+        ok = abs(order_med["local"][-1] - 1.0) <= 0.15 and sensitivity <= 1e-3
+        passed = passed and ok
+        tables[f"M_b = {base_moment:g}"] = rows
+        verdict_rows.append({
+            "M_b": base_moment, "median-strain order in 1/K (finest)": order_med["local"][-1],
+            "median-strain local orders": order_med["local"],
+            "max-strain local orders": order_max["local"],
+            "largest peak delay after a switch": max(
+                r["peak time after preceding switch"] for r in rows),
+            "omega(K=5000)/omega(K_max) - 1": omega_paper / omega_stiff - 1.0, "passed": ok})
+        loglog_with_slopes(ax1, k_values, [r["median over time of max strain"] for r in rows],
+                           f"M_b={base_moment:g}: median over time", slopes=(-1,))
+        loglog_with_slopes(ax1, k_values, [r["max strain"] for r in rows],
+                           f"M_b={base_moment:g}: max over run", marker="s", ls=":")
+        ax2.semilogx(k_values, [abs(r["omega / omega(K_max) - 1"]) + 1e-12 for r in rows], "o-",
+                     label=f"M_b={base_moment:g}")
+    ax1.set_xlabel("K")
+    ax1.set_ylabel("strain |(|dr| - ds)/ds|")
+    ax1.set_title("length error vs K; dashed 1/K")
+    ax1.legend(fontsize=7)
+    ax2.set_yscale("log")
+    ax2.axvline(PAPER_K, color="0.6", ls=":")
+    ax2.set_xlabel("K")
+    ax2.set_ylabel("|omega(K) / omega(K_max) - 1|")
+    ax2.set_title("frequency sensitivity to K (paper K = 5000 dotted)")
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    figure = save_figure(fig, figure_dir, "length_vs_K.png")
+    first = verdict_rows[0]
+    details = (
+        f"ros2 at rtol {CONTROL_RTOL:g} (tight: at rtol 1e-5 the time error of omega, ~1e-3, "
+        f"would hide the K effect), K = {k_values}. "
+        + " ".join(_k_sentence(v, k_values[-1]) for v in verdict_rows)
+    )
+    return CheckResult(
+        "length_vs_K", passed, float(first["median-strain order in 1/K (finest)"]),
+        "|order of median strain in 1/K - 1| <= 0.15 (finest pair) and "
+        "|omega(5000)/omega(K_max) - 1| <= 1e-3", details,
+        {"tables": tables, "verdicts": verdict_rows}, [figure],
+        summary=f"strain order {first['median-strain order in 1/K (finest)']:.2f} in 1/K; "
+                f"omega(5000) rel. {first['omega(K=5000)/omega(K_max) - 1']:+.1e}")

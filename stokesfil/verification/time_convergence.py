@@ -1,0 +1,295 @@
+"""``convergence_dt``: observed temporal order of every native integrator.
+
+Two windows, single filament, paper parameters (N = 20, K = 5000, eps = ds):
+
+switch-free
+    M_b = 1 from the straight start over [0, 0.3] (the first switch is at t ~ 0.38).
+across switches
+    M_b = 2 over [0, 0.16], which holds two switches (t ~ 0.046 and 0.123) and ends
+    between switches; run with located switching (the driver finds the crossing inside the
+    step) and with step-end switching (the paper's), which must cap every method at order 1.
+
+Error = max-norm distance of the end state to a reference from a DIFFERENT method: RK4 at
+dt = 2.5e-6 (located events) for every method but RK4 itself, and scipy Radau at
+rtol = atol = 1e-12 for RK4 (Richardson differences |y_h - y_{h/2}| if the peers are not
+installed). The reference floor is ~1.5e-12 (RK4 against Radau); errors below 5e-12 are
+dropped before the fit.
+
+Fixed-step methods are swept over dt. Adaptive methods (ros2, ros34pw2) are measured two
+ways: (a) with FIXED steps h = T/n, calling the method's step through the step contract
+(:mod:`stokesfil.integrators.base`) in a Python loop, on the switch-free window (a true
+order in h); (b) adaptively through the driver, regressing the error on the mean accepted
+step T/steps, on the across-switch window (located and step-end).
+
+Explicit methods are stability-bound (forward Euler dt < 1.54e-5, RK4 dt < 2.14e-5 at these
+parameters), so their sweeps start just below the limit. For RK4 that leaves only about one
+decade between the stability limit and the round-off floor in the switch-free window, so its
+switch-free order rests on three points; the across-switch window (larger errors) is the
+cleaner RK4 measurement.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ..convergence import observed_order, state_difference
+from ..integrators import get, integrate, names
+from ..integrators.base import N_STATS
+from ..model.scene import single_scene
+from ..model.system import make_system_work
+from . import CheckResult, register
+from .common import loglog_with_slopes, save_figure
+
+SWITCH_FREE = {"Mb": 1.0, "t_end": 0.3}
+ACROSS = {"Mb": 2.0, "t_end": 0.16}
+REFERENCE_DT = 2.5e-6
+RADAU_TOL = 1e-12
+ERROR_FLOOR = 5e-12
+#: dt sweeps of the fixed-step methods, by mode and window
+FIXED_DTS = {
+    "quick": {
+        "euler": {"free": [1e-5, 5e-6, 2.5e-6], "across": [1e-5, 5e-6, 2.5e-6]},
+        "semi-implicit": {"free": [1e-4, 5e-5, 2.5e-5], "across": [4e-5, 2e-5, 1e-5]},
+        "rk4": {"free": [2e-5, 1.6e-5, 1.25e-5], "across": [2e-5, 1e-5, 5e-6]},
+    },
+    "full": {
+        "euler": {"free": [1e-5, 5e-6, 2.5e-6, 1.25e-6], "across": [1e-5, 5e-6, 2.5e-6, 1.25e-6]},
+        "semi-implicit": {"free": [1e-4, 5e-5, 2.5e-5, 1.25e-5],
+                          "across": [4e-5, 2e-5, 1e-5, 5e-6]},
+        "rk4": {"free": [2e-5, 1.6e-5, 1.25e-5], "across": [2e-5, 1e-5, 5e-6]},
+    },
+}
+#: step-end sweeps: sqrt(2) spacing, because the error depends on where the crossing falls
+#: inside the step and is irregular from one dt to the next; the order is the LSQ slope
+STEP_END_POINTS = {"quick": 5, "full": 7}
+ADAPTIVE_FIXED_STEPS = {"quick": [100, 200, 400, 800], "full": [100, 200, 400, 800, 1600, 3200]}
+ADAPTIVE_RTOLS = {"quick": [1e-4, 1e-5, 1e-6, 1e-7], "full": [1e-4, 1e-5, 1e-6, 1e-7, 1e-8]}
+
+
+def order_tolerance(order: float) -> float:
+    """Allowed |p_observed - p_nominal|: 15% of the nominal order (0.15 for order 1)."""
+    return 0.15 * order
+
+
+def fixed_step_endpoint(scene, method_name: str, t_end: float, n_steps: int) -> np.ndarray:
+    """End state after n_steps equal steps of a native method's step (no switch handling:
+    only for switch-free windows; raises if a filament reaches its target)."""
+    from ..model.system import switch_functions
+
+    method = get(method_name)
+    system = scene.system()
+    work = make_system_work(system)
+    mwork = method.make_workspace(system)
+    y, alpha = scene.initial_state()
+    y_new = np.empty_like(y)
+    stats = np.zeros(N_STATS, dtype=np.int64)
+    tols = np.array([1e-6, 1e-6])  # unused by the step's update; only its error estimate
+    g = np.empty(system.n_filaments)
+    h = t_end / n_steps
+    for i in range(n_steps):
+        method.step(system, work, mwork, alpha, i * h, y, h, tols, y_new, stats)
+        y, y_new = y_new, y
+    switch_functions(system, alpha, y, g)
+    if np.any(g >= 0) or not np.all(np.isfinite(y)):
+        raise RuntimeError(f"{method_name} fixed-step run left the switch-free window")
+    return y
+
+
+def _fit(steps, errors) -> dict[str, Any]:
+    """Order fit on the points above the reference floor."""
+    steps = np.asarray(steps, dtype=float)
+    errors = np.asarray(errors, dtype=float)
+    keep = np.isfinite(errors) & (errors > ERROR_FLOOR)
+    if keep.sum() < 2:
+        return {"slope": math.nan, "local": [], "used": int(keep.sum())}
+    fit = observed_order(steps[keep], errors[keep])
+    fit["used"] = int(keep.sum())
+    return fit
+
+
+def _method_plan(mode: str) -> list[tuple[str, Any]]:
+    """Every native method with its info, in registry order."""
+    plan = []
+    for name in names():
+        info = get(name).info
+        if info.kind == "native":
+            plan.append((name, info))
+    return plan
+
+
+def _fallback_dts(info, window: str) -> list[float]:
+    if info.treatment == "explicit":
+        return [1e-5, 5e-6, 2.5e-6]
+    return [1e-4, 5e-5, 2.5e-5] if window == "free" else [4e-5, 2e-5, 1e-5]
+
+
+def _peer_reference(scene, t_end):
+    """Radau at 1e-12 if the peers module is installed, else None."""
+    try:
+        import stokesfil.integrators.peers  # noqa: F401
+    except ImportError:
+        return None
+    return integrate(scene, "scipy-radau", t_end, rtol=RADAU_TOL, atol=RADAU_TOL)
+
+
+@register("convergence_dt")
+def convergence_dt(mode: str, figure_dir: Path) -> CheckResult:
+    free_scene = single_scene(SWITCH_FREE["Mb"])
+    across_scene = single_scene(ACROSS["Mb"])
+    t_free, t_across = SWITCH_FREE["t_end"], ACROSS["t_end"]
+    ref_free = integrate(free_scene, "rk4", t_free, dt=REFERENCE_DT)
+    ref_across = integrate(across_scene, "rk4", t_across, dt=REFERENCE_DT)
+    radau_free = _peer_reference(free_scene, t_free)
+    radau_across = _peer_reference(across_scene, t_across)
+    windows_ok = ref_free.event_t.size == 0 and ref_across.event_t.size >= 2
+    floor = (state_difference(radau_free.y_end, ref_free.y_end)
+             if radau_free is not None else math.nan)
+    rows: list[dict[str, Any]] = []
+    curves: dict[str, dict[str, Any]] = {"free": {}, "located": {}, "step-end": {}}
+    for name, info in _method_plan(mode):
+        nominal = float(info.order)
+        tol = order_tolerance(nominal)
+        plan = FIXED_DTS[mode].get(name, {})
+        use_radau = name == "rk4" and radau_free is not None
+        richardson = name == "rk4" and radau_free is None
+        reference_name = ("scipy-radau 1e-12" if use_radau else
+                          "Richardson |y_h - y_h/2|" if richardson else f"rk4 dt={REFERENCE_DT:g}")
+
+        def error_to_reference(result, window: str, result_half=None,
+                               use_radau=use_radau, richardson=richardson):
+            if richardson:
+                return state_difference(result.y_end, result_half.y_end)
+            if window == "free":
+                ref = radau_free if use_radau else ref_free
+            else:
+                ref = radau_across if use_radau else ref_across
+            return state_difference(result.y_end, ref.y_end)
+
+        # (1) switch-free window
+        if info.adaptive:
+            n_list = ADAPTIVE_FIXED_STEPS[mode]
+            steps = [t_free / n for n in n_list]
+            errs = [state_difference(fixed_step_endpoint(free_scene, name, t_free, n),
+                                     ref_free.y_end) for n in n_list]
+            how = "fixed steps through the step contract"
+        else:
+            steps = plan.get("free", _fallback_dts(info, "free"))
+            errs = []
+            for dt in steps:
+                r = integrate(free_scene, name, t_free, dt=dt)
+                half = integrate(free_scene, name, t_free, dt=dt / 2) if richardson else None
+                errs.append(error_to_reference(r, "free", half))
+            how = "driver, fixed dt"
+        fit = _fit(steps, errs)
+        curves["free"][name] = (steps, errs)
+        rows.append(_row(name, "switch-free", "-", how, reference_name, nominal, tol, steps,
+                         errs, fit, expect="nominal"))
+        # (2) across switches, located and step-end
+        for policy in ("located", "step-end"):
+            if info.adaptive:
+                steps, errs = [], []
+                for rtol in ADAPTIVE_RTOLS[mode]:
+                    r = integrate(across_scene, name, t_across, rtol=rtol, events=policy)
+                    steps.append(t_across / r.stats["steps"])
+                    errs.append(error_to_reference(r, "across"))
+                how = "driver, adaptive; h = T / accepted steps"
+            else:
+                base = plan.get("across", _fallback_dts(info, "across"))
+                if policy == "step-end":
+                    points = STEP_END_POINTS[mode]
+                    base = list(base[0] * 2.0 ** (-0.5 * np.arange(points)))
+                steps, errs = list(base), []
+                for dt in steps:
+                    r = integrate(across_scene, name, t_across, dt=dt, events=policy)
+                    half = (integrate(across_scene, name, t_across, dt=dt / 2, events=policy)
+                            if richardson else None)
+                    errs.append(error_to_reference(r, "across", half))
+                how = "driver, fixed dt"
+            fit = _fit(steps, errs)
+            curves[policy][name] = (steps, errs)
+            expect = "nominal" if policy == "located" else "first"
+            rows.append(_row(name, "across switches", policy, how, reference_name, nominal,
+                             tol, steps, errs, fit, expect=expect))
+    passed = windows_ok and all(r["passed"] for r in rows)
+    worst = max((r["deviation / tolerance"] for r in rows), default=math.nan)
+    figure = _figure(curves, figure_dir, mode)
+    summary = "; ".join(
+        f"{r['method']} {r['window'][:6]}{'/' + r['events'] if r['events'] != '-' else ''} "
+        f"p={r['observed order']:.2f}" for r in rows)
+    failing = [f"{r['method']} {r['window']} {r['events']}" for r in rows if not r["passed"]]
+    details = (
+        "Observed order (least-squares slope of log error on log step, points above the "
+        f"{ERROR_FLOOR:g} floor) against the nominal order, tolerance 15% of the nominal "
+        "order; with step-end switching every method must drop to order 1 (p in [0.6, 1.4]). "
+        f"Windows: switch-free M_b={SWITCH_FREE['Mb']:g} on [0, {t_free}] "
+        f"({ref_free.event_t.size} switches in the reference), across switches "
+        f"M_b={ACROSS['Mb']:g} on [0, {t_across}] ({ref_across.event_t.size} switches at "
+        f"t = {', '.join(f'{t:.4f}' for t in ref_across.event_t)}). Reference floor "
+        f"(RK4 dt={REFERENCE_DT:g} vs Radau 1e-12, switch-free): {floor:.1e}. "
+        "Adaptive methods: switch-free order with fixed steps h = T/n through the step "
+        "contract; across switches error against the mean accepted step. Results: "
+        f"{summary}. " + (f"FAILING: {', '.join(failing)}." if failing else
+                          "Every method shows its nominal order with located switching and "
+                          "first order with step-end switching.")
+    )
+    return CheckResult(
+        "convergence_dt", passed, float(worst),
+        "max over rows of |p - p_target| / tol <= 1 (tol = 0.15 p_nominal; step-end: "
+        "p_target = 1, tol 0.4)", details,
+        {"rows": rows, "reference_floor": floor,
+         "switch_free_window": {"Mb": SWITCH_FREE["Mb"], "T": t_free,
+                                "switches": int(ref_free.event_t.size)},
+         "across_window": {"Mb": ACROSS["Mb"], "T": t_across,
+                           "switch_times": ref_across.event_t.tolist()}},
+        [figure], summary=f"max |p - p_target|/tol = {worst:.2f}")
+
+
+def _row(name, window, events, how, reference, nominal, tol, steps, errs, fit,
+         expect: str) -> dict[str, Any]:
+    p = float(fit["slope"])
+    if expect == "nominal":
+        target, allowed = nominal, tol
+    else:
+        target, allowed = 1.0, 0.4
+    deviation = abs(p - target) / allowed if math.isfinite(p) else math.inf
+    return {"method": name, "window": window, "events": events, "how": how,
+            "reference": reference, "nominal order": nominal, "target order": target,
+            "observed order": p, "local orders": [float(v) for v in fit["local"]],
+            "points used": fit["used"], "steps": [float(s) for s in steps],
+            "errors": [float(e) for e in errs], "deviation / tolerance": float(deviation),
+            "passed": bool(deviation <= 1.0)}
+
+
+def _figure(curves, figure_dir: Path, mode: str) -> str:
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11.5, 4.6))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (name, (steps, errs)) in enumerate(curves["free"].items()):
+        p = get(name).info.order
+        loglog_with_slopes(ax1, steps, errs, f"{name} (nominal {p})", slopes=(p,),
+                           color=colors[k % len(colors)])
+    ax1.axhline(ERROR_FLOOR, color="0.5", lw=0.8, ls=":")
+    ax1.set_xlabel("step h (fixed)")
+    ax1.set_ylabel("max |y(T) - y_ref(T)|")
+    ax1.set_title(f"switch-free: M_b={SWITCH_FREE['Mb']:g}, [0, {SWITCH_FREE['t_end']}]; "
+                  "dashed: nominal slope", fontsize=9)
+    ax1.legend(fontsize=7)
+    for k, name in enumerate(curves["located"]):
+        color = colors[k % len(colors)]
+        p = get(name).info.order
+        steps, errs = curves["located"][name]
+        loglog_with_slopes(ax2, steps, errs, f"{name} located", slopes=(p,), color=color)
+        steps, errs = curves["step-end"][name]
+        loglog_with_slopes(ax2, steps, errs, f"{name} step-end", slopes=(1,), color=color,
+                           marker="x", ls=":")
+    ax2.set_xlabel("step h (fixed dt, or T / steps for adaptive)")
+    ax2.set_ylabel("max |y(T) - y_ref(T)|")
+    ax2.set_title(f"across 2 switches: M_b={ACROSS['Mb']:g}, [0, {ACROSS['t_end']}]; "
+                  "dashed: nominal / slope 1", fontsize=9)
+    ax2.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    return save_figure(fig, figure_dir, "convergence_dt.png")

@@ -1,0 +1,154 @@
+"""The verification suite (``stokesfil verify``): registry, cheap checks, runner, reports.
+
+One test runs the whole ``--quick`` suite through the CLI (about 75 s on 2 cores after
+compilation), because CI must run ``stokesfil verify --quick``; the others reuse its output
+or run single cheap checks through the registry.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stokesfil.cli import main as cli_main
+from stokesfil.errors import ParameterError
+from stokesfil.kernels import regularized_blakelet
+from stokesfil.verification import (
+    _REGISTRY,
+    CheckResult,
+    check_names,
+    registry,
+    run_check,
+    select,
+)
+from stokesfil.verification.blake import self_check, singular_blake
+from stokesfil.verification.report import jsonable, markdown_table
+
+REQUIRED = [
+    "kernel_no_slip", "kernel_reciprocity", "kernel_divergence", "kernel_blake_limit",
+    "mobility_positive_definite", "convergence_dt", "convergence_N", "length_vs_K",
+    "frequency_vs_paper", "limit_cycle_independent_of_ic", "asymmetric_switch",
+    "integrator_agreement",
+]
+
+
+def test_registry_holds_exactly_the_required_checks():
+    assert check_names() == REQUIRED
+
+
+def test_unknown_only_name_is_a_one_line_parameter_error():
+    with pytest.raises(ParameterError) as info:
+        select(["kernel_no_slip", "no_such_check"])
+    message = str(info.value)
+    assert "\n" not in message
+    assert "no_such_check" in message
+    assert all(name in message for name in REQUIRED)
+
+
+def test_cli_reports_a_bad_only_name_with_exit_code_2(capsys, tmp_path):
+    code = cli_main(["verify", "--only", "bogus", "--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and "bogus" in err and "kernel_no_slip" in err
+
+
+@pytest.mark.parametrize("name", ["kernel_no_slip", "kernel_reciprocity"])
+def test_roundoff_kernel_checks_pass(name, tmp_path):
+    result = run_check(name, "quick", tmp_path)
+    assert result.passed, result.details
+    assert result.measured <= 1e-12  # round-off, relative to the free-space kernel
+
+
+def test_blake_limit_check_measures_second_order(tmp_path):
+    result = run_check("kernel_blake_limit", "quick", tmp_path)
+    assert result.passed, result.details
+    assert abs(result.measured - 2.0) <= 0.1
+    assert (tmp_path / "kernel_blake_limit.png").stat().st_size > 0
+
+
+def test_singular_blake_is_no_slip_reciprocal_and_the_eps_limit():
+    residuals = self_check(np.random.default_rng(0), samples=200)
+    assert residuals["wall_residual"] < 1e-13
+    assert residuals["reciprocity_residual"] < 1e-13
+    x, y = np.array([0.3, 0.1, 0.4]), np.array([0.0, 0.0, 0.25])
+    blake = singular_blake(x, y)
+    err = [np.abs(regularized_blakelet(x, y, e) - blake).max() for e in (0.02, 0.01)]
+    assert err[1] < 1e-3 * np.abs(blake).max()
+    assert 3.6 < err[0] / err[1] < 4.4  # O(eps^2)
+
+
+def test_report_helpers_escape_pipes_and_drop_non_finite():
+    table = markdown_table([{"|p - 2|": 1.5, "x": float("nan")}])
+    assert "\\|p - 2\\|" in table and "nan" in table
+    assert jsonable({"a": np.float64(math.inf), "b": np.arange(2)}) == {"a": None, "b": [0, 1]}
+
+
+@pytest.fixture
+def fake_checks(monkeypatch):
+    """Two throwaway checks: one that fails its criterion, one that crashes."""
+
+    def failing(mode, figure_dir):
+        return CheckResult("always_fails", False, 2.0, "<= 1", "fails by construction")
+
+    def crashing(mode, figure_dir):
+        raise RuntimeError("boom")
+
+    monkeypatch.setitem(_REGISTRY, "always_fails", failing)
+    monkeypatch.setitem(_REGISTRY, "always_crashes", crashing)
+    assert "always_fails" in registry()
+
+
+def test_a_failing_or_crashing_check_gives_exit_code_1(fake_checks, tmp_path, capsys):
+    code = cli_main(["verify", "--only", "always_fails", "always_crashes", "--out",
+                     str(tmp_path)])
+    assert code == 1
+    report = json.loads((tmp_path / "verification.json").read_text())
+    by_name = {c["name"]: c for c in report["checks"]}
+    assert not by_name["always_fails"]["passed"]
+    assert not by_name["always_crashes"]["passed"]
+    assert "RuntimeError: boom" in by_name["always_crashes"]["details"]
+    assert "FAILED: always_fails, always_crashes" in capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory) -> tuple[int, Path]:
+    out = tmp_path_factory.mktemp("verify-quick")
+    return cli_main(["verify", "--quick", "--out", str(out)]), out
+
+
+def test_quick_suite_passes_and_writes_reports(quick_report):
+    code, out = quick_report
+    report = json.loads((out / "verification.json").read_text())
+    failing = [c["name"] for c in report["checks"] if not c["passed"]]
+    assert code == 0, f"failing checks: {failing}"
+    assert report["mode"] == "quick" and report["wall_seconds"] > 0
+    assert [c["name"] for c in report["checks"]] == REQUIRED
+    for check in report["checks"]:
+        assert set(check) >= {"name", "passed", "measured", "tolerance", "details"}
+        for fig in check["figures"]:
+            assert (out / "figures" / fig).stat().st_size > 1000
+    markdown = (out / "verification.md").read_text()
+    assert "](figures/convergence_dt.png)" in markdown
+    assert "/tmp" not in markdown and "/work" not in markdown  # relative links only
+
+
+def test_quick_suite_numbers(quick_report):
+    """The measured values the checks grade, restated with their tolerances."""
+    _, out = quick_report
+    checks = {c["name"]: c for c in json.loads((out / "verification.json").read_text())["checks"]}
+    rows = checks["convergence_dt"]["data"]["rows"]
+    located = {(r["method"], r["window"]): r["observed order"] for r in rows
+               if r["events"] != "step-end"}
+    assert abs(located[("euler", "switch-free")] - 1) <= 0.15
+    assert abs(located[("ros2", "across switches")] - 2) <= 0.3
+    step_end = {r["method"]: r["observed order"] for r in rows if r["events"] == "step-end"}
+    assert abs(step_end["rk4"] - 1) <= 0.4  # located 4 drops to 1 with step-end switching
+    freq = checks["frequency_vs_paper"]["data"]
+    omegas = [r["omega (cycles/T)"] for r in freq["sweep"]]
+    assert all(b > a for a, b in zip(omegas, omegas[1:], strict=False))
+    assert freq["best_reading"] == "radians"
+    assert checks["integrator_agreement"]["measured"] <= 1e-3
