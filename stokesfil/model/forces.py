@@ -79,12 +79,31 @@ def planar_forces(nodes, alpha, base_moment, stiffness, ds, out):
         total_moment += nodes[n, 1] * fx - nodes[n, 0] * fz
 
 
+@njit(cache=True, inline="always")
+def _scatter_segment(row, seg, cx, cz):
+    """Add d(row quantity)/d(d_seg) = (cx, cz) to the free-node columns of segment seg.
+
+    d_seg = r_{seg+1} - r_seg: + at node seg + 1, - at node seg (the base, seg = 0, is fixed).
+    Free node k sits at columns 2(k-1), 2(k-1)+1.
+    """
+    row[2 * seg] += cx
+    row[2 * seg + 1] += cz
+    if seg >= 1:
+        row[2 * seg - 2] -= cx
+        row[2 * seg - 1] -= cz
+
+
 @njit(cache=True)
 def planar_forces_jacobian(nodes, alpha, base_moment, stiffness, ds, forces, jac):
-    """Forces (as :func:`planar_forces`) and their Jacobian with respect to free nodes.
+    """Forces (as :func:`planar_forces`) and their exact Jacobian for the free nodes.
 
     jac : float64 array, shape (2N, 2N); jac[2(n-1) + c, 2(m-1) + d] = d f_n[c] / d r_m[d]
     for n, m = 1..N and c, d in (x, z).
+
+    Forward-mode differentiation of the same recursion, line by line. Segment quantities
+    depend on two nodes only, so their derivatives are scattered as 2-vectors; only the
+    running totals of the tip-down sweep are dense, and row n of them is non-zero from node
+    n - 2 on, so the cost is about N^2 / 2 per total instead of N x 2N per quantity.
     """
     n_seg = nodes.shape[0] - 1
     nv = 2 * n_seg
@@ -93,107 +112,114 @@ def planar_forces_jacobian(nodes, alpha, base_moment, stiffness, ds, forces, jac
     length = np.empty(n_seg)
     strain = np.empty(n_seg)
     theta = np.empty(n_seg)
-    # gradients with respect to the 2N free coordinates
-    g_dx = np.zeros((n_seg, nv))
-    g_dz = np.zeros((n_seg, nv))
-    g_len = np.empty((n_seg, nv))
-    g_theta = np.empty((n_seg, nv))
+    tx = np.empty(n_seg)
+    tz = np.empty(n_seg)
     for n in range(n_seg):
         dx[n] = nodes[n + 1, 0] - nodes[n, 0]
         dz[n] = nodes[n + 1, 1] - nodes[n, 1]
         length[n] = np.sqrt(dx[n] * dx[n] + dz[n] * dz[n])
         strain[n] = (length[n] - ds) / ds
         theta[n] = np.arctan2(dx[n], dz[n])
-        # d_n = r_{n+1} - r_n; free node k sits at columns 2(k-1), 2(k-1)+1
-        g_dx[n, 2 * n] = 1.0
-        g_dz[n, 2 * n + 1] = 1.0
-        if n >= 1:
-            g_dx[n, 2 * (n - 1)] = -1.0
-            g_dz[n, 2 * (n - 1) + 1] = -1.0
-        l2 = length[n] * length[n]
-        for v in range(nv):
-            g_len[n, v] = (dx[n] * g_dx[n, v] + dz[n] * g_dz[n, v]) / length[n]
-            g_theta[n, v] = (dz[n] * g_dx[n, v] - dx[n] * g_dz[n, v]) / l2
-    g_fx = np.empty(nv)
-    g_fz = np.empty(nv)
-    g_tpx = np.empty(nv)
-    g_tpz = np.empty(nv)
-    g_coef = np.empty(nv)
-    # tension part
+        tx[n] = dx[n] / length[n]
+        tz[n] = dz[n] / length[n]
+    jac[:, :] = 0.0
+    # tension part: row n depends on segments n - 1 and n
     for n in range(1, n_seg + 1):
-        lp = length[n - 1]
-        tpx = dx[n - 1] / lp
-        tpz = dz[n - 1] / lp
-        for v in range(nv):
-            g_tpx[v] = (g_dx[n - 1, v] - tpx * g_len[n - 1, v]) / lp
-            g_tpz[v] = (g_dz[n - 1, v] - tpz * g_len[n - 1, v]) / lp
+        p = n - 1
+        lp = length[p]
+        tpx, tpz = tx[p], tz[p]
+        # d t_p / d d_p as rows (d/d dx, d/d dz)
+        dtpx_x, dtpx_z = (1.0 - tpx * tpx) / lp, -tpx * tpz / lp
+        dtpz_x, dtpz_z = -tpx * tpz / lp, (1.0 - tpz * tpz) / lp
+        rx = jac[2 * p]
+        rz = jac[2 * p + 1]
         if n < n_seg:
             ln = length[n]
-            tnx = dx[n] / ln
-            tnz = dz[n] / ln
+            tnx, tnz = tx[n], tz[n]
             cos_joint = tnx * tpx + tnz * tpz
-            coef = -stiffness * (-strain[n] * cos_joint + strain[n - 1])
-            for v in range(nv):
-                g_tnx = (g_dx[n, v] - tnx * g_len[n, v]) / ln
-                g_tnz = (g_dz[n, v] - tnz * g_len[n, v]) / ln
-                g_cos = g_tnx * tpx + tnx * g_tpx[v] + g_tnz * tpz + tnz * g_tpz[v]
-                g_coef[v] = -stiffness * (
-                    -(g_len[n, v] / ds) * cos_joint - strain[n] * g_cos + g_len[n - 1, v] / ds
-                )
+            coef = -stiffness * (-strain[n] * cos_joint + strain[p])
+            # d cos / d d_n and d cos / d d_p
+            dtnx_x, dtnx_z = (1.0 - tnx * tnx) / ln, -tnx * tnz / ln
+            dtnz_x, dtnz_z = -tnx * tnz / ln, (1.0 - tnz * tnz) / ln
+            dcn_x = dtnx_x * tpx + dtnz_x * tpz
+            dcn_z = dtnx_z * tpx + dtnz_z * tpz
+            dcp_x = tnx * dtpx_x + tnz * dtpz_x
+            dcp_z = tnx * dtpx_z + tnz * dtpz_z
+            # d coef / d d_n and d coef / d d_p (d strain / d d = t / ds)
+            kn_x = -stiffness * (-(tnx / ds) * cos_joint - strain[n] * dcn_x)
+            kn_z = -stiffness * (-(tnz / ds) * cos_joint - strain[n] * dcn_z)
+            kp_x = -stiffness * (-strain[n] * dcp_x + tpx / ds)
+            kp_z = -stiffness * (-strain[n] * dcp_z + tpz / ds)
+            _scatter_segment(rx, n, kn_x * tpx, kn_z * tpx)
+            _scatter_segment(rz, n, kn_x * tpz, kn_z * tpz)
         else:
-            coef = -stiffness * strain[n - 1]
-            for v in range(nv):
-                g_coef[v] = -stiffness * g_len[n - 1, v] / ds
-        forces[n - 1, 0] = coef * tpx
-        forces[n - 1, 1] = coef * tpz
-        for v in range(nv):
-            jac[2 * (n - 1), v] = g_coef[v] * tpx + coef * g_tpx[v]
-            jac[2 * (n - 1) + 1, v] = g_coef[v] * tpz + coef * g_tpz[v]
-    # moment balance from the tip down, with its tangent
+            coef = -stiffness * strain[p]
+            kp_x = -stiffness * tpx / ds
+            kp_z = -stiffness * tpz / ds
+        _scatter_segment(rx, p, kp_x * tpx + coef * dtpx_x, kp_z * tpx + coef * dtpx_z)
+        _scatter_segment(rz, p, kp_x * tpz + coef * dtpz_x, kp_z * tpz + coef * dtpz_z)
+        forces[p, 0] = coef * tpx
+        forces[p, 1] = coef * tpz
+    # moment balance from the tip down, with dense tangents of the running totals
     total_fx = 0.0
     total_fz = 0.0
     total_moment = 0.0
     g_total_fx = np.zeros(nv)
     g_total_fz = np.zeros(nv)
     g_total_moment = np.zeros(nv)
+    g_lever = np.zeros(nv)
     for n in range(n_seg, 0, -1):
+        p = n - 1  # the segment r_{n-1} -> r_n
+        first = max(0, 2 * (n - 3))  # row n is zero left of node n - 2
         if n == 1:
             joint_moment = alpha * base_moment
         else:
-            joint_moment = -(theta[n - 1] - theta[n - 2]) / ds
-        ax = nodes[n - 1, 0]
-        az = nodes[n - 1, 1]
+            joint_moment = -(theta[p] - theta[p - 1]) / ds
+        ax = nodes[p, 0]
+        az = nodes[p, 1]
         above = total_moment - (az * total_fx - ax * total_fz)
-        l2 = length[n - 1] * length[n - 1]
+        l2 = length[p] * length[p]
         lever = (joint_moment - above) / l2
-        fx = forces[n - 1, 0] + lever * dz[n - 1]
-        fz = forces[n - 1, 1] - lever * dx[n - 1]
-        for v in range(nv):
-            g_joint = 0.0 if n == 1 else -(g_theta[n - 1, v] - g_theta[n - 2, v]) / ds
-            # r_{n-1} is free only for n >= 2
-            g_ax = 1.0 if (n >= 2 and v == 2 * (n - 2)) else 0.0
-            g_az = 1.0 if (n >= 2 and v == 2 * (n - 2) + 1) else 0.0
-            g_above = g_total_moment[v] - (
-                g_az * total_fx + az * g_total_fx[v] - g_ax * total_fz - ax * g_total_fz[v]
-            )
-            g_lever = (g_joint - g_above) / l2 - 2.0 * lever * g_len[n - 1, v] / length[n - 1]
-            g_fx[v] = jac[2 * (n - 1), v] + g_lever * dz[n - 1] + lever * g_dz[n - 1, v]
-            g_fz[v] = jac[2 * (n - 1) + 1, v] - g_lever * dx[n - 1] - lever * g_dx[n - 1, v]
-        forces[n - 1, 0] = fx
-        forces[n - 1, 1] = fz
-        rx = nodes[n, 0]
-        rz = nodes[n, 1]
-        for v in range(nv):
-            jac[2 * (n - 1), v] = g_fx[v]
-            jac[2 * (n - 1) + 1, v] = g_fz[v]
-            g_rx = 1.0 if v == 2 * (n - 1) else 0.0
-            g_rz = 1.0 if v == 2 * (n - 1) + 1 else 0.0
-            g_total_moment[v] += g_rz * fx + rz * g_fx[v] - g_rx * fz - rx * g_fz[v]
-            g_total_fx[v] += g_fx[v]
-            g_total_fz[v] += g_fz[v]
+        fx = forces[p, 0] + lever * dz[p]
+        fz = forces[p, 1] - lever * dx[p]
+        # g_lever = (g_joint - g_above) / l2 - 2 lever g_len / length
+        for v in range(first, nv):
+            g_above = g_total_moment[v] - az * g_total_fx[v] + ax * g_total_fz[v]
+            g_lever[v] = -g_above / l2
+        if n >= 2:
+            # d above / d r_{n-1} (the lever arm origin): x -> +F_z, z -> -F_x
+            g_lever[2 * (n - 2)] -= total_fz / l2
+            g_lever[2 * (n - 2) + 1] += total_fx / l2
+            # joint moment -(theta_p - theta_{p-1}) / ds; d theta / d d = (t_z, -t_x) / length
+            _scatter_segment(g_lever, p, -tz[p] / (length[p] * ds * l2),
+                             tx[p] / (length[p] * ds * l2))
+            _scatter_segment(g_lever, p - 1, tz[p - 1] / (length[p - 1] * ds * l2),
+                             -tx[p - 1] / (length[p - 1] * ds * l2))
+        c = -2.0 * lever / length[p]
+        _scatter_segment(g_lever, p, c * tx[p], c * tz[p])
+        rx = jac[2 * p]
+        rz = jac[2 * p + 1]
+        for v in range(first, nv):
+            rx[v] += g_lever[v] * dz[p]
+            rz[v] -= g_lever[v] * dx[p]
+            g_lever[v] = 0.0
+        # lever * (d dz, -d dx) / d d_p
+        _scatter_segment(rx, p, 0.0, lever)
+        _scatter_segment(rz, p, -lever, 0.0)
+        forces[p, 0] = fx
+        forces[p, 1] = fz
+        rnx = nodes[n, 0]
+        rnz = nodes[n, 1]
+        for v in range(first, nv):
+            g_total_fx[v] += rx[v]
+            g_total_fz[v] += rz[v]
+            g_total_moment[v] += rnz * rx[v] - rnx * rz[v]
+        # d (r_n x f_n) / d r_n: x -> -f_z, z -> +f_x
+        g_total_moment[2 * p] -= fz
+        g_total_moment[2 * p + 1] += fx
         total_fx += fx
         total_fz += fz
-        total_moment += rz * fx - rx * fz
+        total_moment += rnz * fx - rnx * fz
 
 
 @njit(cache=True)
