@@ -53,10 +53,11 @@ import numpy as np
 from numba import njit
 
 from .errors import ParameterError, StokesfilError
+from .integrators.linalg import lu_factor, lu_solve
 from .integrators.native import native_step
 from .kernels.mobility import planar_mobility_product
 from .model.scene import Filament, Scene, pair_scene, single_scene
-from .model.system import make_system_work, system_rhs
+from .model.system import make_system_work, system_jacobian, system_rhs
 
 #: omega relative error at which the speed-up table compares methods (issue "Performance")
 OMEGA_TARGET = 1e-3
@@ -105,6 +106,81 @@ def repeat_native_step(method_id, system, work, mwork, alpha, y, h, tols, y_out,
                            stats)
         acc += y_out[0]
     return acc
+
+
+@njit(cache=True)
+def repeat_jacobian(system, work, alpha, y, out, n_calls):
+    """Call system_jacobian (M J_f, dense M included) n_calls times; out shape (n, n)."""
+    acc = 0.0
+    for _ in range(n_calls):
+        system_jacobian(system, work, alpha, y, out)
+        acc += out[0, 0]
+    return acc
+
+
+@njit(cache=True)
+def repeat_lu(matrix, scratch, piv, n_calls):
+    """Copy matrix into scratch and LU-factor it, n_calls times (copy cost included)."""
+    acc = 0.0
+    for _ in range(n_calls):
+        scratch[:, :] = matrix
+        lu_factor(scratch, piv)
+        acc += scratch[0, 0]
+    return acc
+
+
+@njit(cache=True)
+def repeat_lu_solve(lu, piv, rhs, scratch, n_calls):
+    """Solve with a factored matrix n_calls times (rhs copied into scratch each time)."""
+    acc = 0.0
+    for _ in range(n_calls):
+        scratch[:] = rhs
+        lu_solve(lu, piv, scratch)
+        acc += scratch[0]
+    return acc
+
+
+def component_costs(scene: Scene, target_seconds: float = 0.05,
+                    repeats: int = 7) -> dict[str, float]:
+    """Seconds per call of the pieces of a step at the scene's initial state: RHS, Jacobian
+    M J_f (with the dense M), LU of W = I - gamma h M J_f, and one LU solve."""
+    system = scene.system()
+    work = make_system_work(system)
+    y, alpha = scene.initial_state()
+    n = y.size
+    out = np.empty(n)
+    jac = np.empty((n, n))
+    system_jacobian(system, work, alpha, y, jac)
+    w = np.eye(n) - 1e-4 * jac
+    scratch = w.copy()
+    piv = np.zeros(n, dtype=np.int64)
+    lu_factor(scratch, piv)
+    b = np.ones(n)
+    vec = np.empty(n)
+    return {
+        "rhs": seconds_per_call(lambda k: repeat_rhs(system, work, alpha, y, out, k),
+                                target_seconds, repeats)[0],
+        "jacobian": seconds_per_call(
+            lambda k: repeat_jacobian(system, work, alpha, y, jac, k), target_seconds, repeats)[0],
+        "lu_factor": seconds_per_call(
+            lambda k: repeat_lu(w, np.empty_like(w), np.zeros(n, dtype=np.int64), k),
+            target_seconds, repeats)[0],
+        "lu_solve": seconds_per_call(
+            lambda k: repeat_lu_solve(scratch, piv, b, vec, k), target_seconds, repeats)[0],
+    }
+
+
+def time_split(record: dict[str, Any], costs: dict[str, float]) -> dict[str, float]:
+    """Estimated seconds of a run spent in Jacobians + LU and in RHS evaluations, from its
+    work counts and the per-call costs; the rest (solves, vector updates, error norms,
+    event handling, Python) is the remainder of the measured wall time."""
+    st = record.get("stats") or {}
+    jac = (st.get("jacobian_evals") or 0) * costs["jacobian"]
+    lu = (st.get("lu_decompositions") or 0) * costs["lu_factor"]
+    rhs = (st.get("rhs_evals") or 0) * costs["rhs"]
+    wall = record["wall_seconds"]
+    return {"jacobian": jac, "lu": lu, "rhs": rhs, "rest": wall - jac - lu - rhs,
+            "wall": wall}
 
 
 def seconds_per_call(run: Callable[[int], Any], target_seconds: float = 0.2,
@@ -595,11 +671,13 @@ def plot_work_precision(records, path: Path) -> Path:
                 ("error_state", "wall_seconds_state", "status_state"))):
             ax = axes[row, col]
             for m in methods:
-                pts = [(r[ekey], r[tkey]) for r in recs if r["integrator"] == m
-                       and r[skey] == "ok" and r[ekey] is not None and r[ekey] > 0]
-                if not pts:
+                rows = [r for r in recs if r["integrator"] == m and r[skey] == "ok"
+                        and r[ekey] is not None and r[ekey] > 0]
+                if not rows:
                     continue
-                pts.sort(key=lambda p: p[1])
+                # a line joins successive settings, coarse to fine
+                rows.sort(key=lambda r: -(r["rtol"] if r["rtol"] is not None else r["dt"]))
+                pts = [(r[ekey], r[tkey]) for r in rows]
                 style = "-o" if _is_adaptive(m) else "--s"
                 ax.plot(*zip(*pts, strict=True), style, color=colors[m], label=m, ms=4)
             ax.set_xscale("log")
@@ -634,8 +712,11 @@ def _row(r: dict[str, Any]) -> str:
             f"{_fmt(r['wall_seconds'], '.3f')} | {r['steps']} | {r['rhs_evals']} |")
 
 
-def markdown_report(records, facts: dict[str, Any], command: str, quick: bool) -> str:
-    """The work_precision.md text: speed-up tables, Euler step cost, references, records."""
+def markdown_report(records, facts: dict[str, Any], command: str, quick: bool,
+                    costs: dict[str, dict[str, float]] | None = None) -> str:
+    """The work_precision.md text: speed-up tables, Euler step cost, references, records;
+    with ``costs`` (case -> :func:`component_costs`) also where the time of the cheapest
+    runs goes."""
     lines = ["# Work-precision", "",
              f"Generated by `{command}` ({'quick' if quick else 'full'} run; all numbers "
              "from this one run, so the ratios compare runs made minutes apart on the same "
@@ -703,6 +784,33 @@ def markdown_report(records, facts: dict[str, Any], command: str, quick: bool) -
                     lines.append(f"- speed-up vs {label}: not measured (no such run met "
                                  "the target or the method was not run)")
             lines.append("")
+        if costs and case in costs:
+            c = costs[case]
+            lines += ["### Where the time goes", "",
+                      "Per-call cost at the initial state (compiled loops of many calls): "
+                      f"RHS {1e6 * c['rhs']:.1f} us, Jacobian M J_f (dense M included) "
+                      f"{1e6 * c['jacobian']:.1f} us, LU of W {1e6 * c['lu_factor']:.1f} us, "
+                      f"one LU solve {1e6 * c['lu_solve']:.1f} us. Estimated split of the "
+                      "cheapest runs meeting the target (work counts x per-call cost; 'rest' "
+                      "= solves, vector updates, error norms, event handling, Python; for "
+                      "the peers the counts are the library's, costed at the compiled "
+                      "per-call times, so their 'rest' is mostly the library's per-step "
+                      "overhead; a negative rest means the per-call costs, measured after "
+                      "the runs on a shared machine, came out higher than during them):", "",
+                      "| method | setting | wall s | Jacobians | LUs | RHS evals | "
+                      "Jacobian s | LU s | RHS s | rest s |", "|---|---|---|---|---|---|---|---|"
+                      "---|---|"]
+            for m in _method_order(recs):
+                r = sp["best_per_method"].get(m)
+                if r is None or not r.get("stats"):
+                    continue
+                t = time_split(r, c)
+                st = r["stats"]
+                lines.append(f"| {m} | {r['setting']} | {r['wall_seconds']:.3f} | "
+                             f"{st.get('jacobian_evals')} | {st.get('lu_decompositions')} | "
+                             f"{st.get('rhs_evals')} | {t['jacobian']:.3f} | {t['lu']:.3f} | "
+                             f"{t['rhs']:.3f} | {t['rest']:.3f} |")
+            lines.append("")
         eu = largest_stable(records, case, "euler")
         if eu is not None and eu["steps"]:
             lines += [f"Forward Euler per-step cost ({case}, {eu['setting']}): "
@@ -739,14 +847,15 @@ def _jsonable(obj):
 
 
 def write_work_precision(records, out: Path, command: str, quick: bool,
-                         facts: dict[str, Any] | None = None) -> list[Path]:
+                         facts: dict[str, Any] | None = None,
+                         costs: dict[str, dict[str, float]] | None = None) -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     facts = machine_facts() if facts is None else facts
     paths = [out / "work_precision.json", out / "work_precision.png", out / "work_precision.md"]
     paths[0].write_text(json.dumps(_jsonable(records), indent=1) + "\n")
     plot_work_precision(records, paths[1])
-    paths[2].write_text(markdown_report(records, facts, command, quick))
+    paths[2].write_text(markdown_report(records, facts, command, quick, costs))
     return paths
 
 
@@ -850,7 +959,9 @@ def main(args: argparse.Namespace) -> int:
           f"({'quick' if args.quick else 'full'}); machine: {facts['cpu']}, load "
           f"{facts['load_average']}", flush=True)
     records = run_work_precision(plan, log=_flush_print)
-    paths = write_work_precision(records, out, command, args.quick, facts)
+    print("per-call costs of the step components (compiled loops)", flush=True)
+    costs = {c.name: component_costs(c.scene) for c in plan.cases}
+    paths = write_work_precision(records, out, command, args.quick, facts, costs)
     for case in plan.cases:
         sp = speedups(records, case.name)
         if "best" in sp:
@@ -874,5 +985,5 @@ __all__ = [
     "BenchCase", "Setting", "References", "Plan", "TimedRun", "default_plan", "sweep_for",
     "run_work_precision", "write_work_precision", "speedups", "scaling_study", "plot_scaling",
     "repeat_rhs", "repeat_mobility_product", "repeat_native_step", "seconds_per_call",
-    "timed_run", "omega_error", "machine_facts",
+    "timed_run", "omega_error", "machine_facts", "component_costs", "time_split",
 ]

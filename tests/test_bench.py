@@ -163,3 +163,12 @@ def test_unknown_method_is_a_one_line_error(capsys):
     assert cli_main(["bench", "work-precision", "--methods", "nope", "--out", "unused"]) == 2
     err = capsys.readouterr().err
     assert "integrator must be one of" in err and err.count("\n") == 1
+
+
+def test_time_split_adds_up_to_the_wall_time():
+    record = {"wall_seconds": 1.0, "stats": {"jacobian_evals": 100, "lu_decompositions": 50,
+                                             "rhs_evals": 1000}}
+    costs = {"rhs": 1e-4, "jacobian": 2e-3, "lu_factor": 4e-3, "lu_solve": 1e-5}
+    t = bench.time_split(record, costs)
+    assert (t["jacobian"], t["lu"], t["rhs"]) == pytest.approx((0.2, 0.2, 0.1))
+    assert t["jacobian"] + t["lu"] + t["rhs"] + t["rest"] == pytest.approx(1.0)
