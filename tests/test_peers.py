@@ -94,9 +94,13 @@ def test_samples_on_the_sampling_grid_and_end_state(scene):
 
 
 def test_pair_near_simultaneous_switches_agree_between_peers():
-    """d = 0.41, dphi = 0.49: the two filaments switch within ~3e-3 of each other."""
+    """d = 0.41, dphi = 0.49: the two filaments switch within ~3e-3 of each other.
+
+    With sample_dt = 0.05 the segment between two such switches holds no sample (solve_ivp
+    then returns lists, a case that once crashed the runner).
+    """
     pair = pair_scene(0.41, 0.49, 1.0)
-    bdf = integrate(pair, "scipy-bdf", 2.2, rtol=1e-9)
+    bdf = integrate(pair, "scipy-bdf", 2.2, rtol=1e-9, sample_dt=0.05)
     lsoda = integrate(pair, "scipy-lsoda", 2.2, rtol=1e-9)
     assert bdf.event_t.size == lsoda.event_t.size == 4
     np.testing.assert_array_equal(bdf.event_filament, lsoda.event_filament)

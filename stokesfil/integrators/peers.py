@@ -18,7 +18,11 @@ Corner cases (../shared/ANCHORS.md, Part B section 1.6):
 * scipy's ``OdeSolution`` fails on duplicate step times when a terminal root equals the
   bracket start (scipy#17066). It is never built here: samples come from ``t_eval`` (the
   per-step dense output) and steps are counted by a thin subclass of the scipy solver.
-* A segment that makes no progress (event at its start) is an error, not a silent loop.
+* An event reported at the very start of a segment is harmless (the reporting filament is
+  flipped, so every event makes progress); a chain of more than 2F of them is an
+  IntegrationError, not a silent loop.
+* A segment between two switches closer than sample_dt holds no sample; solve_ivp then
+  returns lists for ``t`` and ``y``, which are normalised before use.
 
 Work counts (``RunResult.stats``): ``steps`` are accepted steps (scipy: successful
 ``OdeSolver.step`` calls; CVODE: ``CV_ONE_STEP`` returns), ``rhs_evals`` = nfev,
