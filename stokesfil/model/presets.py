@@ -14,11 +14,11 @@ N = 20, K = 5000, ros2):
   stability limit is dt = 1.54e-5.
 * Over eps/a in {0.5, 1, 1.5, 2} and base height in {0, ds/2}, no reading matches the Sp
   range better than the literal one, and none changes the ratio Sp(3)/Sp(0.5) = 3.12-3.17
-  (paper 2.69). The base height moves Sp by under 1%.
+  (paper 2.69). Moving the base node to z = ds/2 moves Sp by under 2%.
 * eps/a = 1.5 is the smallest tested ratio at which the paper's dt = 2e-5 is stable
-  (spectral limit 3.25e-5; whole runs T = 20 at M_b = 1 and T = 3 at M_b = 3 complete,
-  with omega within 4e-5 and 2e-4 of ros2's); it gives Sp = 1.41 -> 4.41 (radians), a max
-  deviation of 12%.
+  (spectral limit 3.25e-5; whole forward-Euler runs, T = 20 at M_b = 1 and T = 3 at
+  M_b = 3, complete with omega within 4e-5 and 2e-4 of ros2's); it gives Sp = 1.41 -> 4.41
+  (radians), a max deviation of 12%.
 
 So ``guo2018-euler-stable`` is the reading under which the paper's stated integrator works,
 not a better fit of the paper's Sp range; use it to reproduce the paper's numerical method,

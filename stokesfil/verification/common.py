@@ -101,11 +101,6 @@ def shape_distance(nodes_a: np.ndarray, nodes_b: np.ndarray) -> float:
     return float(np.max(np.hypot(*(a - b).T)))
 
 
-def finite_positive(values: Sequence[float]) -> bool:
-    arr = np.asarray(values, dtype=float)
-    return bool(arr.size and np.all(np.isfinite(arr)) and np.all(arr > 0))
-
-
 def loglog_with_slopes(ax, x, y, label: str, slopes: Sequence[int] = (), marker: str = "o",
                        **style) -> None:
     """Plot y(x) on log-log axes, with dashed reference lines of the given slopes through

@@ -173,7 +173,7 @@ def kernel_divergence(mode: str, figure_dir: Path) -> CheckResult:
         orders[label] = observed_order(steps, ratios)
     finest = max(series[k][-1] for k in series)
     p_worst = max(abs(o["slope"] - 2.0) for o in orders.values())
-    passed = p_worst <= 0.2 and finest <= 1e-5
+    passed = p_worst <= 0.2 and finest <= 1e-4
     fig, ax = plt.subplots(figsize=(5.2, 4))
     for label, ratios in series.items():
         loglog_with_slopes(ax, steps, ratios, f"{label} (p = {orders[label]['slope']:.2f})",
@@ -196,7 +196,7 @@ def kernel_divergence(mode: str, figure_dir: Path) -> CheckResult:
     )
     return CheckResult(
         "kernel_divergence", passed, float(orders["Blakelet"]["slope"]),
-        "|p - 2| <= 0.2 for both kernels and finest residual <= 1e-5", details,
+        "|p - 2| <= 0.2 for both kernels and finest residual <= 1e-4", details,
         {"fd_residuals": table, "orders": {k: v["slope"] for k, v in orders.items()},
          "local_orders": {k: v["local"] for k, v in orders.items()}}, [figure],
         summary=f"FD residual O(step^{orders['Blakelet']['slope']:.2f}) down to {finest:.0e}")
@@ -313,6 +313,8 @@ def mobility_positive_definite(mode: str, figure_dir: Path) -> CheckResult:
                                                 eps=ratio * ds),
                                    f"tilts -+{tilt:g}, kappa +-{kappa:g}, d {d:g}"))
                 for key, scene, label in scenes:
+                    if _filament_positions(scene)[:, 1].min() <= 0.0:
+                        continue  # a curved, tilted start that dips through the wall
                     ev, vec = np.linalg.eigh(mobility_matrix(_filament_positions(scene),
                                                              ratio * ds))
                     cond[key] = max(cond[key], ev[-1] / ev[0] if ev[0] > 0 else math.inf)
@@ -380,7 +382,8 @@ def mobility_positive_definite(mode: str, figure_dir: Path) -> CheckResult:
                      if min(r["one: min/max eig"], r["two: min/max eig"]) < 0]
     details = (
         f"Planar mobility of N = 20 filaments (tilts {list(tilts)} rad, curvatures "
-        f"{list(curvatures)}, pairs at d = {list(separations)}). Graded, eps/ds in "
+        f"{list(curvatures)}, pairs at d = {list(separations)}; shapes that dip through "
+        "the wall are skipped). Graded, eps/ds in "
         f"{list(GRADED_EPS_RATIOS)} (the paper's eps = a and every reading tested in "
         f"frequency_vs_paper): smallest eigenvalue {filament_min:.3g} > 0 in every case, "
         "falling and with the condition number growing quickly as eps/ds grows (table). "

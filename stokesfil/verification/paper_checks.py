@@ -97,6 +97,26 @@ def _euler_stable(scene: Scene, dt: float) -> dict[str, Any]:
     return {"spectral dt limit": limit, "short run at dt stable": ran}
 
 
+def _euler_whole_runs(variant: dict[str, Any]) -> list[dict[str, Any]]:
+    """The paper's integrator (forward Euler, dt = 2e-5, step-end switching) over whole runs
+    for a reading, against ros2 on the same scene."""
+    opts = {"eps": variant["eps/a"] * 0.05,
+            "base_height": 0.0 if variant["base height"] == "0" else 0.025}
+    out = []
+    for mb, t_end in ((1.0, 20.0), (3.0, 3.0)):
+        scene = single_scene(mb, **opts)
+        reference = obs.frequency(run(scene, "ros2", t_end, rtol=1e-6), 0, 0.75 * t_end)
+        try:
+            result = integrate(scene, "euler", t_end, dt=PAPER_EULER_DT, events="step-end",
+                               sample_dt=0.01)
+            omega, completed = obs.frequency(result, 0, 0.75 * t_end), True
+        except IntegrationError:
+            omega, completed = math.nan, False
+        out.append({"M_b": mb, "T": t_end, "completed": completed, "omega euler": omega,
+                    "omega ros2": reference})
+    return out
+
+
 def _sp_deviation(sp_low: float, sp_high: float) -> float:
     """max relative deviation of (Sp(0.5), Sp(3)) from the paper's (1.6, 4.3)."""
     return max(abs(sp_low / PAPER_SP[0.5] - 1), abs(sp_high / PAPER_SP[3.0] - 1))
@@ -166,6 +186,11 @@ def frequency_vs_paper(mode: str, figure_dir: Path) -> CheckResult:
         if v["base height"] != "0" and twin is not None:
             for key in ("Sp(0.5) radians", "Sp(3) radians"):
                 base_effect = max(base_effect, abs(v[key] / twin[key] - 1))
+    # the reading of the preset guo2018-euler-stable: the smallest stable eps/a, base on the wall
+    stable_on_wall = [v for v in stable_variants if v["base height"] == "0"]
+    preset_variant = min(stable_on_wall, key=lambda v: v["eps/a"]) if stable_on_wall else None
+    euler_runs = (_euler_whole_runs(preset_variant)
+                  if (mode == "full" and preset_variant) else [])
     passed = monotone_omega and monotone_wavy and sp_ok and wavy_ok
     figures = [_frequency_figure(rows, variants, figure_dir, onset_half)]
     for mb, name in ((1.0, "beat_Mb1.png"), (3.0, "beat_Mb3.png")):
@@ -210,7 +235,12 @@ def frequency_vs_paper(mode: str, figure_dir: Path) -> CheckResult:
         + (f", and the best of those (eps/a = {best_stable['eps/a']:g}, base "
            f"{best_stable['base height']}) deviates by {best_stable['max dev. (radians)']:.1%}"
            if best_stable else "") + f". Moving the base node to z = ds/2 changes the Sp "
-        f"endpoints by at most {base_effect:.1%}."
+        f"endpoints by at most {base_effect:.1%}." + "".join(
+            f" Whole forward-Euler run at dt = 2e-5 (step-end switching) for eps/a = "
+            f"{preset_variant['eps/a']:g}, base on the wall, "
+            f"M_b = {e['M_b']:g}, T = {e['T']:g}: {'completed' if e['completed'] else 'DIVERGED'}"
+            + (f", omega {e['omega euler']:.6f} vs ros2 {e['omega ros2']:.6f}"
+               if e["completed"] else "") + "." for e in euler_runs)
     )
     return CheckResult(
         "frequency_vs_paper", passed, float(readings[best_reading]["max rel. deviation"]),
@@ -220,7 +250,7 @@ def frequency_vs_paper(mode: str, figure_dir: Path) -> CheckResult:
                   "wavy_onset": {"ever": onset_ever, "half of beat": onset_half,
                                  "whole beat": onset_always},
                   "variants": variants, "best_variant": best_variant,
-                  "best_stable_variant": best_stable}, figures,
+                  "best_stable_variant": best_stable, "euler_whole_runs": euler_runs}, figures,
         summary=f"Sp {lit['radians']['Sp(0.5)']:.2f}->{lit['radians']['Sp(3)']:.2f} (rad), "
                 f"{lit['cycles']['Sp(0.5)']:.2f}->{lit['cycles']['Sp(3)']:.2f} (cyc) vs 1.6->4.3;"
                 f" ratio {lit['radians']['ratio Sp(3)/Sp(0.5)']:.2f} vs {paper_ratio:.2f}")

@@ -189,7 +189,7 @@ def _k_sentence(v: dict[str, Any], k_max: float) -> str:
     return (
         f"M_b = {v['M_b']:g}: the typical strain (median over time of the per-sample max) "
         f"falls with local orders {med} in 1/K, i.e. ~1/K as the penalty predicts; the peak "
-        f"strain, reached within {v['largest peak delay after a switch']:.3f} T after a "
+        f"strain, reached within {v['largest peak delay after a switch']:.1e} T after a "
         f"switch, falls more slowly at small K (orders {peak}); omega at the paper's "
         f"K = 5000 is {v['omega(K=5000)/omega(K_max) - 1']:+.1e} relative to K = {k_max:g}.")
 

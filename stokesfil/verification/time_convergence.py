@@ -68,7 +68,10 @@ FIXED_DTS = {
 #: inside the step and is irregular from one dt to the next; the order is the LSQ slope
 STEP_END_POINTS = {"quick": 5, "full": 7}
 ADAPTIVE_FIXED_STEPS = {"quick": [100, 200, 400, 800], "full": [100, 200, 400, 800, 1600, 3200]}
-ADAPTIVE_RTOLS = {"quick": [1e-4, 1e-5, 1e-6, 1e-7], "full": [1e-4, 1e-5, 1e-6, 1e-7, 1e-8]}
+#: half-decade spacing: with step-end switching the error depends on where the crossing
+#: falls inside the step, so more points are needed for a stable slope
+ADAPTIVE_RTOLS = {"quick": list(10.0 ** -np.arange(4.0, 7.01, 0.5)),
+                  "full": list(10.0 ** -np.arange(4.0, 8.01, 0.5))}
 
 
 def order_tolerance(order: float) -> float:
