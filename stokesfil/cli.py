@@ -19,6 +19,8 @@ import numpy as np
 from .errors import ParameterError, StokesfilError, check_range
 
 PAPER_THETA = 0.15 * math.pi
+#: strain above which ``run`` warns (stable runs at the paper's parameters stay below 1 %)
+STRAIN_WARNING = 0.02
 
 
 def _add_run_parser(sub) -> None:
@@ -50,6 +52,8 @@ def _add_run_parser(sub) -> None:
     p.add_argument("--events", choices=("located", "step-end"),
                    help="switch policy: located inside the step (default) or at the step end "
                    "(the paper's)")
+    p.add_argument("--max-strain", type=float, help="segment strain at which a run counts as "
+                   "unstable and stops (default 0.05)")
     p.add_argument("--sample-dt", type=float, help="sampling interval of the trajectory "
                    "(default 2e-3)")
     p.add_argument("--out", default="stokesfil-run", help="output directory "
@@ -65,7 +69,8 @@ def _merged_run_options(args: argparse.Namespace) -> dict[str, Any]:
 
         _, run = load_scene_file(args.scene)
         opts.update(run)
-    for key in ("T", "Tstar", "integrator", "dt", "rtol", "atol", "events", "sample_dt"):
+    for key in ("T", "Tstar", "integrator", "dt", "rtol", "atol", "events", "sample_dt",
+                "max_strain"):
         val = getattr(args, key.replace("-", "_"), None)
         if val is not None:
             opts[key] = val
@@ -141,7 +146,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     wall0 = time.perf_counter()
     result = integrate(scene, method, t_end, dt=opts.get("dt"), rtol=opts.get("rtol"),
                        atol=opts.get("atol"), events=opts.get("events", "located"),
-                       sample_dt=opts.get("sample_dt", 2e-3), progress=not args.quiet)
+                       sample_dt=opts.get("sample_dt", 2e-3), progress=not args.quiet,
+                       **({"max_strain": opts["max_strain"]} if "max_strain" in opts else {}))
     total = time.perf_counter() - wall0
     summary = obs.summarize(result, t_star)
     summary.update(
@@ -168,6 +174,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         line += f", Q = {summary['Q']:.3f}"
     print(line)
     print(f"wrote {out / 'summary.json'}, {out / 'trajectory.npz'}, {out / 'beat.png'}")
+    if summary["length_error_max"] > STRAIN_WARNING:
+        print(f"warning: max segment strain {summary['length_error_max']:.3g} is far above the "
+              f"~1/K of a resolved beat; the run may be unstable or under-resolved: reduce "
+              f"--dt or --rtol", file=sys.stderr)
     return 0
 
 

@@ -105,8 +105,10 @@ def run_trial(scene: Scene, method: str, dt: float, horizon: float,
     """Run ``method`` at constant dt to ``horizon`` and classify it (module docstring)."""
     wall0 = time.perf_counter()
     try:
+        # the study classifies strain itself (bound below), so the driver's own strain stop
+        # is lifted: a saturated unstable mode is measured, not cut off at max_strain
         result = integrate(scene, method, horizon, dt=dt,
-                           sample_dt=horizon / SAMPLES_PER_TRIAL)
+                           sample_dt=horizon / SAMPLES_PER_TRIAL, max_strain=1e9)
     except IntegrationError as exc:
         return Trial(dt, False, "diverged", None, None, time.perf_counter() - wall0, str(exc))
     strain = obs.length_error_max(result)

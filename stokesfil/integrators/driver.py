@@ -35,7 +35,7 @@ from numba import njit
 
 from ..errors import IntegrationError, ParameterError, check_range
 from ..model.scene import Scene
-from ..model.system import PlanarSystem, make_system_work, switch_functions
+from ..model.system import PlanarSystem, make_system_work, max_strain, switch_functions
 from .base import EVENT_STEPS, N_STATS, REJECTED, STAT_NAMES, STEPS
 from .native import NATIVE_IDS, native_step
 
@@ -44,6 +44,10 @@ DONE, EVENT, CHUNK, DIVERGED, STEP_UNDERFLOW, BUFFER_FULL = range(6)
 EVENT_POLICIES = ("located", "step-end")
 #: positions beyond this many filament lengths from the origin mean the run blew up
 POSITION_BOUND = 50.0
+#: default bound on segment strain: an explicit method just past its stability limit does
+#: not blow up, its unstable mode saturates with 3-35 % strain (reports/stability.md), while
+#: stable runs at the paper's parameters stay below 1 %
+MAX_STRAIN = 0.05
 
 
 @njit(cache=True)
@@ -58,7 +62,7 @@ def _state_ok(y, bound):
 @njit(cache=True)
 def run_segment(method_id, system, work, mwork, alpha, t, y, t_stop, h, adaptive, tols,
                 error_order, chunk_steps, stats, y_prev, y_new, g_new, sample_dt, samples_t,
-                samples_y, samples_alpha, n_samples, h_min):
+                samples_y, samples_alpha, n_samples, h_min, strain_bound):
     """Advance y (in place) from t towards t_stop.
 
     Returns (status, t, h, t_prev, h_taken). On EVENT, y holds the state after the crossing
@@ -83,7 +87,7 @@ def run_segment(method_id, system, work, mwork, alpha, t, y, t_stop, h, adaptive
             last = True
         err = native_step(method_id, system, work, mwork, alpha, t, y, h_try, tols, y_new,
                           stats)
-        ok = _state_ok(y_new, POSITION_BOUND)
+        ok = _state_ok(y_new, POSITION_BOUND) and max_strain(system, y_new) <= strain_bound
         if adaptive:
             if not ok or not (err <= 1.0):
                 stats[REJECTED] += 1
@@ -244,6 +248,7 @@ def integrate(
     progress: bool = False,
     stop_after_events: int | None = None,
     adaptive: bool | None = None,
+    max_strain: float = MAX_STRAIN,
 ) -> RunResult:
     """Integrate a scene from t = 0 to t_end with a registered method.
 
@@ -254,6 +259,8 @@ def integrate(
     stop_after_events : stop right after this many switch events (used by studies)
     adaptive : False runs an adaptive method at the constant step dt (the step-size
         controller is separate from the method, as in diffrax); None uses the method's own
+    max_strain : a step whose segment strain exceeds this is unstable (rejected by adaptive
+        methods, an IntegrationError for fixed-step ones)
     """
     info = get_method(method).info
     if info.kind != "native":
@@ -267,6 +274,7 @@ def integrate(
         if adaptive and not info.adaptive:
             raise ParameterError(f"{info.name} has no error estimate: it cannot adapt its step")
         settings["adaptive"] = bool(adaptive)
+    settings["max_strain"] = check_range("max_strain", max_strain, 0.0)
     system = scene.system()
     y_start, a_start = scene.initial_state()
     y = np.array(y_start if y0 is None else y0, dtype=float)
@@ -330,6 +338,7 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
             method_id, system, work, mwork, alpha, t, y, stop, h, adaptive, tols,
             float(info.error_order or info.order), chunk, stats, y_prev, y_new, g_new,
             settings["sample_dt"], rec.t, rec.y, rec.alpha, rec.count, h_min,
+            settings.get("max_strain", MAX_STRAIN),
         )
         if adaptive:
             h = h_next
@@ -351,7 +360,8 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
             rec.grow()
             continue
         if status in (DIVERGED, STEP_UNDERFLOW):
-            raise divergence_error(info, system, alpha, y, t, stats[STEPS], h_taken, status)
+            raise divergence_error(info, system, alpha, y_new, t, stats[STEPS], h_taken, status,
+                                   settings.get("max_strain", MAX_STRAIN))
         # a switch event
         triggered = np.flatnonzero(g_new >= 0.0)
         if policy == "step-end":
@@ -400,8 +410,12 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
     )
 
 
-def divergence_error(info, system, alpha, y, t, steps, h, status) -> IntegrationError:
-    """The error a failed run raises: method, dt, time, step and the stability estimate."""
+def divergence_error(info, system, alpha, y_bad, t, steps, h, status,
+                     strain_bound: float = MAX_STRAIN) -> IntegrationError:
+    """The error a failed run raises: method, dt, time, step, why, and the stability estimate.
+
+    y_bad is the state the failed step produced.
+    """
     from ..stability_estimate import spectral_dt_limit
 
     try:
@@ -415,9 +429,13 @@ def divergence_error(info, system, alpha, y, t, steps, h, status) -> Integration
             f"{info.name} failed at t={t:.6g} (step {steps}): step size fell below {h:.3g} "
             f"without meeting the tolerance"
         )
+    strain = max_strain(system, y_bad)
+    if _state_ok(y_bad, POSITION_BOUND) and np.isfinite(strain):
+        why = f"segment strain reached {strain:.3g} (> max_strain={strain_bound:g})"
+    else:
+        why = f"the state left |r| < {POSITION_BOUND:g} or stopped being finite"
     return IntegrationError(
-        f"{info.name} diverged at t={t:.6g} (step {steps}) with dt={h:.3g}: the state left "
-        f"|r| < {POSITION_BOUND:g} or stopped being finite{hint}"
+        f"{info.name} diverged at t={t:.6g} (step {steps}) with dt={h:.3g}: {why}{hint}"
     )
 
 

@@ -142,6 +142,25 @@ def base_angles(system, y, out):
 
 
 @njit(cache=True)
+def max_strain(system, y):
+    """max over filaments and segments of | |dr_n| - ds | / ds (inf if y is not finite)."""
+    n = system.n_nodes
+    worst = 0.0
+    for k in range(system.n_filaments):
+        px = system.base[k, 0]
+        pz = system.base[k, 1]
+        for j in range(n):
+            qx = y[2 * (k * n + j)]
+            qz = y[2 * (k * n + j) + 1]
+            e = abs(np.sqrt((qx - px) ** 2 + (qz - pz) ** 2) - system.ds) / system.ds
+            if not (e <= worst):  # also catches NaN
+                worst = e if e == e else np.inf
+            px = qx
+            pz = qz
+    return worst
+
+
+@njit(cache=True)
 def switch_functions(system, alpha, y, out):
     """g_k(y, alpha) (module docstring); filament k must flip when out[k] >= 0."""
     base_angles(system, y, out)
