@@ -93,13 +93,16 @@ def _data_sections(data: dict[str, Any], level: int = 4) -> list[str]:
 
 def write_markdown(path: Path, checks: list[CheckResult], meta: dict[str, Any]) -> Path:
     passed = sum(c.passed for c in checks)
+    source = meta.get("source") or {}
     lines = [
         "# stokesfil verification report",
         "",
         f"Mode `{meta['mode']}`, {len(checks)} checks, {passed} passed, "
         f"{len(checks) - passed} failed; {meta['wall_seconds']:.0f} s wall time. Generated "
-        f"by `{meta['command']}`. The model is stated in `../shared/MODEL.md`; kernel "
-        "oracles and verification practice in `../shared/ANCHORS.md`. The full numbers "
+        f"by `{meta['command']}` at commit `{source.get('commit')}`"
+        + (" (with modified tracked files)" if source.get("modified_tracked_files") else "")
+        + ". The model is stated in `../shared/MODEL.md`; kernel oracles and verification "
+        "practice in `../shared/ANCHORS.md`. The full numbers "
         "are in `verification.json` next to this file.",
         "",
         "| check | result | measured | criterion | summary | time (s) |",

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import math
 import platform
+import subprocess
 import sys
 import time
 import traceback
@@ -48,6 +49,20 @@ def run_checks(names: list[str], mode: str, out: Path, stream=None) -> list[Chec
     return results
 
 
+def source_revision() -> dict[str, object]:
+    """The git commit of the package source and whether tracked files differ from it."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip()
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                                cwd=root, capture_output=True, text=True, timeout=10,
+                                check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "modified_tracked_files": None}
+    return {"commit": commit, "modified_tracked_files": bool(status)}
+
+
 def main(args: argparse.Namespace) -> int:
     """Entry point of ``stokesfil verify`` (arguments parsed in :mod:`stokesfil.cli`)."""
     mode = "full" if getattr(args, "full", False) else "quick"
@@ -62,7 +77,7 @@ def main(args: argparse.Namespace) -> int:
     command = "stokesfil verify --" + mode + (
         " --only " + " ".join(names) if getattr(args, "only", None) else "")
     meta = {"mode": mode, "wall_seconds": wall, "command": command,
-            "selected": names, "environment": {
+            "selected": names, "source": source_revision(), "environment": {
                 "python": platform.python_version(), "platform": platform.platform(),
                 "blas_threads_limited": blas}}
     json_path = write_json(out / "verification.json", results, meta)

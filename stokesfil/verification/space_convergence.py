@@ -77,7 +77,8 @@ def convergence_N(mode: str, figure_dir: Path) -> CheckResult:
         shapes[label] = []
         for n in n_values:
             scene = single_scene(1.0, n_segments=n, eps=fixed_eps)
-            result = run(scene, "ros2", t_end, rtol=SWEEP_RTOL)
+            # the strain stop is lifted: the growth of the strain with N is what is measured
+            result = run(scene, "ros2", t_end, rtol=SWEEP_RTOL, max_strain=1.0)
             nodes = shape_at_left_switch(result)
             shapes[label].append(nodes)
             y0, _ = scene.initial_state()
@@ -111,7 +112,8 @@ def convergence_N(mode: str, figure_dir: Path) -> CheckResult:
         analysis[label] = {"omega": omega_series, "shape": shape_series}
     # time-integration control at N = 20, eps = ds (the paper's point)
     paper = single_scene(1.0)
-    omega_sweep = obs.frequency(run(paper, "ros2", t_end, rtol=SWEEP_RTOL), 0, t_from)
+    omega_sweep = obs.frequency(run(paper, "ros2", t_end, rtol=SWEEP_RTOL, max_strain=1.0), 0,
+                                t_from)
     omega_tight = obs.frequency(run(paper, "ros2", t_end, rtol=CONTROL_RTOL), 0, t_from)
     time_error = abs(omega_sweep - omega_tight)
     passed = bool(time_error < 0.1 * smallest_difference)

@@ -16,10 +16,11 @@ installed). The reference floor is ~1.5e-12 (RK4 against Radau); errors below 5e
 dropped before the fit.
 
 Fixed-step methods are swept over dt. Adaptive methods (ros2, ros34pw2) are measured two
-ways: (a) with FIXED steps h = T/n, calling the method's step through the step contract
-(:mod:`stokesfil.integrators.base`) in a Python loop, on the switch-free window (a true
-order in h); (b) adaptively through the driver, regressing the error on the mean accepted
-step T/steps, on the across-switch window (located and step-end).
+ways: (a) with FIXED steps h = T/n (the driver's ``adaptive=False`` mode) on the switch-free
+window, a true order in h; (b) adaptively, regressing the error on the mean accepted step
+T/steps, on the across-switch window (located and step-end). Fixed steps across switches
+were tried and rejected as a measure: where the crossing falls inside the step changes
+irregularly with h, and local orders scatter (e.g. 2.4-3.4 for ros2).
 
 Explicit methods are stability-bound (forward Euler dt < 1.54e-5, RK4 dt < 2.14e-5 at these
 parameters), so their sweeps start just below the limit. For RK4 that leaves only about one
@@ -39,9 +40,7 @@ import numpy as np
 
 from ..convergence import observed_order, state_difference
 from ..integrators import get, integrate, names
-from ..integrators.base import N_STATS
 from ..model.scene import single_scene
-from ..model.system import make_system_work
 from . import CheckResult, register
 from .common import loglog_with_slopes, save_figure
 
@@ -50,6 +49,9 @@ ACROSS = {"Mb": 2.0, "t_end": 0.16}
 REFERENCE_DT = 2.5e-6
 RADAU_TOL = 1e-12
 ERROR_FLOOR = 5e-12
+#: the driver stops runs whose strain exceeds 5% (a stability guard); the coarse fixed steps
+#: of an order sweep may pass it without being unstable, so the sweeps lift it
+LIFTED_STRAIN_STOP = 1.0
 #: dt sweeps of the fixed-step methods, by mode and window
 FIXED_DTS = {
     "quick": {
@@ -77,30 +79,6 @@ ADAPTIVE_RTOLS = {"quick": list(10.0 ** -np.arange(4.0, 7.01, 0.5)),
 def order_tolerance(order: float) -> float:
     """Allowed |p_observed - p_nominal|: 15% of the nominal order (0.15 for order 1)."""
     return 0.15 * order
-
-
-def fixed_step_endpoint(scene, method_name: str, t_end: float, n_steps: int) -> np.ndarray:
-    """End state after n_steps equal steps of a native method's step (no switch handling:
-    only for switch-free windows; raises if a filament reaches its target)."""
-    from ..model.system import switch_functions
-
-    method = get(method_name)
-    system = scene.system()
-    work = make_system_work(system)
-    mwork = method.make_workspace(system)
-    y, alpha = scene.initial_state()
-    y_new = np.empty_like(y)
-    stats = np.zeros(N_STATS, dtype=np.int64)
-    tols = np.array([1e-6, 1e-6])  # unused by the step's update; only its error estimate
-    g = np.empty(system.n_filaments)
-    h = t_end / n_steps
-    for i in range(n_steps):
-        method.step(system, work, mwork, alpha, i * h, y, h, tols, y_new, stats)
-        y, y_new = y_new, y
-    switch_functions(system, alpha, y, g)
-    if np.any(g >= 0) or not np.all(np.isfinite(y)):
-        raise RuntimeError(f"{method_name} fixed-step run left the switch-free window")
-    return y
 
 
 def _fit(steps, errors) -> dict[str, Any]:
@@ -177,15 +155,17 @@ def convergence_dt(mode: str, figure_dir: Path) -> CheckResult:
         if info.adaptive:
             n_list = ADAPTIVE_FIXED_STEPS[mode]
             steps = [t_free / n for n in n_list]
-            errs = [state_difference(fixed_step_endpoint(free_scene, name, t_free, n),
-                                     ref_free.y_end) for n in n_list]
-            how = "fixed steps through the step contract"
+            errs = [state_difference(integrate(free_scene, name, t_free, dt=h, adaptive=False,
+                                               max_strain=LIFTED_STRAIN_STOP).y_end,
+                                     ref_free.y_end) for h in steps]
+            how = "driver, fixed steps (adaptive=False)"
         else:
             steps = plan.get("free", _fallback_dts(info, "free"))
             errs = []
             for dt in steps:
-                r = integrate(free_scene, name, t_free, dt=dt)
-                half = integrate(free_scene, name, t_free, dt=dt / 2) if richardson else None
+                r = integrate(free_scene, name, t_free, dt=dt, max_strain=LIFTED_STRAIN_STOP)
+                half = (integrate(free_scene, name, t_free, dt=dt / 2,
+                                  max_strain=LIFTED_STRAIN_STOP) if richardson else None)
                 errs.append(error_to_reference(r, "free", half))
             how = "driver, fixed dt"
         fit = _fit(steps, errs)
@@ -208,7 +188,8 @@ def convergence_dt(mode: str, figure_dir: Path) -> CheckResult:
                     base = list(base[0] * 2.0 ** (-0.5 * np.arange(points)))
                 steps, errs = list(base), []
                 for dt in steps:
-                    r = integrate(across_scene, name, t_across, dt=dt, events=policy)
+                    r = integrate(across_scene, name, t_across, dt=dt, events=policy,
+                                  max_strain=LIFTED_STRAIN_STOP)
                     half = (integrate(across_scene, name, t_across, dt=dt / 2, events=policy)
                             if richardson else None)
                     errs.append(error_to_reference(r, "across", half))
@@ -234,8 +215,8 @@ def convergence_dt(mode: str, figure_dir: Path) -> CheckResult:
         f"M_b={ACROSS['Mb']:g} on [0, {t_across}] ({ref_across.event_t.size} switches at "
         f"t = {', '.join(f'{t:.4f}' for t in ref_across.event_t)}). Reference floor "
         f"(RK4 dt={REFERENCE_DT:g} vs Radau 1e-12, switch-free): {floor:.1e}. "
-        "Adaptive methods: switch-free order with fixed steps h = T/n through the step "
-        "contract; across switches error against the mean accepted step. Results: "
+        "Adaptive methods: switch-free order with fixed steps h = T/n (driver, "
+        "adaptive=False); across switches error against the mean accepted step. Results: "
         f"{summary}. " + (f"FAILING: {', '.join(failing)}." if failing else
                           "Every method shows its nominal order with located switching and "
                           "first order with step-end switching.")
