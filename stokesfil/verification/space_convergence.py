@@ -242,17 +242,20 @@ def length_vs_K(mode: str, figure_dir: Path) -> CheckResult:
                            f"M_b={base_moment:g}: median over time", slopes=(-1,))
         loglog_with_slopes(ax1, k_values, [r["max strain"] for r in rows],
                            f"M_b={base_moment:g}: max over run", marker="s", ls=":")
-        ax2.semilogx(k_values, [abs(r["omega / omega(K_max) - 1"]) + 1e-12 for r in rows], "o-",
-                     label=f"M_b={base_moment:g}")
+        ax2.loglog(k_values[:-1], [abs(r["omega / omega(K_max) - 1"]) for r in rows[:-1]],
+                   "o-", label=f"M_b={base_moment:g}")
     ax1.set_xlabel("K")
     ax1.set_ylabel("strain |(|dr| - ds)/ds|")
     ax1.set_title("length error vs K; dashed 1/K")
     ax1.legend(fontsize=7)
-    ax2.set_yscale("log")
+    for ax in (ax1, ax2):
+        ax.set_xticks(k_values, [f"{k:g}" for k in k_values], rotation=45, fontsize=7)
+        ax.minorticks_off()
     ax2.axvline(PAPER_K, color="0.6", ls=":")
     ax2.set_xlabel("K")
     ax2.set_ylabel("|omega(K) / omega(K_max) - 1|")
-    ax2.set_title("frequency sensitivity to K (paper K = 5000 dotted)")
+    ax2.set_title("frequency sensitivity to K (paper K = 5000 dotted); below ~3e-6 "
+                  "the time error of rtol 1e-7 dominates", fontsize=8)
     ax2.legend(fontsize=7)
     fig.tight_layout()
     figure = save_figure(fig, figure_dir, "length_vs_K.png")
