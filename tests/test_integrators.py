@@ -137,16 +137,21 @@ def test_work_counts_fixed_step():
 
 
 def test_work_counts_adaptive_paper_parameters():
-    """Guards against a broken step-size controller (counts, not timings): ros2 at the
-    paper's parameters, M_b = 1, T = 2, rtol = 1e-5 took 769 steps when this was written."""
+    """Guards against a broken step-size controller or Jacobian reuse (counts, not timings):
+    ros2 at the paper's parameters, M_b = 1, T = 2, rtol = 1e-5 took 844 steps (121 rejected)
+    when this was written, forming A = M J_f about once per four steps."""
     r = integrate(single_scene(1.0), "ros2", 2.0, rtol=1e-5)
+    s = r.stats
     assert r.event_t.size == 3
-    assert 500 < r.stats["steps"] < 1100
-    assert r.stats["rejected_steps"] < 0.1 * r.stats["steps"]
-    assert r.stats["lu_decompositions"] == r.stats["jacobian_evals"]
-    # two RHS per attempted step (one comes with the Jacobian), plus event-location steps
-    attempts = r.stats["steps"] + r.stats["rejected_steps"]
-    assert r.stats["rhs_evals"] >= 2 * attempts
+    assert 600 < s["steps"] < 1200
+    assert s["rejected_steps"] < 0.2 * s["steps"]
+    # the step landing on an event is counted in steps and in event_location_steps
+    attempts = s["steps"] + s["rejected_steps"] + s["event_location_steps"] - r.event_t.size
+    # A is reused for up to 4 further steps, so it is formed for at least 1/5 of the attempts
+    assert attempts / 5 <= s["jacobian_evals"] < 0.6 * attempts
+    assert s["jacobian_evals"] <= s["lu_decompositions"] <= attempts
+    # two RHS per attempted step (the first comes with a fresh A)
+    assert s["rhs_evals"] == 2 * attempts
 
 
 def test_fixed_step_cannot_be_made_adaptive():

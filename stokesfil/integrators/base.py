@@ -61,12 +61,16 @@ class MethodWork(NamedTuple):
 
     stages : (n_stages, n) stage vectors; jac : (n, n) or (0, 0); piv : (n,) or (0,) int64
     coefficients : (k,) the method's table, for methods written as data (else empty)
+    amat : (n, n) or (0, 0) the Jacobian approximation A kept between steps
+    memo : (3,) state kept between steps: [A valid (0/1), steps since A, h of the LU in jac]
     """
 
     stages: np.ndarray
     jac: np.ndarray
     piv: np.ndarray
     coefficients: np.ndarray
+    amat: np.ndarray
+    memo: np.ndarray
 
 
 def make_method_work(system, n_stages: int, needs_jacobian: bool) -> MethodWork:
@@ -74,7 +78,7 @@ def make_method_work(system, n_stages: int, needs_jacobian: bool) -> MethodWork:
     m = n if needs_jacobian else 0
     return MethodWork(
         stages=np.zeros((n_stages, n)), jac=np.zeros((m, m)), piv=np.zeros(m, dtype=np.int64),
-        coefficients=np.zeros(0),
+        coefficients=np.zeros(0), amat=np.zeros((m, m)), memo=np.zeros(3),
     )
 
 

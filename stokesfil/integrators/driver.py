@@ -38,6 +38,7 @@ from ..model.scene import Scene
 from ..model.system import PlanarSystem, make_system_work, max_strain, switch_functions
 from .base import EVENT_STEPS, N_STATS, REJECTED, STAT_NAMES, STEPS
 from .native import NATIVE_IDS, native_step
+from .rosenbrock import invalidate_jacobian
 
 # run_segment status codes
 DONE, EVENT, CHUNK, DIVERGED, STEP_UNDERFLOW, BUFFER_FULL = range(6)
@@ -91,6 +92,8 @@ def run_segment(method_id, system, work, mwork, alpha, t, y, t_stop, h, adaptive
         if adaptive:
             if not ok or not (err <= 1.0):
                 stats[REJECTED] += 1
+                if mwork.memo[1] > 0.0:  # a reused Jacobian may be why: form a fresh one
+                    mwork.memo[0] = 0.0
                 if ok and err < np.inf:
                     fac = max(0.2, 0.9 * err ** expo)
                 else:
@@ -100,6 +103,8 @@ def run_segment(method_id, system, work, mwork, alpha, t, y, t_stop, h, adaptive
                     return STEP_UNDERFLOW, t, h, t, h_try
                 continue
             fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** expo))
+            if 1.0 <= fac <= 1.2:
+                fac = 1.0  # hold h for small gains, so a linearly implicit method keeps its LU
             if not last:
                 h = h_try * fac
             else:
@@ -133,7 +138,12 @@ def run_segment(method_id, system, work, mwork, alpha, t, y, t_stop, h, adaptive
 
 @njit(cache=True)
 def trial_switch(method_id, system, work, mwork, alpha, t, y, h, tols, y_out, stats, g):
-    """One step of size h from y, then the switch functions at its end (event location)."""
+    """One step of size h from y, then the switch functions at its end (event location).
+
+    The kept Jacobian is dropped first, so every trial from y uses A formed at y: g(tau) is
+    then one smooth function of tau, and the root search converges to round-off.
+    """
+    invalidate_jacobian(mwork)
     native_step(method_id, system, work, mwork, alpha, t, y, h, tols, y_out, stats)
     stats[EVENT_STEPS] += 1
     switch_functions(system, alpha, y_out, g)
@@ -330,16 +340,24 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
     h_min = 1e-14 * max(1.0, t_end)
     t = 0.0
     grid_stop = None  # fixed-step methods return to their grid after a located event
+    # Adaptive methods: the beat right after a switch is much faster than just before it, so
+    # the step that worked right after the previous switch starts the next one (instead of
+    # the pre-switch step, which the controller would reject several times)
+    post_event_h = None
+    after_event = False
     bar = _progress_bar(progress, t_end, info.name)
     wall0 = time.perf_counter()
     while t < t_end:
         stop = t_end if grid_stop is None else min(grid_stop, t_end)
         status, t, h_next, t_prev, h_taken = run_segment(
             method_id, system, work, mwork, alpha, t, y, stop, h, adaptive, tols,
-            float(info.error_order or info.order), chunk, stats, y_prev, y_new, g_new,
-            settings["sample_dt"], rec.t, rec.y, rec.alpha, rec.count, h_min,
-            settings.get("max_strain", MAX_STRAIN),
+            float(info.error_order or info.order), 1 if after_event else chunk, stats,
+            y_prev, y_new, g_new, settings["sample_dt"], rec.t, rec.y, rec.alpha, rec.count,
+            h_min, settings.get("max_strain", MAX_STRAIN),
         )
+        if after_event and status in (CHUNK, EVENT, DONE) and h_taken > 0.0:
+            post_event_h = h_taken
+        after_event = False
         if adaptive:
             h = h_next
         if bar is not None:
@@ -390,6 +408,11 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
             if not adaptive and best_tau < h_taken:
                 grid_stop = t_prev + h_taken
             t = t_event
+        invalidate_jacobian(mwork)
+        if adaptive:
+            after_event = True
+            if post_event_h is not None:
+                h = min(h, post_event_h)
         for k in triggered:
             alpha[k] = -alpha[k]
             ev_t.append(t_event)

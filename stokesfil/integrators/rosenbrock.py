@@ -2,11 +2,12 @@
 
 Every method here solves, per stage, a linear system with the same matrix
 
-    W = I - gamma h A,   A = M(y0) J_f(y0)
+    W = I - gamma h A,   A = M(y) J_f(y)
 
 where J_f is the exact Jacobian of the elastic node forces and the mobility M is frozen at
-the step start. A is not the full RHS Jacobian (the (dM/dy) f term is left out), which is
-why only W-methods (order conditions that hold for any A) keep their order here.
+the state y where A was formed. A is not the full RHS Jacobian (the (dM/dy) f term is left
+out), and it is kept for a few steps (``JACOBIAN_MAX_AGE``), which is why only W-methods
+(order conditions that hold for any A) are used: they keep their order.
 
 Tables are given in the Hairer-Wanner form (gamma, alpha, Gamma, b, b_hat) and run in the
 transformed variables u_i = sum_j Gamma_ij k_j (Hairer & Wanner, Solving ODEs II, IV.7),
@@ -18,7 +19,8 @@ which need no matrix-vector products with A:
 with G = (Gamma + gamma I)^-1, a = alpha G, c = diag(1/gamma) - G, m = b G, m_hat = b_hat G.
 
 Methods:
-- ``semi-implicit``: linearly implicit Euler (s = 1, gamma = 1), order 1, L-stable.
+- ``semi-implicit``: linearly implicit Euler (s = 1, gamma = 1), order 1, L-stable; a fresh
+  A every step (a fixed-step method has no error estimate to catch a stale one).
 - ``ros2``: Verwer, Spee, Blom & Hundsdorfer, SIAM J. Sci. Comput. 20 (1999) 1456;
   2 stages, order 2 for any A, embedded order 1, L-stable.
 - ``ros34pw2``: Rang & Angermann, BIT 45 (2005) 761; 4 stages, W-method of order 3,
@@ -43,8 +45,12 @@ from .base import (
 from .linalg import lu_factor, lu_solve
 
 
-def transformed_table(gamma: float, alpha, big_gamma, b, b_hat=None) -> np.ndarray:
-    """Pack (s, gamma, a, c, m, m - m_hat) into one float array for the compiled step."""
+def transformed_table(gamma: float, alpha, big_gamma, b, b_hat=None,
+                      jacobian_max_age: int = 0) -> np.ndarray:
+    """Pack (s, gamma, max age of A, a, c, m, m - m_hat) into one array for the compiled step.
+
+    jacobian_max_age: how many further steps may reuse A (0: a fresh A every step).
+    """
     alpha = np.atleast_2d(np.asarray(alpha, dtype=float))
     s = alpha.shape[0]
     g_full = np.asarray(big_gamma, dtype=float) + gamma * np.eye(s)
@@ -53,16 +59,20 @@ def transformed_table(gamma: float, alpha, big_gamma, b, b_hat=None) -> np.ndarr
     c = np.diag(np.full(s, 1.0 / gamma)) - g_inv
     m = np.asarray(b, dtype=float) @ g_inv
     err = np.zeros(s) if b_hat is None else m - np.asarray(b_hat, dtype=float) @ g_inv
-    return np.concatenate([[s, gamma], np.tril(a, -1).ravel(), np.tril(c, -1).ravel(), m, err])
+    return np.concatenate([[s, gamma, jacobian_max_age], np.tril(a, -1).ravel(),
+                           np.tril(c, -1).ravel(), m, err])
 
 
 _G2 = 1.0 + 1.0 / np.sqrt(2.0)
 _G34 = 4.3586652150845900e-01
 #: method name -> packed table
 TABLES = {
-    "semi-implicit": transformed_table(1.0, [[0.0]], [[0.0]], [1.0]),
+    "semi-implicit": transformed_table(1.0, [[0.0]], [[0.0]], [1.0], jacobian_max_age=0),
+    # ros2 and its embedded Euler are both W-methods, so A may be kept a few steps; the
+    # embedded pair of ros34pw2 is not robust to a stale A (rejections multiplied ~10x when
+    # tried), so it forms A every step
     "ros2": transformed_table(_G2, [[0, 0], [1.0, 0]], [[0, 0], [-2.0 * _G2, 0]],
-                              [0.5, 0.5], [1.0, 0.0]),
+                              [0.5, 0.5], [1.0, 0.0], jacobian_max_age=4),
     "ros34pw2": transformed_table(
         _G34,
         [[0, 0, 0, 0],
@@ -80,30 +90,59 @@ TABLES = {
 }
 
 
-@njit(cache=True)
-def factor_w(system, work, mwork, alpha, y, gamma_h, f_out, stats):
-    """Build W = I - gamma_h M J_f at y, LU-factor it in mwork.jac; f_out = M f at y.
+VALID, AGE, H_LU = 0, 1, 2  # fields of MethodWork.memo
 
-    Returns False if W is singular. M and f come with the Jacobian (system_jacobian
-    leaves them in work), so the first-stage RHS costs one dense product, not a new RHS.
+
+@njit(cache=True)
+def factor_w(system, work, mwork, alpha, y, gamma_h, max_age, f_out, stats):
+    """Factor W = I - gamma_h A in mwork.jac and put F(y) = M f in f_out.
+
+    A = M(y) J_f(y) is recomputed when the kept one is invalid or max_age steps old
+    (then M and f come with it, and F(y) costs one dense product instead of an RHS);
+    otherwise the kept A is reused and F(y) is one RHS. The LU is reused too when neither A
+    nor gamma_h changed (the controller holds h for small changes so that this happens).
+    Returns False if W is singular.
     """
     n = y.shape[0]
-    jac = mwork.jac
-    system_jacobian(system, work, alpha, y, jac)
-    stats[JAC_EVALS] += 1
-    f = work.forces.reshape(-1)
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += work.mobility[i, j] * f[j]
-        f_out[i] = acc
+    memo = mwork.memo
+    amat = mwork.amat
+    fresh = memo[VALID] == 0.0 or memo[AGE] >= max_age
+    if fresh:
+        system_jacobian(system, work, alpha, y, amat)
+        stats[JAC_EVALS] += 1
+        f = work.forces.reshape(-1)
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += work.mobility[i, j] * f[j]
+            f_out[i] = acc
+        memo[VALID] = 1.0
+        memo[AGE] = 0.0
+    else:
+        system_rhs(system, work, alpha, y, f_out)
+        memo[AGE] += 1.0
     stats[RHS_EVALS] += 1
-    for i in range(n):
-        for j in range(n):
-            jac[i, j] = -gamma_h * jac[i, j]
-        jac[i, i] += 1.0
-    stats[LU_DECOMPS] += 1
-    return lu_factor(jac, mwork.piv)
+    if fresh or memo[H_LU] != gamma_h:
+        jac = mwork.jac
+        for i in range(n):
+            for j in range(n):
+                jac[i, j] = -gamma_h * amat[i, j]
+            jac[i, i] += 1.0
+        stats[LU_DECOMPS] += 1
+        memo[H_LU] = gamma_h
+        if not lu_factor(jac, mwork.piv):
+            memo[VALID] = 0.0
+            memo[H_LU] = 0.0
+            return False
+    return True
+
+
+@njit(cache=True)
+def invalidate_jacobian(mwork):
+    """Drop the kept A (after a switch: J_f depends on alpha through the base moment)."""
+    if mwork.memo.shape[0] > 0:
+        mwork.memo[VALID] = 0.0
+        mwork.memo[H_LU] = 0.0
 
 
 @njit(cache=True)
@@ -116,7 +155,8 @@ def rosenbrock_w_step(system, work, mwork, alpha, t, y, h, tols, y_out, stats):
     tab = mwork.coefficients
     s = int(tab[0])
     gamma = tab[1]
-    a0 = 2
+    max_age = tab[2]
+    a0 = 3
     c0 = a0 + s * s
     m0 = c0 + s * s
     e0 = m0 + s
@@ -124,7 +164,7 @@ def rosenbrock_w_step(system, work, mwork, alpha, t, y, h, tols, y_out, stats):
     u = mwork.stages
     stage = u[s]
     rhs = u[s + 1]
-    if not factor_w(system, work, mwork, alpha, y, gamma * h, rhs, stats):
+    if not factor_w(system, work, mwork, alpha, y, gamma * h, max_age, rhs, stats):
         y_out[:] = np.nan
         return np.inf
     for i in range(s):
