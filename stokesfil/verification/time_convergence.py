@@ -196,7 +196,10 @@ def convergence_dt(mode: str, figure_dir: Path) -> CheckResult:
                 how = "driver, fixed dt"
             fit = _fit(steps, errs)
             curves[policy][name] = (steps, errs)
-            expect = "nominal" if policy == "located" else "first"
+            if policy == "step-end":
+                expect = "first"
+            else:  # against a mean adaptive step only a LOSS of order is a defect
+                expect = "at least nominal" if info.adaptive else "nominal"
             rows.append(_row(name, "across switches", policy, how, reference_name, nominal,
                              tol, steps, errs, fit, expect=expect))
     passed = windows_ok and all(r["passed"] for r in rows)
@@ -210,6 +213,9 @@ def convergence_dt(mode: str, figure_dir: Path) -> CheckResult:
         "Observed order (least-squares slope of log error on log step, points above the "
         f"{ERROR_FLOOR:g} floor) against the nominal order, tolerance 15% of the nominal "
         "order; with step-end switching every method must drop to order 1 (p in [0.6, 1.4]). "
+        "For adaptive runs across switches (error against the MEAN accepted step) the "
+        "criterion is one-sided, p >= p_nominal - tol: the slope there also reflects how the "
+        "controller distributes the steps, and only a loss of order is a defect. "
         f"Windows: switch-free M_b={SWITCH_FREE['Mb']:g} on [0, {t_free}] "
         f"({ref_free.event_t.size} switches in the reference), across switches "
         f"M_b={ACROSS['Mb']:g} on [0, {t_across}] ({ref_across.event_t.size} switches at "
@@ -224,7 +230,7 @@ def convergence_dt(mode: str, figure_dir: Path) -> CheckResult:
     return CheckResult(
         "convergence_dt", passed, float(worst),
         "max over rows of |p - p_target| / tol <= 1 (tol = 0.15 p_nominal; step-end: "
-        "p_target = 1, tol 0.4)", details,
+        "p_target = 1, tol 0.4; adaptive across switches: one-sided)", details,
         {"rows": rows, "reference_floor": floor,
          "switch_free_window": {"Mb": SWITCH_FREE["Mb"], "T": t_free,
                                 "switches": int(ref_free.event_t.size)},
@@ -236,13 +242,18 @@ def convergence_dt(mode: str, figure_dir: Path) -> CheckResult:
 def _row(name, window, events, how, reference, nominal, tol, steps, errs, fit,
          expect: str) -> dict[str, Any]:
     p = float(fit["slope"])
-    if expect == "nominal":
-        target, allowed = nominal, tol
+    target, allowed = (1.0, 0.4) if expect == "first" else (nominal, tol)
+    if not math.isfinite(p):
+        deviation = math.inf
+    elif expect == "at least nominal":
+        deviation = max(0.0, target - p) / allowed
     else:
-        target, allowed = 1.0, 0.4
-    deviation = abs(p - target) / allowed if math.isfinite(p) else math.inf
+        deviation = abs(p - target) / allowed
     return {"method": name, "window": window, "events": events, "how": how,
             "reference": reference, "nominal order": nominal, "target order": target,
+            "criterion": {"nominal": f"|p - {target:g}| <= {allowed:.2g}",
+                          "at least nominal": f"p >= {target:g} - {allowed:.2g}",
+                          "first": f"|p - 1| <= {allowed:.2g}"}[expect],
             "observed order": p, "local orders": [float(v) for v in fit["local"]],
             "points used": fit["used"], "steps": [float(s) for s in steps],
             "errors": [float(e) for e in errs], "deviation / tolerance": float(deviation),
