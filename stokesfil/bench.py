@@ -38,7 +38,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import platform
@@ -55,6 +54,7 @@ from numba import njit
 from .errors import ParameterError, StokesfilError
 from .integrators.linalg import lu_factor, lu_solve
 from .integrators.native import native_step
+from .jsonio import write_json
 from .kernels.mobility import planar_mobility_product
 from .model.scene import Filament, Scene, pair_scene, single_scene
 from .model.system import make_system_work, system_jacobian, system_rhs
@@ -834,18 +834,6 @@ def markdown_report(records, facts: dict[str, Any], command: str, quick: bool,
     return "\n".join(lines) + "\n"
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def write_work_precision(records, out: Path, command: str, quick: bool,
                          facts: dict[str, Any] | None = None,
                          costs: dict[str, dict[str, float]] | None = None) -> list[Path]:
@@ -853,7 +841,7 @@ def write_work_precision(records, out: Path, command: str, quick: bool,
     out.mkdir(parents=True, exist_ok=True)
     facts = machine_facts() if facts is None else facts
     paths = [out / "work_precision.json", out / "work_precision.png", out / "work_precision.md"]
-    paths[0].write_text(json.dumps(_jsonable(records), indent=1) + "\n")
+    write_json(paths[0], records, indent=1)
     plot_work_precision(records, paths[1])
     paths[2].write_text(markdown_report(records, facts, command, quick, costs))
     return paths
@@ -942,7 +930,7 @@ def main(args: argparse.Namespace) -> int:
         print("RHS scaling with the number of nodes (compiled loop of many calls)", flush=True)
         study = scaling_study(args.quick, log=_flush_print)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "scaling.json").write_text(json.dumps(_jsonable(study), indent=1) + "\n")
+        write_json(out / "scaling.json", study, indent=1)
         plot_scaling(study, out / "scaling.png")
         for name, slope in study["slope_P_ge_80"].items():
             print(f"{name}: log-log slope {slope:.2f} for P >= 80")

@@ -7,7 +7,6 @@ code 2; a diverging run ends the same way with the time and step where it failed
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ParameterError, StokesfilError, check_range
+from .jsonio import write_json
 
 PAPER_THETA = 0.15 * math.pi
 #: strain above which ``run`` warns (stable runs at the paper's parameters stay below 1 %)
@@ -159,7 +159,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         T=t_end, Tstar=t_star,
         scene=scene_dict(scene),
     )
-    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+    write_json(out / "summary.json", summary, indent=2)
     np.savez_compressed(
         out / "trajectory.npz", t=result.t, y=result.y, alpha=result.alpha,
         theta_b=obs.base_angles(result), phi=obs.phases(result), event_t=result.event_t,
@@ -189,18 +189,6 @@ def scene_dict(scene) -> dict[str, Any]:
     d["eps_used"] = scene.regularization
     d["ds"] = scene.ds
     return d
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def cmd_integrators(args: argparse.Namespace) -> int:

@@ -32,7 +32,6 @@ Reports: ``OUT/stability.{json,md,png}`` and ``OUT/hard_cases.{json,md}``.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import platform
@@ -47,6 +46,7 @@ from . import observables as obs
 from .errors import IntegrationError, ParameterError
 from .integrators import integrate
 from .integrators.registry import METHODS
+from .jsonio import write_json
 from .model.scene import PAPER_THETA, Scene, pair_scene, single_scene
 from .stability_estimate import spectral_dt_limit
 
@@ -700,18 +700,6 @@ def _omegas(omega) -> str:
     return ", ".join(_fmt(float(w), ".5g") for w in omega)
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def main(args) -> int:
     """Entry point of ``stokesfil stability`` (flags: --methods, --hard, --quick, --out)."""
     out = Path(args.out)
@@ -722,7 +710,7 @@ def main(args) -> int:
         report = run_hard_cases(args.methods, quick)
         report["environment"] = _environment()
         report["wall_seconds"] = time.perf_counter() - wall0
-        (out / "hard_cases.json").write_text(json.dumps(_jsonable(report), indent=2) + "\n")
+        write_json(out / "hard_cases.json", report, indent=2)
         (out / "hard_cases.md").write_text(hard_markdown(report))
         print(f"wrote {out / 'hard_cases.json'}, {out / 'hard_cases.md'} "
               f"({report['wall_seconds']:.0f} s)")
@@ -742,7 +730,7 @@ def main(args) -> int:
         "rows": rows, "environment": _environment(),
         "wall_seconds": time.perf_counter() - wall0,
     }
-    (out / "stability.json").write_text(json.dumps(_jsonable(report), indent=2) + "\n")
+    write_json(out / "stability.json", report, indent=2)
     (out / "stability.md").write_text(stability_markdown(report))
     stability_figure(report, out / "stability.png")
     print(f"wrote {out / 'stability.json'}, {out / 'stability.md'}, {out / 'stability.png'} "
