@@ -144,7 +144,8 @@ def test_quick_suite_numbers(quick_report):
     located = {(r["method"], r["window"]): r["observed order"] for r in rows
                if r["events"] != "step-end"}
     assert abs(located[("euler", "switch-free")] - 1) <= 0.15
-    assert abs(located[("ros2", "across switches")] - 2) <= 0.3
+    assert abs(located[("ros2", "switch-free")] - 2) <= 0.3  # fixed steps: a true order
+    assert located[("ros2", "across switches")] >= 2 - 0.3  # adaptive: no loss of order
     step_end = {r["method"]: r["observed order"] for r in rows if r["events"] == "step-end"}
     assert abs(step_end["rk4"] - 1) <= 0.4  # located 4 drops to 1 with step-end switching
     freq = checks["frequency_vs_paper"]["data"]
