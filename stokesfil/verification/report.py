@@ -3,37 +3,23 @@ links into ``figures/``)."""
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..jsonio import jsonable
+from ..jsonio import write_json as write_json_file
 from . import CheckResult
+
+__all__ = ["jsonable", "markdown_table", "write_json", "write_markdown"]
 
 FIGURE_SUBDIR = "figures"
 
 
-def jsonable(obj: Any) -> Any:
-    """Plain JSON types: numpy scalars and arrays converted, non-finite floats -> None."""
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def write_json(path: Path, checks: list[CheckResult], meta: dict[str, Any]) -> Path:
-    payload = {"checks": [c.as_dict() for c in checks], **meta}
-    path.write_text(json.dumps(jsonable(payload), indent=1) + "\n")
-    return path
+    return write_json_file(path, {"checks": [c.as_dict() for c in checks], **meta})
 
 
 def _escape(text: str) -> str:

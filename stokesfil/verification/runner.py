@@ -50,12 +50,14 @@ def run_checks(names: list[str], mode: str, out: Path, stream=None) -> list[Chec
 
 
 def source_revision() -> dict[str, object]:
-    """The git commit of the package source and whether tracked files differ from it."""
+    """The git commit of the package source and whether its tracked files (the package and
+    pyproject.toml, not generated reports) differ from it."""
     root = Path(__file__).resolve().parents[2]
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
                                 text=True, timeout=10, check=True).stdout.strip()
-        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--",
+                                 "stokesfil", "pyproject.toml"],
                                 cwd=root, capture_output=True, text=True, timeout=10,
                                 check=True).stdout.strip()
     except (OSError, subprocess.SubprocessError):
