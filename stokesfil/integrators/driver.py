@@ -86,6 +86,8 @@ def run_segment(method_id, system, work, mwork, alpha, t, y, t_stop, h, adaptive
         if t + h_try >= t_stop - tiny:
             h_try = t_stop - t
             last = True
+        if not adaptive and mwork.memo.shape[0] > 0:
+            mwork.memo[0] = 0.0  # no error estimate to catch a stale A: form it every step
         err = native_step(method_id, system, work, mwork, alpha, t, y, h_try, tols, y_new,
                           stats)
         ok = _state_ok(y_new, POSITION_BOUND) and max_strain(system, y_new) <= strain_bound
