@@ -45,7 +45,8 @@ def _add_run_parser(sub) -> None:
                    "between filaments")
     p.add_argument("--T", type=float, help="end time (default 20)")
     p.add_argument("--Tstar", type=float, help="start of the late-time window (default 15)")
-    p.add_argument("--integrator", help="integrator name (stokesfil integrators; default ros2)")
+    p.add_argument("--integrator", help="integrator name (stokesfil integrators; "
+                   "default ros34pw2)")
     p.add_argument("--dt", type=float, help="time step (fixed-step methods) or first step")
     p.add_argument("--rtol", type=float, help="relative tolerance (adaptive methods)")
     p.add_argument("--atol", type=float, help="absolute tolerance (adaptive methods)")
@@ -140,7 +141,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     t_end = check_range("T", opts.get("T", 20.0), 0.0)
     t_star = check_range("Tstar", opts.get("Tstar", 0.75 * t_end), 0.0, t_end,
                          low_open=False)
-    method = opts.get("integrator", "ros2")
+    method = opts.get("integrator", "ros34pw2")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()

@@ -229,5 +229,5 @@ ROS34PW2 = RosenbrockW(MethodInfo(
     name="ros34pw2", order=3, treatment="linearly implicit", adaptive=True,
     summary="4-stage Rosenbrock-W of order 3 (Rang & Angermann 2005), embedded order 2; "
             "1 LU + 4 RHS per step",
-    default_dt=1e-4, default_rtol=1e-5, error_order=2,
+    default_dt=1e-4, default_rtol=3e-6, error_order=2,
 ))
