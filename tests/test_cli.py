@@ -116,5 +116,5 @@ def test_integrators_lists_every_method(capsys):
     assert run_cli(["integrators"]) == 0
     listed = {line.split()[0] for line in capsys.readouterr().out.splitlines()[1:] if line}
     assert set(METHODS) <= listed
-    assert {"euler", "rk4", "semi-implicit", "ros2", "ros34pw2", "scipy-bdf", "scipy-radau", "scipy-lsoda",
-            "cvode"} <= listed
+    assert {"euler", "rk4", "semi-implicit", "ros2", "ros34pw2", "scipy-bdf", "scipy-radau",
+            "scipy-lsoda", "cvode"} <= listed
