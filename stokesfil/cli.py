@@ -56,7 +56,7 @@ def _add_run_parser(sub) -> None:
     p.add_argument("--max-strain", type=float, help="segment strain at which a run counts as "
                    "unstable and stops (default 0.05)")
     p.add_argument("--sample-dt", type=float, help="sampling interval of the trajectory "
-                   "(default 2e-3)")
+                   "(default 1e-3)")
     p.add_argument("--out", default="stokesfil-run", help="output directory "
                    "(default ./stokesfil-run)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -147,7 +147,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     wall0 = time.perf_counter()
     result = integrate(scene, method, t_end, dt=opts.get("dt"), rtol=opts.get("rtol"),
                        atol=opts.get("atol"), events=opts.get("events", "located"),
-                       sample_dt=opts.get("sample_dt", 2e-3), progress=not args.quiet,
+                       sample_dt=opts.get("sample_dt", 1e-3), progress=not args.quiet,
                        **({"max_strain": opts["max_strain"]} if "max_strain" in opts else {}))
     total = time.perf_counter() - wall0
     summary = obs.summarize(result, t_star)

@@ -43,6 +43,11 @@ def beat_figure(result, path: str | Path, t_from: float | None = None) -> Path:
         for i in sel:
             ax_shape.plot(nodes[i, :, 0], nodes[i, :, 1], color=cmap(ph[i, k]), lw=1.4)
     ax_shape.axhline(0.0, color="0.3", lw=2)
+    # at least +-0.3 l around the bases, so a small-amplitude beat is not squeezed into a
+    # sliver with overlapping tick labels
+    x_lo, x_hi = ax_shape.get_xlim()
+    bases = [f.base_x for f in sc.filaments]
+    ax_shape.set_xlim(min(x_lo, min(bases) - 0.3), max(x_hi, max(bases) + 0.3))
     ax_shape.set_aspect("equal")
     ax_shape.set_xlabel("x / l")
     ax_shape.set_ylabel("z / l")
