@@ -24,16 +24,10 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
-def planar_forces(nodes, alpha, base_moment, stiffness, ds, out):
-    """Forces exerted on the fluid by nodes 1..N of one filament.
-
-    nodes : float64 array, shape (N + 1, 2); nodes[0] is the base
-    alpha : +1.0 or -1.0, the switch state; base_moment : M_b
-    out   : float64 array, shape (N, 2); out[n - 1] is f_n
-    """
+@njit(cache=True, inline="always")
+def _segment_geometry(nodes, ds):
+    """(dx, dz, length, strain, theta) of the N segments, each shape (N,)."""
     n_seg = nodes.shape[0] - 1
-    # segment geometry, reused by the backward sweep
     dx = np.empty(n_seg)
     dz = np.empty(n_seg)
     length = np.empty(n_seg)
@@ -45,6 +39,20 @@ def planar_forces(nodes, alpha, base_moment, stiffness, ds, out):
         length[n] = np.sqrt(dx[n] * dx[n] + dz[n] * dz[n])
         strain[n] = (length[n] - ds) / ds
         theta[n] = np.arctan2(dx[n], dz[n])
+    return dx, dz, length, strain, theta
+
+
+@njit(cache=True)
+def planar_forces(nodes, alpha, base_moment, stiffness, ds, out):
+    """Forces exerted on the fluid by nodes 1..N of one filament.
+
+    nodes : float64 array, shape (N + 1, 2); nodes[0] is the base
+    alpha : +1.0 or -1.0, the switch state; base_moment : M_b
+    out   : float64 array, shape (N, 2); out[n - 1] is f_n
+    """
+    n_seg = nodes.shape[0] - 1
+    # segment geometry, reused by the backward sweep
+    dx, dz, length, strain, theta = _segment_geometry(nodes, ds)
     # tension part
     for n in range(1, n_seg + 1):
         tpx = dx[n - 1] / length[n - 1]
@@ -107,21 +115,9 @@ def planar_forces_jacobian(nodes, alpha, base_moment, stiffness, ds, forces, jac
     """
     n_seg = nodes.shape[0] - 1
     nv = 2 * n_seg
-    dx = np.empty(n_seg)
-    dz = np.empty(n_seg)
-    length = np.empty(n_seg)
-    strain = np.empty(n_seg)
-    theta = np.empty(n_seg)
-    tx = np.empty(n_seg)
-    tz = np.empty(n_seg)
-    for n in range(n_seg):
-        dx[n] = nodes[n + 1, 0] - nodes[n, 0]
-        dz[n] = nodes[n + 1, 1] - nodes[n, 1]
-        length[n] = np.sqrt(dx[n] * dx[n] + dz[n] * dz[n])
-        strain[n] = (length[n] - ds) / ds
-        theta[n] = np.arctan2(dx[n], dz[n])
-        tx[n] = dx[n] / length[n]
-        tz[n] = dz[n] / length[n]
+    dx, dz, length, strain, theta = _segment_geometry(nodes, ds)
+    tx = dx / length
+    tz = dz / length
     jac[:, :] = 0.0
     # tension part: row n depends on segments n - 1 and n
     for n in range(1, n_seg + 1):
