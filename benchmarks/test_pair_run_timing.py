@@ -3,7 +3,7 @@
 The issue target is < 6 s on one core, so that the paper's figure-8a study (100 pair runs)
 fits 5 minutes on 2 cores. Timed with ``benchmark.pedantic`` (a run takes seconds, so no
 calibration loop), after an untimed warm-up run. The omega error is measured against a
-tight run of a different method (ros34pw2 at rtol 1e-8, or rk4 at dt 2^-16 without it).
+tight run of a different method (rk4 at dt 2^-16, stable and accurate to ~1e-6 in omega).
 """
 
 from __future__ import annotations
@@ -12,18 +12,16 @@ import pytest
 
 from stokesfil.bench import omega_error, omegas
 from stokesfil.integrators import integrate
-from stokesfil.integrators.registry import METHODS, get
+from stokesfil.integrators.registry import DEFAULT_INTEGRATOR, get
 from stokesfil.model.scene import pair_scene
 
 T_END = 20.0
 WINDOW_START = 15.0
-DEFAULT_METHOD = "ros2"  # stokesfil run's default integrator
+DEFAULT_METHOD = DEFAULT_INTEGRATOR  # stokesfil run's default
 TARGET_SECONDS = 6.0
 
 
 def _reference_setting() -> tuple[str, dict]:
-    if "ros34pw2" in METHODS:
-        return "ros34pw2", {"rtol": 1e-8, "atol": 1e-8}
     return "rk4", {"dt": 2.0**-16}
 
 

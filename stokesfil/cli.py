@@ -134,6 +134,7 @@ def build_scene(args: argparse.Namespace):
 def cmd_run(args: argparse.Namespace) -> int:
     from . import observables as obs
     from .integrators import integrate
+    from .integrators.registry import DEFAULT_INTEGRATOR
     from .plotting import beat_figure
 
     scene = build_scene(args)
@@ -141,7 +142,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     t_end = check_range("T", opts.get("T", 20.0), 0.0)
     t_star = check_range("Tstar", opts.get("Tstar", 0.75 * t_end), 0.0, t_end,
                          low_open=False)
-    method = opts.get("integrator", "ros34pw2")
+    method = opts.get("integrator", DEFAULT_INTEGRATOR)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()

@@ -41,6 +41,9 @@ _PEERS = {
 }
 
 METHODS = {**_NATIVE, **_PEERS}
+#: what ``stokesfil run`` uses: the cheapest method at omega error <= 1e-3 in
+#: reports/work_precision.md
+DEFAULT_INTEGRATOR = "ros34pw2"
 
 
 def get(name: str):
