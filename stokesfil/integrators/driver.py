@@ -388,17 +388,18 @@ def _integrate_native(scene, system: PlanarSystem, method, y, alpha, settings, m
             t_event = t
         else:
             switch_functions(system, alpha, y_prev, g_prev)
-            best_tau, best_k = h_taken, int(triggered[0])
+
             def g_of_tau(tau, k, t_prev=t_prev):
                 trial_switch(method_id, system, work, mwork, alpha, t_prev, y_prev, tau, tols,
                              y_trial, stats, g_trial)
                 return g_trial[k]
 
-            for k in triggered:
-                tau_k, _ = _illinois(lambda tau, k=k: g_of_tau(tau, k), g_prev[k], g_new[k],
-                                     h_taken, abs(t))
-                if tau_k < best_tau or k == triggered[0]:
-                    best_tau, best_k = min(best_tau, tau_k), k
+            # the earliest crossing among the filaments that crossed in this step
+            best_tau, best_k = min(
+                (_illinois(lambda tau, k=k: g_of_tau(tau, k), g_prev[k], g_new[k], h_taken,
+                           abs(t))[0], int(k))
+                for k in triggered
+            )
             trial_switch(method_id, system, work, mwork, alpha, t_prev, y_prev, best_tau, tols,
                          y, stats, g_trial)
             stats[STEPS] += 1
