@@ -187,7 +187,6 @@ def scene_dict(scene) -> dict[str, Any]:
     from dataclasses import asdict
 
     d = asdict(scene)
-    d.pop("extras", None)
     d["eps_used"] = scene.regularization
     d["ds"] = scene.ds
     return d

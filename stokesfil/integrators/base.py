@@ -23,7 +23,7 @@ events on top of ``OdeSolver.step``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -51,7 +51,6 @@ class MethodInfo:
     stability_radius: float | None = None  # real-axis stability interval, explicit methods
     requires: str | None = None  # optional extra that provides it
     error_order: int | None = None  # order of the embedded estimate (step-size control)
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 class MethodWork(NamedTuple):

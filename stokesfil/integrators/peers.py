@@ -49,6 +49,7 @@ from ..model.scene import Scene
 from ..model.system import make_system_work, switch_functions, system_jacobian, system_rhs
 from .base import STAT_NAMES
 from .driver import POSITION_BOUND, RunResult, _progress_bar, _Recorder, resolve_settings
+from .driver import _state_ok as driver_state_ok
 
 #: filaments whose g is within this of zero at an event flip together (round-off of g)
 EVENT_SLACK = 1e-12
@@ -119,7 +120,8 @@ def _sample_times(t_start: float, t_stop: float, sample_dt: float,
 
 
 def _state_ok(y: np.ndarray) -> bool:
-    return bool(np.all(np.abs(y) <= POSITION_BOUND))  # False for NaN too
+    """The native driver's bound check (|r| <= POSITION_BOUND, False for NaN), any shape."""
+    return bool(driver_state_ok(np.ascontiguousarray(y, dtype=float).ravel(), POSITION_BOUND))
 
 
 def integrate_peer(

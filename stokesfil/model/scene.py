@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -119,7 +119,6 @@ class Scene:
     wall: bool = True
     coupled: bool = True
     base_height: float = 0.0
-    extras: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @property
     def ds(self) -> float:
