@@ -2,8 +2,9 @@
 
 Nodes are grouped into filaments of ``nodes_per_group`` consecutive nodes. With
 ``coupled=False`` only pairs inside one group interact (a scene that switches off
-hydrodynamic coupling, or one filament). Reciprocity S(x, y) = S(y, x)^T (docs/model.md §4)
-lets each unordered pair be evaluated once: every kernel call feeds both nodes.
+hydrodynamic coupling, or one filament). Every ordered pair is evaluated: reciprocity
+S(x, y) = S(y, x)^T (docs/model.md §4) would halve the kernel calls, but the loops that
+use it do not vectorize, and the vectorized ones are faster (tests check reciprocity).
 
 ``wall`` selects the pair kernel (``blakelet_pair_planar`` with the wall,
 ``stokeslet_pair_planar`` without) inside one loop; the branch is the same for every pair, so
@@ -31,61 +32,107 @@ def _planar_pair(wall, x1, x3, y1, y3, eps):
     return stokeslet_pair_planar(x1, x3, y1, y3, eps)
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
-def _product_loop(wall, pos, force, eps, nodes_per_group, coupled, out):
-    n = pos.shape[0]
-    out[:, :] = 0.0
+@njit(cache=True, inline="always")
+def _partners(i, n, nodes_per_group, coupled):
+    """The nodes j whose forces move node i: all of them, or node i's own group."""
+    if coupled:
+        return 0, n
+    first = (i // nodes_per_group) * nodes_per_group
+    return first, first + nodes_per_group
+
+
+# error_model="numpy": a float division raises no Python exception, so the loops over j have
+# no branch and LLVM vectorizes them (AVX2: 2.2x on the product, 1.6x on the matrix at 40
+# nodes, reports/benchmarks.md). No division here can be by zero (every distance is
+# regularized by eps > 0), so the only change is that nothing is checked that cannot happen.
+_VECTOR = dict(cache=True, fastmath=FASTMATH, error_model="numpy")
+
+
+@njit(inline="always", **_VECTOR)
+def _product_loop(wall, xz, force, eps, nodes_per_group, coupled, out):
+    # flat (2P,) arrays: LLVM vectorizes the j loop over them (not over (P, 2) views).
+    # Reciprocity would halve the kernel calls, but its scatter to node j keeps the loop
+    # scalar, which costs more than the second kernel call saves.
+    n = xz.shape[0] // 2
     for i in range(n):
-        xi = pos[i, 0]
-        zi = pos[i, 1]
-        fxi = force[i, 0]
-        fzi = force[i, 1]
-        end = n if coupled else (i // nodes_per_group + 1) * nodes_per_group
-        # self term: S(x_i, x_i)
-        s11, s13, s31, s33 = _planar_pair(wall, xi, zi, xi, zi, eps)
-        ux = s11 * fxi + s13 * fzi
-        uz = s31 * fxi + s33 * fzi
-        for j in range(i + 1, end):
-            s11, s13, s31, s33 = _planar_pair(wall, xi, zi, pos[j, 0], pos[j, 1], eps)
-            ux += s11 * force[j, 0] + s13 * force[j, 1]  # S(x_i, x_j) f_j
-            uz += s31 * force[j, 0] + s33 * force[j, 1]
-            out[j, 0] += s11 * fxi + s31 * fzi  # S(x_j, x_i) f_i = S(x_i, x_j)^T f_i
-            out[j, 1] += s13 * fxi + s33 * fzi
-        out[i, 0] += ux
-        out[i, 1] += uz
+        xi = xz[2 * i]
+        zi = xz[2 * i + 1]
+        first, stop = _partners(i, n, nodes_per_group, coupled)
+        ux = 0.0
+        uz = 0.0
+        for j in range(first, stop):
+            s11, s13, s31, s33 = _planar_pair(wall, xi, zi, xz[2 * j], xz[2 * j + 1], eps)
+            ux += s11 * force[2 * j] + s13 * force[2 * j + 1]
+            uz += s31 * force[2 * j] + s33 * force[2 * j + 1]
+        out[2 * i] = ux
+        out[2 * i + 1] = uz
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**_VECTOR)
 def planar_mobility_product(wall, pos, force, eps, nodes_per_group, coupled, out):
     """out = M(pos) force for planar nodes.
 
     wall : bool, image system on (True) or free space
-    pos, force, out : float64 arrays, shape (P, 2), columns (x, z)
+    pos, force, out : float64 arrays, shape (P, 2), columns (x, z), C-contiguous
     """
-    # constant arguments let the compiler drop the kernel branch from the inner loop
-    if wall:
-        _product_loop(True, pos, force, eps, nodes_per_group, coupled, out)
+    xz = pos.reshape(-1)
+    f = force.reshape(-1)
+    u = out.reshape(-1)
+    coupled = coupled or nodes_per_group >= pos.shape[0]  # one group: every pair interacts
+    # constant arguments let the compiler drop the kernel and coupling branches from the
+    # inner loop (a run-time coupling flag alone keeps it scalar: 8.2 us against 5.3 us)
+    if wall and coupled:
+        _product_loop(True, xz, f, eps, nodes_per_group, True, u)
+    elif wall:
+        _product_loop(True, xz, f, eps, nodes_per_group, False, u)
+    elif coupled:
+        _product_loop(False, xz, f, eps, nodes_per_group, True, u)
     else:
-        _product_loop(False, pos, force, eps, nodes_per_group, coupled, out)
+        _product_loop(False, xz, f, eps, nodes_per_group, False, u)
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def planar_mobility_matrix(wall, pos, eps, nodes_per_group, coupled, out):
-    """Dense mobility M(pos), shape (2P, 2P), unknowns ordered (x_0, z_0, x_1, z_1, ...)."""
-    n = pos.shape[0]
-    out[:, :] = 0.0
+@njit(inline="always", **_VECTOR)
+def _matrix_loop(wall, xz, eps, nodes_per_group, coupled, out):
+    # the upper block triangle, vectorized over j; the lower one is its mirror, so that M
+    # is exactly symmetric (its reciprocity, not just to round-off)
+    n = xz.shape[0] // 2
     for i in range(n):
-        end = n if coupled else (i // nodes_per_group + 1) * nodes_per_group
-        for j in range(i, end):
-            s11, s13, s31, s33 = _planar_pair(wall, pos[i, 0], pos[i, 1], pos[j, 0], pos[j, 1], eps)
-            out[2 * i, 2 * j] = s11
-            out[2 * i, 2 * j + 1] = s13
-            out[2 * i + 1, 2 * j] = s31
-            out[2 * i + 1, 2 * j + 1] = s33
-            out[2 * j, 2 * i] = s11
-            out[2 * j + 1, 2 * i] = s13
-            out[2 * j, 2 * i + 1] = s31
-            out[2 * j + 1, 2 * i + 1] = s33
+        xi = xz[2 * i]
+        zi = xz[2 * i + 1]
+        row_x = out[2 * i]
+        row_z = out[2 * i + 1]
+        stop = _partners(i, n, nodes_per_group, coupled)[1]
+        for j in range(i, stop):
+            s11, s13, s31, s33 = _planar_pair(wall, xi, zi, xz[2 * j], xz[2 * j + 1], eps)
+            row_x[2 * j] = s11
+            row_x[2 * j + 1] = s13
+            row_z[2 * j] = s31
+            row_z[2 * j + 1] = s33
+    for i in range(n):
+        stop = _partners(i, n, nodes_per_group, coupled)[1]
+        for j in range(i + 1, stop):
+            out[2 * j, 2 * i] = out[2 * i, 2 * j]
+            out[2 * j, 2 * i + 1] = out[2 * i + 1, 2 * j]
+            out[2 * j + 1, 2 * i] = out[2 * i, 2 * j + 1]
+            out[2 * j + 1, 2 * i + 1] = out[2 * i + 1, 2 * j + 1]
+
+
+@njit(**_VECTOR)
+def planar_mobility_matrix(wall, pos, eps, nodes_per_group, coupled, out):
+    """Dense mobility M(pos), shape (2P, 2P), unknowns ordered (x_0, z_0, x_1, z_1, ...);
+    pos (P, 2) C-contiguous. Exactly symmetric; uncoupled groups leave zeros between them."""
+    coupled = coupled or nodes_per_group >= pos.shape[0]  # one group: every pair interacts
+    if not coupled:
+        out[:, :] = 0.0
+    xz = pos.reshape(-1)
+    if wall and coupled:
+        _matrix_loop(True, xz, eps, nodes_per_group, True, out)
+    elif wall:
+        _matrix_loop(True, xz, eps, nodes_per_group, False, out)
+    elif coupled:
+        _matrix_loop(False, xz, eps, nodes_per_group, True, out)
+    else:
+        _matrix_loop(False, xz, eps, nodes_per_group, False, out)
 
 
 @njit(cache=True)
