@@ -27,15 +27,17 @@ import sys
 CHILD = r"""
 import json, sys, time
 from stokesfil.integrators import integrate
-from stokesfil.model.scene import pair_scene
+from stokesfil.model.scene import pair_scene, single_scene
 from stokesfil.observables import frequency
 mb, d, method, rtol = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3], float(sys.argv[4])
-scene = pair_scene(separation=d, base_moment=mb)
+scene = (pair_scene(separation=d, base_moment=mb) if sys.argv[5] == "2"
+         else single_scene(base_moment=mb))
 integrate(scene, method, 0.05, rtol=rtol)
 c0, t0 = time.process_time(), time.perf_counter()
 r = integrate(scene, method, 20.0, rtol=rtol)
 print(json.dumps({"wall": time.perf_counter() - t0, "cpu": time.process_time() - c0,
-                  "stats": r.stats, "omega": [frequency(r, k, 15.0) for k in range(2)]}))
+                  "stats": r.stats,
+                  "omega": [frequency(r, k, 15.0) for k in range(scene.n_filaments)]}))
 """
 
 
@@ -47,6 +49,8 @@ def main() -> int:
     p.add_argument("--d", type=float, default=0.7)
     p.add_argument("--method", default="ros34pw2")
     p.add_argument("--rtol", type=float, default=3e-6)
+    p.add_argument("--filaments", type=int, choices=(1, 2), default=2,
+                   help="2: the pair at separation d (default); 1: one filament")
     a = p.parse_args()
     print(f"load before {os.getloadavg()}")
     runs: dict[str, list[dict]] = {c: [] for c in a.checkouts}
@@ -54,8 +58,8 @@ def main() -> int:
         for c in a.checkouts:
             env = dict(os.environ, PYTHONPATH=os.path.abspath(c))
             out = subprocess.run([sys.executable, "-c", CHILD, str(a.Mb), str(a.d), a.method,
-                                  str(a.rtol)], cwd=c, env=env, capture_output=True,
-                                 text=True, check=True)
+                                  str(a.rtol), str(a.filaments)], cwd=c, env=env,
+                                 capture_output=True, text=True, check=True)
             runs[c].append(json.loads(out.stdout.strip().splitlines()[-1]))
     print(f"load after {os.getloadavg()}")
     base = None

@@ -21,8 +21,18 @@ Compiled (called from ``njit`` code; shapes: y, out (n,), alpha (F,) of +-1, g (
     False when the state is not a valid one (not finite, unbounded, over-strained): a
     fixed-step run stops there, an adaptive one rejects the step.
 
+Optional, for problems made of weakly coupled parts (filaments):
+
+``rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out)``
+    f_out = dy/dt and the diagonal blocks of A at the offsets ``blocks`` (int64 (B + 1,));
+    the rest of jac_out is left as it is. A problem without it gets the dense
+    ``rhs_and_jacobian``, which fills those blocks too.
+
 Python side: ``make_work(system)`` allocates the RHS scratch passed as ``work``;
-``failure_reason(system, y, strain_bound) -> str`` says why ``admissible`` refused y.
+``failure_reason(system, y, strain_bound) -> str`` says why ``admissible`` refused y;
+optionally ``jacobian_blocks(system) -> (B + 1,) int64`` names the parts (one block per
+filament; default one block), which a method that iterates may factor separately
+(:func:`jacobian_blocks`).
 """
 
 from __future__ import annotations
@@ -44,6 +54,8 @@ class ProblemFunctions:
     admissible: Any
     make_work: Callable[[Any], Any]
     failure_reason: Callable[[Any, Any, float], str]
+    rhs_and_block_jacobian: Any = None
+    jacobian_blocks: Callable[[Any], Any] | None = None
 
 
 _PROBLEMS: dict[type, ProblemFunctions] = {}
@@ -68,6 +80,17 @@ def make_work(system: Any) -> Any:
 
 def failure_reason(system: Any, y: Any, strain_bound: float) -> str:
     return functions_of(system).failure_reason(system, y, strain_bound)
+
+
+def jacobian_blocks(system: Any, n_unknowns: int):
+    """Offsets (B + 1,) int64 of the system's weakly coupled parts among its n_unknowns
+    (one per filament), or [0, n] when it names none."""
+    import numpy as np
+
+    fn = functions_of(system).jacobian_blocks
+    if fn is None:
+        return np.array([0, n_unknowns], dtype=np.int64)
+    return np.asarray(fn(system), dtype=np.int64)
 
 
 def rhs_jacobian_fd(system: Any, alpha: Any, y: Any, step: float = 1e-7):
@@ -107,6 +130,10 @@ def rhs_and_jacobian(system, work, alpha, y, f_out, jac_out):  # noqa: D103
     raise NotImplementedError("compiled only")
 
 
+def rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out):  # noqa: D103
+    raise NotImplementedError("compiled only")
+
+
 def switch_functions(system, alpha, y, g):  # noqa: D103
     raise NotImplementedError("compiled only")
 
@@ -128,6 +155,18 @@ def _rhs_and_jacobian(system, work, alpha, y, f_out, jac_out):
     if fn is not None:
         return lambda system, work, alpha, y, f_out, jac_out: fn(system, work, alpha, y,
                                                                  f_out, jac_out)
+
+
+@overload(rhs_and_block_jacobian)
+def _rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out):
+    fn = _impl(system, "rhs_and_block_jacobian")
+    if fn is not None:
+        return lambda system, work, alpha, y, blocks, f_out, jac_out: fn(
+            system, work, alpha, y, blocks, f_out, jac_out)
+    dense = _impl(system, "rhs_and_jacobian")  # fills every block, so any blocks
+    if dense is not None:
+        return lambda system, work, alpha, y, blocks, f_out, jac_out: dense(
+            system, work, alpha, y, f_out, jac_out)
 
 
 @overload(switch_functions)

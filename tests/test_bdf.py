@@ -21,7 +21,7 @@ from stokesfil.integrators import integrate
 from stokesfil.integrators.bdf import BDF, rescale_differences
 from stokesfil.integrators.driver import integrate_native
 from stokesfil.integrators.result import DEFAULTS, resolve_settings
-from stokesfil.model.scene import pair_scene, single_scene
+from stokesfil.model.scene import Filament, Scene, pair_scene, single_scene
 
 SOFT = single_scene(**SOFT_OPTIONS)  # switch_free_reference (conftest.py) is its state
 
@@ -187,3 +187,71 @@ def test_work_counts_paper_parameters():
 def test_has_no_constant_step_mode():
     with pytest.raises(ParameterError, match="bdf"):
         integrate(SOFT, "bdf", 0.1, adaptive=False)
+
+
+THREE = Scene(filaments=tuple(Filament(base_x=0.7 * k, base_moment=2.0) for k in range(3)))
+
+
+@pytest.mark.parametrize("scene", [pair_scene(separation=0.7, base_moment=3.0), THREE],
+                         ids=["pair", "three"])
+def test_block_jacobian_is_the_dense_one_on_its_blocks(scene):
+    """The filament blocks M_kk J_k that block-Jacobi BDF forms equal those of the dense
+    M J_f to round-off, F(y) equals the RHS, and entries between filaments are untouched."""
+    system = scene.system()
+    y, alpha = scene.initial_state()
+    y = np.asarray(y, dtype=float) + 0.01 * np.random.default_rng(1).standard_normal(y.size)
+    n = y.size
+    fns = problem.functions_of(system)
+    work = problem.make_work(system)
+    dense, f_dense = np.empty((n, n)), np.empty(n)
+    fns.rhs_and_jacobian(system, work, alpha, y, f_dense, dense)
+    blocks = problem.jacobian_blocks(system, n)
+    assert blocks.tolist() == list(range(0, n + 1, 2 * system.n_segments))
+    block, f_block = np.full((n, n), 7.0), np.empty(n)
+    fns.rhs_and_block_jacobian(system, work, alpha, y, blocks, f_block, block)
+    scale = np.abs(dense).max()
+    inside = np.zeros((n, n), dtype=bool)
+    for first, stop in zip(blocks[:-1], blocks[1:], strict=True):
+        inside[first:stop, first:stop] = True
+    np.testing.assert_allclose(block[inside], dense[inside], rtol=0, atol=1e-13 * scale)
+    assert np.all(block[~inside] == 7.0)
+    np.testing.assert_allclose(f_block, f_dense, rtol=0, atol=1e-13 * np.abs(f_dense).max())
+
+
+def test_a_problem_without_blocks_is_one_block():
+    from stokesfil.oscillator.model import OscillatorScene
+
+    system = OscillatorScene().system()
+    assert problem.jacobian_blocks(system, 4).tolist() == [0, 4]
+
+
+def test_block_jacobi_is_exact_when_filaments_are_uncoupled():
+    """Without hydrodynamic coupling A is block diagonal, so block and dense Newton take the
+    same steps: same work counts and switch times to round-off (the root search's trial
+    count may differ by a few: its stopping test sees round-off)."""
+    scene = pair_scene(separation=0.7, base_moment=3.0, coupled=False)
+    block = _run(BDF(), scene, 0.5, 1e-6)
+    dense = _run(BDF(jacobian="dense"), scene, 0.5, 1e-6)
+    for key in ("steps", "rejected_steps", "rhs_evals", "jacobian_evals",
+                "lu_decompositions"):
+        assert block.stats[key] == dense.stats[key], key
+    np.testing.assert_allclose(block.event_t, dense.event_t, rtol=0, atol=1e-12)
+
+
+def test_block_jacobi_agrees_with_dense_newton_on_the_coupled_pair():
+    """Coupled pair, M_b = 3, T = 1: the two iterations solve the same corrector, so every
+    switch agrees to the tolerance's order (measured when this was written: 1.5e-6 at
+    rtol 1e-7 over 76 switches; the bound is 1e-5), and block-Jacobi needs at most 10 %
+    more RHS evaluations (measured: 8,786 against 8,761; +1 % on the T = 20 run at 1e-5)."""
+    scene = pair_scene(separation=0.7, base_moment=3.0)
+    block = _run(BDF(), scene, 1.0, 1e-7)
+    dense = _run(BDF(jacobian="dense"), scene, 1.0, 1e-7)
+    assert block.event_t.size == dense.event_t.size > 50
+    np.testing.assert_array_equal(block.event_filament, dense.event_filament)
+    np.testing.assert_allclose(block.event_t, dense.event_t, rtol=0, atol=1e-5)
+    assert block.stats["rhs_evals"] < 1.1 * dense.stats["rhs_evals"]
+
+
+def test_jacobian_kind_is_checked():
+    with pytest.raises(ValueError, match="jacobian must be one of block, dense"):
+        BDF(jacobian="sparse")

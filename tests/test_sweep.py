@@ -360,13 +360,19 @@ def test_dask_cluster_gives_the_rows_of_the_local_pool(tmp_path):
 
 def test_mirror_image_pair_stays_mirrored_to_round_off():
     """dphi0 = 0.5: both straight, opposite alpha; filament 2 is filament 1 reflected
-    about x = d / 2 at every sample, and Q = +1."""
+    about x = d / 2 at every sample, and Q = +1.
+
+    Round-off breaks the mirror a little (d - x is not exact, and sums run over the nodes in
+    one order), and the default bdf's block-Jacobi Newton iteration, which stops at 1 % of
+    the error test, lets that grow most: 5.1e-12 by T = 10 when this was written, against
+    3.8e-14 for dense Newton and 2.8e-15 for ros34pw2; a broken symmetry would be >= the
+    tolerance (1e-5)."""
     d = 0.7
     result = integrate(pair_scene(separation=d, phase_difference=0.5, base_moment=1.0),
                        t_end=10.0)
     y = result.y.reshape(result.t.size, 2, 20, 2)
-    assert np.max(np.abs(y[:, 1, :, 0] - (d - y[:, 0, :, 0]))) < 1e-12
-    assert np.max(np.abs(y[:, 1, :, 1] - y[:, 0, :, 1])) < 1e-12
+    assert np.max(np.abs(y[:, 1, :, 0] - (d - y[:, 0, :, 0]))) < 1e-10
+    assert np.max(np.abs(y[:, 1, :, 1] - y[:, 0, :, 1])) < 1e-10
     np.testing.assert_array_equal(result.alpha[:, 0], -result.alpha[:, 1])
     assert result.event_t.size >= 16  # several beats, not a trivially short run
     assert obs.sync_order_parameter(result, 7.5) == pytest.approx(1.0, abs=1e-12)

@@ -43,7 +43,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from .linalg import PIVOT_DTYPE, lu_factor
+from .linalg import PIVOT_DTYPE, lu_factor_block, lu_solve_block
 
 # indices into the stats array
 STEPS, REJECTED, RHS_EVALS, JAC_EVALS, LU_DECOMPS, EVENT_STEPS = range(6)
@@ -86,6 +86,10 @@ class MethodWork(NamedTuple):
         JAC_MAX_AGE (how many further steps the method may reuse A; 0: a fresh A per step)
     history : (N_HISTORY,) the scalars a multistep method keeps between steps (HIST_*
         fields), or (0,) for a one-step method
+    blocks : (B + 1,) int64 offsets of the diagonal blocks of the iteration matrix W = I -
+        gamma h A that are factored: [0, n] is one dense LU; several blocks (one per
+        filament) leave the coupling between them out of W, which only a method that
+        iterates to convergence may do (BDF's Newton iteration: block-Jacobi)
     """
 
     stages: np.ndarray
@@ -95,6 +99,7 @@ class MethodWork(NamedTuple):
     amat: np.ndarray
     jacobian_state: np.ndarray
     history: np.ndarray
+    blocks: np.ndarray
 
 
 #: ids of the compiled steps (branches of stokesfil.integrators.native.native_step)
@@ -114,14 +119,27 @@ N_JACOBIAN_STATE = 5
 N_HISTORY = 10
 
 
-def make_method_work(n_unknowns: int, n_stages: int, needs_jacobian: bool) -> MethodWork:
+def make_method_work(n_unknowns: int, n_stages: int, needs_jacobian: bool,
+                     blocks: np.ndarray | None = None) -> MethodWork:
+    """Scratch for a method on n_unknowns; blocks: offsets of W's diagonal blocks (None: one
+    dense block)."""
     n = int(n_unknowns)
     m = n if needs_jacobian else 0
     return MethodWork(
         stages=np.zeros((n_stages, n)), jac=np.zeros((m, m)), piv=np.zeros(m, dtype=PIVOT_DTYPE),
         coefficients=np.zeros(0), amat=np.zeros((m, m)), jacobian_state=np.zeros(N_JACOBIAN_STATE),
-        history=np.zeros(0),
+        history=np.zeros(0), blocks=checked_blocks(blocks, m),
     )
+
+
+def checked_blocks(blocks: np.ndarray | None, n: int) -> np.ndarray:
+    """Offsets (B + 1,) int64 of diagonal blocks covering 0..n ([0, n] for None)."""
+    if blocks is None:
+        return np.array([0, n], dtype=np.int64)
+    out = np.asarray(blocks, dtype=np.int64)
+    if out.ndim != 1 or out.size < 2 or out[0] != 0 or out[-1] != n or np.any(np.diff(out) <= 0):
+        raise ValueError(f"blocks must be increasing offsets from 0 to {n}, got {blocks!r}")
+    return out
 
 
 @njit(cache=True)
@@ -152,22 +170,34 @@ def freeze_jacobian(method_work, frozen):
 @njit(cache=True)
 def factor_iteration_matrix(method_work, gamma_h, stats):
     """Form W = I - gamma_h A (A = method_work.amat) in method_work.jac and factor it in
-    place; counts the LU and records gamma_h in LU_GAMMA_H. Returns False (LU_GAMMA_H = 0)
-    when W is singular or not finite. The matrix of the Rosenbrock-W stages and of BDF's
-    Newton iteration alike."""
+    place, block by block of method_work.blocks (only the diagonal blocks of A are read);
+    counts one LU and records gamma_h in LU_GAMMA_H. Returns False (LU_GAMMA_H = 0) when W
+    is singular or not finite. The matrix of the Rosenbrock-W stages and of BDF's Newton
+    iteration alike."""
     jac = method_work.jac
     amat = method_work.amat
-    n = jac.shape[0]
-    for i in range(n):
-        for j in range(n):
-            jac[i, j] = -gamma_h * amat[i, j]
-        jac[i, i] += 1.0
+    blocks = method_work.blocks
     stats[LU_DECOMPS] += 1
     method_work.jacobian_state[LU_GAMMA_H] = gamma_h
-    if not lu_factor(jac, method_work.piv):
-        method_work.jacobian_state[LU_GAMMA_H] = 0.0
-        return False
+    for b in range(blocks.shape[0] - 1):
+        first = blocks[b]
+        stop = blocks[b + 1]
+        for i in range(first, stop):
+            for j in range(first, stop):
+                jac[i, j] = -gamma_h * amat[i, j]
+            jac[i, i] += 1.0
+        if not lu_factor_block(jac, method_work.piv, first, stop):
+            method_work.jacobian_state[LU_GAMMA_H] = 0.0
+            return False
     return True
+
+
+@njit(cache=True)
+def solve_iteration_matrix(method_work, b):
+    """b <- W^-1 b in place, with the (block) LU of :func:`factor_iteration_matrix`."""
+    blocks = method_work.blocks
+    for k in range(blocks.shape[0] - 1):
+        lu_solve_block(method_work.jac, method_work.piv, b, blocks[k], blocks[k + 1])
 
 
 @njit(cache=True)
@@ -195,9 +225,14 @@ class NativeMethod:
     step_id: int  # its branch in stokesfil.integrators.native.native_step
     n_stages: int = 1
     needs_jacobian: bool = False
+    #: factors W block by block when the problem names blocks (a method that iterates)
+    uses_blocks: bool = False
 
-    def make_workspace(self, n_unknowns: int) -> MethodWork:
-        return make_method_work(n_unknowns, self.n_stages, self.needs_jacobian)
+    def make_workspace(self, n_unknowns: int, blocks: np.ndarray | None = None) -> MethodWork:
+        """Scratch for n_unknowns; blocks: the problem's Jacobian blocks
+        (:func:`stokesfil.problem.jacobian_blocks`), used only if ``uses_blocks``."""
+        return make_method_work(n_unknowns, self.n_stages, self.needs_jacobian,
+                                blocks if self.uses_blocks else None)
 
 
 @njit(cache=True)

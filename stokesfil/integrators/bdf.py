@@ -61,8 +61,8 @@ from .base import (
     MethodWork,
     NativeMethod,
     factor_iteration_matrix,
+    solve_iteration_matrix,
 )
-from .linalg import lu_solve
 
 MAX_ORDER = 5
 NEWTON_MAXITER = 4
@@ -85,6 +85,12 @@ RATE_AFTER_JACOBIAN = 0.7
 #: Newton tolerance as a fraction of the local error test (:func:`newton_tolerance`; 0:
 #: scipy's rule)
 NEWTON_FRACTION = 0.01
+
+#: the Newton iteration matrix: "block" factors one block per filament (block-Jacobi: the
+#: hydrodynamic coupling between filaments is left to the iteration, which converges to the
+#: same corrector; LUs and solves of F blocks of 2N instead of one of 2FN), "dense" the whole
+#: I - c A. One filament: the same.
+JACOBIAN_KINDS = ("block", "dense")
 
 #: rows of MethodWork.stages: committed differences, their rescaled copy, then vectors
 N_DIFF = MAX_ORDER + 3
@@ -195,7 +201,7 @@ def _newton(system, work, method_work, alpha, c, y_new, stats, tol, maxiter, rat
                 finite = False
         if not finite:
             return False, k + 1, rate
-        lu_solve(method_work.jac, method_work.piv, dy)
+        solve_iteration_matrix(method_work, dy)
         dy_norm = _rms_scaled(dy, scale, 1.0)
         if dy_norm_old > 0.0:
             rate = dy_norm / dy_norm_old
@@ -225,7 +231,9 @@ def _newton(system, work, method_work, alpha, c, y_new, stats, tol, maxiter, rat
 
 @njit(cache=True)
 def _form_jacobian(system, work, method_work, alpha, y, f_out, stats):
-    problem.rhs_and_jacobian(system, work, alpha, y, f_out, method_work.amat)
+    # only the blocks the iteration matrix is factored in (one: the whole A)
+    problem.rhs_and_block_jacobian(system, work, alpha, y, method_work.blocks, f_out,
+                                   method_work.amat)
     stats[JAC_EVALS] += 1
     stats[RHS_EVALS] += 1
     state = method_work.jacobian_state
@@ -450,11 +458,16 @@ class BDF(NativeMethod):
     needs_jacobian = True
 
     def __init__(self, max_order: int = MAX_ORDER, newton_fraction: float = NEWTON_FRACTION,
-                 name: str | None = None):
+                 name: str | None = None, jacobian: str = "block"):
         if not 1 <= int(max_order) <= MAX_ORDER:
             raise ValueError(f"max_order must be in [1, {MAX_ORDER}], got {max_order!r}")
+        if jacobian not in JACOBIAN_KINDS:
+            raise ValueError(f"jacobian must be one of {', '.join(JACOBIAN_KINDS)}, "
+                             f"got {jacobian!r}")
         self.max_order = int(max_order)
         self.newton_fraction = float(newton_fraction)
+        self.jacobian = jacobian
+        self.uses_blocks = jacobian == "block"
         self.info = MethodInfo(
             name=name or ("bdf" if self.max_order == MAX_ORDER else f"bdf{self.max_order}"),
             order=self.max_order, treatment="implicit", adaptive=True,
@@ -463,8 +476,8 @@ class BDF(NativeMethod):
             default_dt=1e-5, default_rtol=1e-6, error_order=1, constant_step=False,
         )
 
-    def make_workspace(self, n_unknowns: int) -> MethodWork:
-        work = super().make_workspace(n_unknowns)
+    def make_workspace(self, n_unknowns: int, blocks: np.ndarray | None = None) -> MethodWork:
+        work = super().make_workspace(n_unknowns, blocks)
         # A is kept until Newton converges slowly (its age never forces a new one)
         work.jacobian_state[JAC_MAX_AGE] = 1e300
         return work._replace(coefficients=bdf_table(self.max_order, self.newton_fraction),

@@ -265,7 +265,7 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
     strain_bound = settings["max_strain"]
     max_steps = settings["max_steps"]
     work = problem.make_work(system)
-    method_work = method.make_workspace(y.size)
+    method_work = method.make_workspace(y.size, problem.jacobian_blocks(system, y.size))
     tols = np.array([settings.get("rtol", 0.0), settings.get("atol", 0.0)])
     stats = np.zeros(N_STATS, dtype=np.int64)
     n, n_switch = y.size, alpha.size

@@ -49,8 +49,8 @@ from .base import (
     drop_jacobian,
     factor_iteration_matrix,
     scaled_error_norm,
+    solve_iteration_matrix,
 )
-from .linalg import lu_solve
 
 
 def transformed_table(gamma: float, stage_alpha, big_gamma, b, b_hat=None,
@@ -164,7 +164,7 @@ def rosenbrock_w_step(system, work, method_work, alpha, t, y, h, tols, y_out, st
             for j in range(i):
                 acc += tab[c0 + i * s + j] * u[j, q]
             u[i, q] = gamma * acc
-        lu_solve(method_work.jac, method_work.piv, u[i])
+        solve_iteration_matrix(method_work, u[i])
     has_error = False
     for i in range(s):
         if tab[e0 + i] != 0.0:
@@ -194,7 +194,9 @@ class RosenbrockW(NativeMethod):
         self.table = TABLES[info.name]
         self.n_stages = int(self.table[0]) + 2
 
-    def make_workspace(self, n_unknowns: int) -> MethodWork:
+    def make_workspace(self, n_unknowns: int, blocks: np.ndarray | None = None) -> MethodWork:
+        # the stages need the whole W (a W-method's order holds for any A, but its
+        # stability and error estimate follow how close A is to the Jacobian): one block
         work = super().make_workspace(n_unknowns)
         work.jacobian_state[JAC_MAX_AGE] = self.table[2]
         return work._replace(coefficients=self.table.copy())

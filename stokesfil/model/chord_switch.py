@@ -25,9 +25,11 @@ from .. import problem
 from .system import (
     PlanarSystem,
     failure_reason,
+    filament_blocks,
     make_system_work,
     system_admissible,
     system_rhs,
+    system_rhs_and_block_jacobian,
     system_rhs_and_jacobian,
 )
 
@@ -61,4 +63,5 @@ problem.register(ChordSwitchSystem, problem.ProblemFunctions(
     rhs=system_rhs, rhs_and_jacobian=system_rhs_and_jacobian,
     switch_functions=chord_switch_functions, admissible=system_admissible,
     make_work=make_system_work, failure_reason=failure_reason,
+    rhs_and_block_jacobian=system_rhs_and_block_jacobian, jacobian_blocks=filament_blocks,
 ))

@@ -61,6 +61,8 @@ class SystemWork(NamedTuple):
     forces: np.ndarray  # (F * N, 2)
     jac_forces: np.ndarray  # (F, 2N, 2N) block-diagonal elastic Jacobian
     mobility: np.ndarray  # (2FN, 2FN)
+    filament_nodes: np.ndarray  # (N, 2) free nodes of one filament
+    filament_mobility: np.ndarray  # (2N, 2N) its self-mobility M_kk
 
 
 def make_system_work(system: PlanarSystem) -> SystemWork:
@@ -70,7 +72,16 @@ def make_system_work(system: PlanarSystem) -> SystemWork:
         forces=np.zeros((nf * n, 2)),
         jac_forces=np.zeros((nf, 2 * n, 2 * n)),
         mobility=np.zeros((2 * nf * n, 2 * nf * n)),
+        filament_nodes=np.zeros((n, 2)),
+        filament_mobility=np.zeros((2 * n, 2 * n)),
     )
+
+
+def filament_blocks(system: PlanarSystem) -> np.ndarray:
+    """Offsets (F + 1,) of each filament's unknowns: the Jacobian's diagonal blocks M_kk J_k
+    (filament k's own mobility and elasticity) hold its stiff part; the blocks between
+    filaments are hydrodynamic coupling only."""
+    return np.arange(system.n_filaments + 1, dtype=np.int64) * 2 * system.n_segments
 
 
 @njit(cache=True, inline="always")
@@ -173,6 +184,39 @@ def system_rhs_and_jacobian(system, work, alpha, y, f_out, jac_out):
     """
     system_jacobian(system, work, alpha, y, jac_out)
     rhs_from_mobility(work, f_out)
+
+
+@njit(cache=True)
+def system_rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out):
+    """f_out = M f and, in jac_out, the filament blocks M_kk J_k of A (the rest untouched)
+    when ``blocks`` are the filaments' (:func:`filament_blocks`); any other blocks get the
+    dense A of :func:`system_rhs_and_jacobian`.
+
+    Only the filaments' self-mobilities are formed: 2N x 2N each instead of the whole
+    2FN x 2FN M, and F products of 2N-square blocks instead of F of 2FN x 2N.
+    """
+    nf = system.n_filaments
+    m = 2 * system.n_segments
+    per_filament = blocks.shape[0] == nf + 1 and nf > 1
+    if per_filament:
+        for k in range(nf + 1):
+            if blocks[k] != k * m:
+                per_filament = False
+    if not per_filament:
+        system_rhs_and_jacobian(system, work, alpha, y, f_out, jac_out)
+        return
+    force_jacobians(system, work, alpha, y)
+    n = system.n_segments
+    nodes = work.filament_nodes
+    for k in range(nf):
+        for j in range(n):
+            nodes[j, 0] = y[2 * (k * n + j)]
+            nodes[j, 1] = y[2 * (k * n + j) + 1]
+        planar_mobility_matrix(system.wall, nodes, system.eps, n, True, work.filament_mobility)
+        jac_out[k * m:(k + 1) * m, k * m:(k + 1) * m] = np.dot(work.filament_mobility,
+                                                               work.jac_forces[k])
+    planar_mobility_product(system.wall, y.reshape((-1, 2)), work.forces, system.eps, n,
+                            system.coupled, f_out.reshape((-1, 2)))
 
 
 @njit(cache=True)
@@ -343,4 +387,5 @@ problem.register(PlanarSystem, problem.ProblemFunctions(
     rhs=system_rhs, rhs_and_jacobian=system_rhs_and_jacobian,
     switch_functions=switch_functions, admissible=system_admissible,
     make_work=make_system_work, failure_reason=failure_reason,
+    rhs_and_block_jacobian=system_rhs_and_block_jacobian, jacobian_blocks=filament_blocks,
 ))
