@@ -1,13 +1,15 @@
 """The driver: time loop, switch events, step-size control, sampling, divergence checks.
 
 The inner loop (:func:`run_segment`) is compiled and calls the method's compiled ``step``
-(the contract of :mod:`stokesfil.integrators.base`); it returns to Python only at a switch
-event, at the end time, after ``chunk_steps`` steps or on failure, so even forward Euler's
-10^6 steps run without Python in the loop. The chunk is sized to about ``CHUNK_SECONDS`` of
-work (first from :func:`step_seconds_estimate`, then from the measured time per step), so
-the progress bar moves and Ctrl-C is honoured between chunks whatever N; steps too costly
-for that (a Jacobian at N = 2000) run in a worker thread (the loop releases the GIL) while
-the main thread waits for the interrupt.
+(the contract of :mod:`stokesfil.integrators.base`) and handles the switch events itself
+(root search, flips, the event log); it returns to Python only at the end time, after
+``chunk_steps`` steps, to grow a buffer, or on failure, so neither forward Euler's 10^6
+steps nor a pair's 1,500 switch events run Python in the loop (event handling in Python
+cost 12 % of a bdf pair run, reports/benchmarks.md). The chunk is sized to about
+``CHUNK_SECONDS`` of work (first from :func:`step_seconds_estimate`, then from the measured
+time per step), so the progress bar moves and Ctrl-C is honoured between chunks whatever
+N; steps too costly for that (a Jacobian at N = 2000) run in a worker thread (the loop
+releases the GIL) while the main thread waits for the interrupt.
 
 Switch events (docs/model.md §5) follow one of two policies:
 
@@ -60,7 +62,7 @@ EVENT_TOGETHER = 1e-12
 #: |dr/dt| x 2e-10 <~ 2e-8 l at t = 20, far below any tolerance in use)
 EVENT_WINDOW = 1e-11
 # run_segment status codes
-DONE, EVENT, CHUNK, DIVERGED, STEP_UNDERFLOW, BUFFER_FULL = range(6)
+DONE, EVENTS_DONE, CHUNK, DIVERGED, STEP_UNDERFLOW, BUFFER_FULL = range(6)
 
 #: wall-clock seconds of work in one compiled chunk: Python regains control (Ctrl-C, the
 #: progress bar) at least this often
@@ -125,28 +127,158 @@ def next_step_size(h, h_try, factor, last):
 
 
 @njit(cache=True, nogil=True)
-def run_segment(method_id, system, work, method_work, alpha, t, y, t_stop, h, adaptive, tols,
-                error_order, chunk_steps, stats, y_prev, y_new, g_new, sample_dt, samples_t,
-                samples_y, samples_alpha, n_samples, h_min, strain_bound):
-    """Advance y (in place) from t towards t_stop.
+def trial_switch(method_id, system, work, method_work, alpha, t, y, h, tols, y_out, stats, g):
+    """One step of size h from y, then the switch functions at its end (event location).
 
-    Returns (status, t, h, t_prev, h_taken). On EVENT, y holds the state after the crossing
-    step, y_prev the state before it (at t_prev), h_taken its size and g_new the switch
-    functions after it. Samples are taken at the first step end at or after each multiple of
-    sample_dt.
+    Every trial from y uses the A of the crossing step (frozen, not re-formed: for a method
+    that forms A at every step start that is A(y) itself), so g(tau) is one smooth function
+    of tau and the root search converges to round-off; only the LU is redone per trial.
+    """
+    freeze_jacobian(method_work, True)
+    native_step(method_id, system, work, method_work, alpha, t, y, h, tols, y_out, stats)
+    freeze_jacobian(method_work, False)
+    stats[EVENT_STEPS] += 1
+    problem.switch_functions(system, alpha, y_out, g)
+
+
+@njit(cache=True, nogil=True)
+def illinois_root(method_id, system, work, method_work, alpha, t_prev, y_prev, tols, stats,
+                  k, g_lo, g_hi, h, t_scale, y_trial, g_trial):
+    """Root of tau -> g_k(step(y_prev, tau)) on (0, h], with g(0) = g_lo < 0 <= g_hi = g(h),
+    by the Illinois variant of regula falsi.
+
+    Returns tau with |g| at round-off, or the bracket end when the bracket width reaches
+    round-off of the time.
+    """
+    lo, hi = 0.0, h
+    best_tau, best_g = hi, g_hi
+    side = 0
+    width_tol = 4.0 * np.finfo(np.float64).eps * max(t_scale, 1.0)
+    for _ in range(100):
+        if hi - lo <= width_tol or best_g == 0.0 or abs(best_g) < 1e-15:
+            break
+        tau = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+        if not (lo < tau < hi):
+            tau = 0.5 * (lo + hi)
+        trial_switch(method_id, system, work, method_work, alpha, t_prev, y_prev, tau, tols,
+                     y_trial, stats, g_trial)
+        g = g_trial[k]
+        if abs(g) < abs(best_g) or (abs(g) == abs(best_g) and g >= 0):
+            best_tau, best_g = tau, g
+        if g >= 0.0:
+            hi, g_hi = tau, g
+            if side == 1:
+                g_lo *= 0.5
+            side = 1
+        else:
+            lo, g_lo = tau, g
+            if side == -1:
+                g_hi *= 0.5
+            side = -1
+    return best_tau
+
+
+@njit(cache=True, nogil=True)
+def locate_event(method_id, system, work, method_work, alpha, t_prev, y_prev, h_taken, tols,
+                 stats, y, g_new, g_prev, g_trial, y_trial, flips):
+    """The earliest switch crossing in the step from (t_prev, y_prev) of size h_taken that
+    ended in y with switch functions g_new (some >= 0). Leaves the event state in y and
+    marks in flips (int64 (F,), 1 = flip) the switches that flip there; returns the
+    crossing's offset tau from t_prev.
+
+    The switch the secant puts first is searched; only a switch that is still beyond its
+    target (by more than round-off) at that root can have crossed earlier, and is searched
+    next: switches crossing together (an in-phase pair) need one search, not one each. At
+    the event every switch within round-off of its target flips, and so does one that
+    crossed in this step and reaches its target within EVENT_WINDOW of the event (an
+    in-phase pair's second switch would otherwise be an event of its own a round-off time
+    later, with its own root search and restart).
+    """
+    nsw = g_new.shape[0]
+    problem.switch_functions(system, alpha, y_prev, g_prev)
+    best_k = -1
+    best_frac = np.inf
+    for k in range(nsw):
+        if g_new[k] >= 0.0:
+            frac = g_prev[k] / (g_prev[k] - g_new[k])
+            if frac < best_frac:
+                best_frac, best_k = frac, k
+    hi_tau, g_hi = h_taken, g_new[best_k]
+    t_scale = abs(t_prev + h_taken)
+    while True:
+        best_tau = illinois_root(method_id, system, work, method_work, alpha, t_prev, y_prev,
+                                 tols, stats, best_k, g_prev[best_k], g_hi, hi_tau, t_scale,
+                                 y_trial, g_trial)
+        trial_switch(method_id, system, work, method_work, alpha, t_prev, y_prev, best_tau,
+                     tols, y, stats, g_trial)
+        earlier = -1
+        for k in range(nsw):
+            if g_new[k] >= 0.0 and k != best_k and g_trial[k] > EVENT_TOGETHER:
+                earlier = k
+                break
+        if earlier < 0:
+            break
+        best_k = earlier
+        hi_tau, g_hi = best_tau, g_trial[best_k]
+    window = EVENT_WINDOW * max(1.0, abs(t_prev + best_tau))
+    for k in range(nsw):
+        slack = 0.0
+        if g_new[k] >= 0.0:
+            slack = max((g_new[k] - g_prev[k]) / h_taken, 0.0) * window
+        flips[k] = 1 if (g_trial[k] >= -max(EVENT_TOGETHER, slack) or k == best_k) else 0
+    return best_tau
+
+
+@njit(cache=True, nogil=True)
+def run_segment(method_id, system, work, method_work, alpha, t, y, t_end, h, adaptive, tols,
+                error_order, chunk_steps, stats, y_prev, y_new, g_new, sample_dt, samples_t,
+                samples_y, samples_alpha, n_samples, h_min, strain_bound, step_end_events,
+                events_t, events_switch, events_alpha, n_events, max_events, scratch,
+                flips, event_state):
+    """Advance y (in place) from t towards t_end, switch events included.
+
+    Returns (status, t, h, h_taken): DONE at t_end, CHUNK after chunk_steps steps,
+    EVENTS_DONE once max_events (> 0) switch events are logged, BUFFER_FULL when the
+    sample or event buffers need to grow (before a step, so nothing is lost), DIVERGED /
+    STEP_UNDERFLOW on failure (y_new then holds the refused state, h_taken its step).
+    Samples are taken at the first step end at or after each multiple of sample_dt and at
+    every event. At a switch event (g_k >= 0 after a step) the crossing is located inside
+    the step (:func:`locate_event`; with step_end_events, the paper's policy, at the step
+    end), the switches flip, the event and a sample are logged (events_* buffers,
+    n_events[0] of them), A and any multistep history are dropped (A depends on alpha, and
+    the RHS is discontinuous there) and integration restarts from the event.
+
+    event_state (3,) carries between calls: [post_event_h, after_event, grid_stop].
+    post_event_h is the first step accepted after the last event (0: none yet): the beat
+    right after a switch is much faster than just before it, so that step starts the next
+    restart instead of the pre-switch step, which the controller would reject several
+    times. grid_stop > 0: a fixed-step run returns to its grid there after an event.
+    scratch (3, n): y_trial, g rows; flips (F,) int64.
     """
     n_taken = 0
-    t_prev = t
     h_taken = 0.0
     uses_jacobian = method_work.jacobian_state.shape[0] > 0 and method_work.amat.shape[0] > 0
-    tiny = 1e-12 * max(1.0, abs(t_stop))
+    tiny = 1e-12 * max(1.0, abs(t_end))
     expo = -1.0 / (error_order + 1.0)
     hold = keeps_lu(method_work)  # holding h only pays when the LU can be kept
+    nsw = g_new.shape[0]
+    y_trial = scratch[0]
+    g_prev = scratch[1, :nsw]
+    g_trial = scratch[2, :nsw]
     while True:
+        grid_stop = event_state[2]
+        t_stop = min(grid_stop, t_end) if grid_stop > 0.0 else t_end
         if t >= t_stop - tiny:
-            return DONE, t_stop, h, t_prev, h_taken
+            if grid_stop > 0.0 and t_stop < t_end:
+                event_state[2] = 0.0  # back on the grid
+                t = t_stop
+                continue
+            return DONE, t_end, h, h_taken
         if n_taken >= chunk_steps:
-            return CHUNK, t, h, t_prev, h_taken
+            return CHUNK, t, h, h_taken
+        if (n_samples[0] >= samples_t.shape[0]
+                or n_events[0] + nsw > events_t.shape[0]):
+            return BUFFER_FULL, t, h, h_taken
         h_try = h
         last = False
         if t + h_try >= t_stop - tiny:
@@ -165,11 +297,11 @@ def run_segment(method_id, system, work, method_work, alpha, t, y, t_stop, h, ad
                 h = h_try * after_reject(method_id, method_work, ok,
                                          factor_after_reject(err, expo, ok))
                 if h < h_min:
-                    return STEP_UNDERFLOW, t, h, t, h_try
+                    return STEP_UNDERFLOW, t, h, h_try
                 continue
             fac = factor_after_accept(err, expo, hold)
         elif not ok:
-            return DIVERGED, t, h, t, h_try
+            return DIVERGED, t, h, h_try
         h_before = h
         if adaptive:
             h = next_step_size(h_before, h_try, fac, last)
@@ -181,73 +313,61 @@ def run_segment(method_id, system, work, method_work, alpha, t, y, t_stop, h, ad
         t_prev = t
         h_taken = h_try
         t = t_stop if last else t + h_try
+        if event_state[1] != 0.0:  # the first step after an event
+            event_state[0] = h_try
+            event_state[1] = 0.0
         problem.switch_functions(system, alpha, y, g_new)
-        for k in range(g_new.shape[0]):
+        crossed = False
+        for k in range(nsw):
             if g_new[k] >= 0.0:
-                # a multistep method's history stays as it was before this step: event
-                # location re-steps from y_prev with it, and the run restarts after the flip
-                return EVENT, t, h, t_prev, h_taken
+                crossed = True
+        if crossed:
+            # a multistep method's history is still that before this step: event location
+            # re-steps from y_prev with it, and the run restarts after the flip
+            if step_end_events:
+                for k in range(nsw):
+                    flips[k] = 1 if g_new[k] >= 0.0 else 0
+            else:
+                tau = locate_event(method_id, system, work, method_work, alpha, t_prev,
+                                   y_prev, h_taken, tols, stats, y, g_new, g_prev, g_trial,
+                                   y_trial, flips)
+                stats[STEPS] += 1
+                if not adaptive and tau < h_taken:
+                    event_state[2] = t_prev + h_taken
+                t = t_prev + tau
+            for k in range(nsw):
+                if flips[k] != 0:
+                    alpha[k] = -alpha[k]
+                    i = n_events[0]
+                    events_t[i] = t
+                    events_switch[i] = k
+                    events_alpha[i] = alpha[k]
+                    n_events[0] = i + 1
+            ns = n_samples[0]
+            samples_t[ns] = t
+            samples_y[ns, :] = y
+            samples_alpha[ns, :] = alpha
+            n_samples[0] = ns + 1
+            drop_jacobian(method_work)  # A depends on alpha (the base moment)
+            restart_history(method_work)  # and a multistep history spans the discontinuity
+            if adaptive:
+                event_state[1] = 1.0
+                if event_state[0] > 0.0:
+                    h = min(h, event_state[0])
+            if max_events > 0 and n_events[0] >= max_events:
+                return EVENTS_DONE, t, h, h_taken
+            continue
         if adaptive:
             h = next_step_size(h_before, h_try,
                                after_accept(method_id, method_work, tols, fac), last)
         # sampling
         ns = n_samples[0]
-        if ns < samples_t.shape[0]:
-            if t >= n_samples[1] * sample_dt - tiny:
-                samples_t[ns] = t
-                samples_y[ns, :] = y
-                samples_alpha[ns, :] = alpha
-                n_samples[0] = ns + 1
-                n_samples[1] = int(np.floor(t / sample_dt + 1e-9)) + 1
-        else:
-            return BUFFER_FULL, t, h, t_prev, h_taken
-
-
-@njit(cache=True, nogil=True)
-def trial_switch(method_id, system, work, method_work, alpha, t, y, h, tols, y_out, stats, g):
-    """One step of size h from y, then the switch functions at its end (event location).
-
-    Every trial from y uses the A of the crossing step (frozen, not re-formed: for a method
-    that forms A at every step start that is A(y) itself), so g(tau) is one smooth function
-    of tau and the root search converges to round-off; only the LU is redone per trial.
-    """
-    freeze_jacobian(method_work, True)
-    native_step(method_id, system, work, method_work, alpha, t, y, h, tols, y_out, stats)
-    freeze_jacobian(method_work, False)
-    stats[EVENT_STEPS] += 1
-    problem.switch_functions(system, alpha, y_out, g)
-
-
-def _illinois(g_of_tau, g_lo: float, g_hi: float, h: float, t_scale: float):
-    """Root of g on (0, h] with g(0) = g_lo < 0 <= g_hi = g(h), by Illinois regula falsi.
-
-    Returns (tau, g(tau)) with |g| at round-off, or the bracket end when the bracket width
-    reaches round-off of the time.
-    """
-    lo, hi = 0.0, h
-    best_tau, best_g = hi, g_hi
-    side = 0
-    width_tol = 4.0 * np.finfo(float).eps * max(t_scale, 1.0)
-    for _ in range(100):
-        if hi - lo <= width_tol or best_g == 0.0 or abs(best_g) < 1e-15:
-            break
-        tau = hi - g_hi * (hi - lo) / (g_hi - g_lo)
-        if not (lo < tau < hi):
-            tau = 0.5 * (lo + hi)
-        g = g_of_tau(tau)
-        if abs(g) < abs(best_g) or (abs(g) == abs(best_g) and g >= 0):
-            best_tau, best_g = tau, g
-        if g >= 0.0:
-            hi, g_hi = tau, g
-            if side == 1:
-                g_lo *= 0.5
-            side = 1
-        else:
-            lo, g_lo = tau, g
-            if side == -1:
-                g_hi *= 0.5
-            side = -1
-    return best_tau, best_g
+        if t >= n_samples[1] * sample_dt - tiny:
+            samples_t[ns] = t
+            samples_y[ns, :] = y
+            samples_alpha[ns, :] = alpha
+            n_samples[0] = ns + 1
+            n_samples[1] = int(np.floor(t / sample_dt + 1e-9)) + 1
 
 
 def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
@@ -269,8 +389,11 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
     tols = np.array([settings.get("rtol", 0.0), settings.get("atol", 0.0)])
     stats = np.zeros(N_STATS, dtype=np.int64)
     n, n_switch = y.size, alpha.size
-    y_prev, y_new, y_trial = np.empty(n), np.empty(n), np.empty(n)
-    g_new, g_prev, g_trial = np.empty(n_switch), np.empty(n_switch), np.empty(n_switch)
+    y_prev, y_new = np.empty(n), np.empty(n)
+    g_new = np.empty(n_switch)
+    scratch = np.empty((3, n))  # y_trial and two rows of switch functions for the search
+    flips = np.zeros(n_switch, dtype=np.int64)
+    event_state = np.zeros(3)  # post_event_h, after_event, grid_stop (run_segment)
     rec = Recorder(n, n_switch, t_end, settings["sample_dt"])
     rec.add(0.0, y, alpha)
     rec.count[1] = 1
@@ -286,13 +409,8 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
         def call(fn, *args):
             return fn(*args)
     h_min = 1e-14 * max(1.0, t_end)
+    max_events = 0 if stop_after_events is None else int(stop_after_events)
     t = 0.0
-    grid_stop = None  # fixed-step methods return to their grid after a located event
-    # Adaptive methods: the beat right after a switch is much faster than just before it, so
-    # the step that worked right after the previous switch starts the next one (instead of
-    # the pre-switch step, which the controller would reject several times)
-    post_event_h = None
-    after_event = False
     if on_start is not None:
         on_start()
     # the first run of a checkout compiles the loop (tens of seconds): the bar says so, and
@@ -302,20 +420,17 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
         " (compiling kernels, first run only, ~30 s)" if compiling else ""))
     wall0 = time.perf_counter()
     try:
-        while t < t_end:
-            stop = t_end if grid_stop is None else min(grid_stop, t_end)
+        while True:
             steps_before = stats[STEPS]
             chunk_start = time.perf_counter()
-            status, t, h_next, t_prev, h_taken = call(
-                run_segment, method_id, system, work, method_work, alpha, t, y, stop, h,
-                adaptive, tols,
-                float(info.error_order or info.order), 1 if after_event else chunk, stats,
+            status, t, h_next, h_taken = call(
+                run_segment, method_id, system, work, method_work, alpha, t, y, t_end, h,
+                adaptive, tols, float(info.error_order or info.order), chunk, stats,
                 y_prev, y_new, g_new, settings["sample_dt"], rec.t, rec.y, rec.alpha,
-                rec.count, h_min, strain_bound,
+                rec.count, h_min, strain_bound, policy == "step-end", events.t_buf,
+                events.switch_buf, events.alpha_buf, events.count, max_events, scratch,
+                flips, event_state,
             )
-            if after_event and status in (CHUNK, EVENT, DONE) and h_taken > 0.0:
-                post_event_h = h_taken
-            after_event = False
             if adaptive:
                 h = h_next
             if compiling:
@@ -324,10 +439,7 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
                 bar.set_description(info.name)
             if bar is not None:
                 bar.update(t - bar.n)
-            if status == DONE:
-                if grid_stop is not None and t < t_end:
-                    grid_stop = None
-                    continue
+            if status in (DONE, EVENTS_DONE):
                 break
             if status == CHUNK:
                 # size the next chunk from the time this one took (compilation included
@@ -342,66 +454,13 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
                     )
                 continue
             if status == BUFFER_FULL:
-                rec.grow()
+                if rec.count[0] >= rec.t.size:
+                    rec.grow()
+                if events.count[0] + n_switch > events.t_buf.size:
+                    events.grow()
                 continue
-            if status in (DIVERGED, STEP_UNDERFLOW):
-                raise divergence_error(info, system, alpha, y_new, t, stats[STEPS], h_taken,
-                                       status, strain_bound)
-            # a switch event
-            triggered = np.flatnonzero(g_new >= 0.0)
-            if policy == "step-end":
-                t_event = t
-            else:
-                problem.functions_of(system).switch_functions(system, alpha, y_prev, g_prev)
-
-                def g_of_tau(tau, k, t_prev=t_prev):
-                    call(trial_switch, method_id, system, work, method_work, alpha, t_prev,
-                         y_prev, tau, tols, y_trial, stats, g_trial)
-                    return g_trial[k]
-
-                # the earliest crossing among the switches that crossed in this step: search
-                # the one the secant puts first, then only a switch that is still beyond its
-                # target (by more than round-off) at that root can have crossed earlier;
-                # switches crossing together (an in-phase pair) need one search, not one each
-                frac = g_prev[triggered] / (g_prev[triggered] - g_new[triggered])
-                best_k = int(triggered[np.argmin(frac)])
-                hi_tau, g_hi = h_taken, g_new[best_k]
-                while True:
-                    best_tau = _illinois(lambda tau, k=best_k: g_of_tau(tau, k),
-                                         g_prev[best_k], g_hi, hi_tau, abs(t))[0]
-                    call(trial_switch, method_id, system, work, method_work, alpha, t_prev,
-                         y_prev, best_tau, tols, y, stats, g_trial)
-                    earlier = [int(k) for k in triggered
-                               if k != best_k and g_trial[k] > EVENT_TOGETHER]
-                    if not earlier:
-                        break
-                    best_k = earlier[0]
-                    hi_tau, g_hi = best_tau, g_trial[best_k]
-                stats[STEPS] += 1
-                t_event = t_prev + best_tau
-                # flip every switch that has reached its target at the event (round-off),
-                # or that crossed in this step and reaches it within EVENT_WINDOW of t_event
-                # (an in-phase pair: its second switch would otherwise be an event of its
-                # own a round-off time later, with its own root search and restart)
-                rate = (g_new - g_prev) / h_taken
-                window = EVENT_WINDOW * max(1.0, abs(t_event))
-                slack = np.where(g_new >= 0.0, np.maximum(rate, 0.0) * window, 0.0)
-                triggered = np.flatnonzero(g_trial >= -np.maximum(EVENT_TOGETHER, slack))
-                if best_k not in triggered:
-                    triggered = np.append(triggered, best_k)
-                if not adaptive and best_tau < h_taken:
-                    grid_stop = t_prev + h_taken
-                t = t_event
-            drop_jacobian(method_work)  # A depends on alpha (the base moment)
-            restart_history(method_work)  # and a multistep history spans the discontinuity
-            if adaptive:
-                after_event = True
-                if post_event_h is not None:
-                    h = min(h, post_event_h)
-            events.flip(alpha, triggered, t_event)
-            rec.add(t_event, y, alpha)
-            if stop_after_events is not None and len(events) >= stop_after_events:
-                break
+            raise divergence_error(info, system, alpha, y_new, t, stats[STEPS], h_taken,
+                                   status, strain_bound)
     finally:
         if bar is not None:
             bar.close()

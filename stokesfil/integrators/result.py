@@ -192,23 +192,45 @@ class Recorder:
 
 
 class EventLog:
-    """The switch events of a run: time, switch index, new alpha."""
+    """The switch events of a run: time, switch index, new alpha. Growable buffers, shared
+    with the compiled loop (which appends to them in place at located events)."""
 
-    def __init__(self) -> None:
-        self.t: list[float] = []
-        self.switch: list[int] = []
-        self.alpha: list[float] = []
+    def __init__(self, capacity: int = 256) -> None:
+        self.t_buf = np.empty(capacity)
+        self.switch_buf = np.empty(capacity, dtype=np.int64)
+        self.alpha_buf = np.empty(capacity)
+        self.count = np.zeros(1, dtype=np.int64)
 
     def flip(self, alpha: np.ndarray, switches, t: float) -> None:
         """Flip alpha[k] in place for every k in switches and record each at time t."""
         for k in switches:
+            if self.count[0] >= self.t_buf.size:
+                self.grow()
             alpha[k] = -alpha[k]
-            self.t.append(float(t))
-            self.switch.append(int(k))
-            self.alpha.append(float(alpha[k]))
+            i = self.count[0]
+            self.t_buf[i], self.switch_buf[i], self.alpha_buf[i] = t, k, alpha[k]
+            self.count[0] += 1
+
+    def grow(self) -> None:
+        extra = max(256, self.t_buf.size)
+        self.t_buf = np.concatenate([self.t_buf, np.empty(extra)])
+        self.switch_buf = np.concatenate([self.switch_buf, np.empty(extra, dtype=np.int64)])
+        self.alpha_buf = np.concatenate([self.alpha_buf, np.empty(extra)])
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.t_buf[:self.count[0]].copy()
+
+    @property
+    def switch(self) -> np.ndarray:
+        return self.switch_buf[:self.count[0]].copy()
+
+    @property
+    def alpha(self) -> np.ndarray:
+        return self.alpha_buf[:self.count[0]].copy()
 
     def __len__(self) -> int:
-        return len(self.t)
+        return int(self.count[0])
 
 
 def finish(scene, integrator: str, settings: dict[str, Any], rec: Recorder, events: EventLog,
@@ -218,8 +240,8 @@ def finish(scene, integrator: str, settings: dict[str, Any], rec: Recorder, even
     ts, ys, als = rec.arrays()
     return RunResult(
         scene=scene, integrator=integrator, settings=settings, t=ts, y=ys, alpha=als,
-        event_t=np.array(events.t), event_filament=np.array(events.switch, dtype=int),
-        event_alpha=np.array(events.alpha), stats=stats, wall_seconds=wall, t_end=t,
+        event_t=events.t, event_filament=events.switch.astype(int),
+        event_alpha=events.alpha, stats=stats, wall_seconds=wall, t_end=t,
         y_end=y.copy(), alpha_end=alpha.copy(),
     )
 
