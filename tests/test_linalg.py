@@ -13,14 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stokesfil.integrators.linalg import (
-    PIVOT_DTYPE,
-    lu_factor,
-    lu_factor_block,
-    lu_solve,
-    lu_solve_block,
-    solve,
-)
+from stokesfil.integrators.linalg import PIVOT_DTYPE, lu_factor, lu_solve, solve
 from stokesfil.model.scene import Filament, Scene, pair_scene, single_scene
 from stokesfil.model.system import make_system_work, system_jacobian
 
@@ -132,60 +125,77 @@ def test_rosenbrock_step_reports_a_nan_state_as_a_failed_step():
     assert not np.isfinite(err)
 
 
+def _block_work(amat: np.ndarray, blocks: list[int]):
+    from stokesfil.integrators.base import make_method_work
+
+    mw = make_method_work(amat.shape[0], 1, True, np.array(blocks))
+    mw.amat[:] = amat
+    return mw
+
+
 @pytest.mark.parametrize("gamma_h", [1e-4, 1.0])
 def test_block_factor_and_solve_match_numpy_block_by_block(gamma_h):
-    """BDF's block-Jacobi matrix: each filament's diagonal block of W (three filaments,
-    n = 120, blocks of 40) factored in place and solved to the round-off of numpy's solve of
-    that block alone; entries outside the block and the rest of the right-hand side are not
-    touched."""
-    w = _w_matrix(SCENES[120], gamma_h)
+    """BDF's block-Jacobi matrix: each filament's diagonal block of W = I - gamma_h A (three
+    filaments, n = 120, blocks of 40) factored and solved to the round-off of numpy's solve of
+    that block alone; the blocks between filaments are never read."""
+    from stokesfil.integrators.base import factor_iteration_matrix, solve_iteration_matrix
+
+    amat = (np.eye(120) - _w_matrix(SCENES[120], gamma_h)) / gamma_h  # A itself
     blocks = [0, 40, 80, 120]
-    lu = w.copy()
-    piv = np.zeros(120, dtype=PIVOT_DTYPE)
+    inside = np.zeros((120, 120), dtype=bool)
     for first, stop in zip(blocks[:-1], blocks[1:], strict=True):
-        assert lu_factor_block(lu, piv, first, stop)
-    outside = np.ones((120, 120), dtype=bool)
-    for first, stop in zip(blocks[:-1], blocks[1:], strict=True):
-        outside[first:stop, first:stop] = False
-    np.testing.assert_array_equal(lu[outside], w[outside])
+        inside[first:stop, first:stop] = True
+    noisy = amat.copy()
+    noisy[~inside] = np.nan  # a block solve that read them would be NaN
+    mw = _block_work(noisy, blocks)
+    stats = np.zeros(6, dtype=np.int64)
+    assert factor_iteration_matrix(mw, gamma_h, stats)
+    assert stats[4] == 1  # one LU of W, whatever its blocks
     rng = np.random.default_rng(7)
+    b = rng.standard_normal(120)
+    x = b.copy()
+    solve_iteration_matrix(mw, x)
     for first, stop in zip(blocks[:-1], blocks[1:], strict=True):
-        block = w[first:stop, first:stop]
+        block = np.eye(40) - gamma_h * amat[first:stop, first:stop]
         cond = np.linalg.cond(block)
-        b = rng.standard_normal(120)
-        x = b.copy()
-        lu_solve_block(lu, piv, x, first, stop)
         ref = np.linalg.solve(block, b[first:stop])
         rel = np.linalg.norm(x[first:stop] - ref) / np.linalg.norm(ref)
         assert rel <= SLACK * 40 * EPS * cond, (first, cond, rel)
-        rest = np.ones(120, dtype=bool)
-        rest[first:stop] = False
-        np.testing.assert_array_equal(x[rest], b[rest])
 
 
 def test_block_of_given_condition_matches_numpy():
-    """An SPD block of condition 1e10 placed second of three in a matrix whose other entries
-    are noise: its factors see only the block."""
+    """An SPD block W_bb of condition 1e10, second of three blocks of different sizes."""
+    from stokesfil.integrators.base import factor_iteration_matrix, solve_iteration_matrix
+
     rng = np.random.default_rng(10)
     m = 30
     q, _ = np.linalg.qr(rng.standard_normal((m, m)))
     spd = (q * np.geomspace(1.0, 1e-10, m)) @ q.T
     spd = 0.5 * (spd + spd.T)
-    a = rng.standard_normal((3 * m, 3 * m))
-    a[m:2 * m, m:2 * m] = spd
-    piv = np.zeros(3 * m, dtype=PIVOT_DTYPE)
-    assert lu_factor_block(a, piv, m, 2 * m)
-    b = rng.standard_normal(3 * m)
+    blocks = [0, 20, 20 + m, 70]
+    amat = rng.standard_normal((70, 70))
+    amat[20:50, 20:50] = np.eye(m) - spd  # gamma_h = 1: W_bb = spd
+    mw = _block_work(amat, blocks)
+    assert factor_iteration_matrix(mw, 1.0, np.zeros(6, dtype=np.int64))
+    b = rng.standard_normal(70)
     x = b.copy()
-    lu_solve_block(a, piv, x, m, 2 * m)
-    ref = np.linalg.solve(spd, b[m:2 * m])
-    rel = np.linalg.norm(x[m:2 * m] - ref) / np.linalg.norm(ref)
+    solve_iteration_matrix(mw, x)
+    ref = np.linalg.solve(spd, b[20:50])
+    rel = np.linalg.norm(x[20:50] - ref) / np.linalg.norm(ref)
     assert rel <= SLACK * m * EPS * 1e10, rel
+    for first, stop in ((0, 20), (50, 70)):
+        w = np.eye(stop - first) - amat[first:stop, first:stop]
+        np.testing.assert_allclose(x[first:stop], np.linalg.solve(w, b[first:stop]),
+                                   rtol=1e-10, atol=1e-12)
 
 
 def test_nan_in_a_block_is_reported():
-    w = _w_matrix(SCENES[120], 1e-4)
-    w[45, 50] = np.nan
-    piv = np.zeros(120, dtype=PIVOT_DTYPE)
-    assert lu_factor_block(w.copy(), piv, 0, 40)  # not in this block
-    assert not lu_factor_block(w.copy(), piv, 40, 80)
+    from stokesfil.integrators.base import factor_iteration_matrix
+
+    amat = (np.eye(120) - _w_matrix(SCENES[120], 1e-4)) / 1e-4
+    amat[10, 50] = np.nan  # between blocks: never read
+    mw = _block_work(amat, [0, 40, 80, 120])
+    assert factor_iteration_matrix(mw, 1e-4, np.zeros(6, dtype=np.int64))
+    amat[45, 50] = np.nan  # inside the second block
+    mw = _block_work(amat, [0, 40, 80, 120])
+    assert not factor_iteration_matrix(mw, 1e-4, np.zeros(6, dtype=np.int64))

@@ -43,7 +43,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from .linalg import PIVOT_DTYPE, lu_factor_block, lu_solve_block
+from .linalg import PIVOT_DTYPE, lu_factor, lu_solve
 
 # indices into the stats array
 STEPS, REJECTED, RHS_EVALS, JAC_EVALS, LU_DECOMPS, EVENT_STEPS = range(6)
@@ -167,28 +167,54 @@ def freeze_jacobian(method_work, frozen):
         method_work.jacobian_state[JAC_FROZEN] = 1.0 if frozen else 0.0
 
 
+@njit(cache=True, inline="always")
+def _packed_block(jac, first, stop, offset):
+    """The (m, m) C-contiguous view, m = stop - first, at element offset of jac's memory:
+    block LUs are stored one after another, so each is dense for LAPACK (a block factored in
+    place inside the n x n matrix, leading dimension n, cost 1.5 us more per 40 x 40 LU)."""
+    m = stop - first
+    return jac.reshape(-1)[offset:offset + m * m].reshape((m, m))
+
+
 @njit(cache=True)
 def factor_iteration_matrix(method_work, gamma_h, stats):
-    """Form W = I - gamma_h A (A = method_work.amat) in method_work.jac and factor it in
-    place, block by block of method_work.blocks (only the diagonal blocks of A are read);
-    counts one LU and records gamma_h in LU_GAMMA_H. Returns False (LU_GAMMA_H = 0) when W
-    is singular or not finite. The matrix of the Rosenbrock-W stages and of BDF's Newton
-    iteration alike."""
+    """Form W = I - gamma_h A (A = method_work.amat) and factor it, block by block of
+    method_work.blocks (only the diagonal blocks of A are read; each block's LU is stored
+    densely, one after another, in method_work.jac); counts one LU and records gamma_h in
+    LU_GAMMA_H. Returns False (LU_GAMMA_H = 0) when W is singular or not finite. The matrix
+    of the Rosenbrock-W stages and of BDF's Newton iteration alike."""
     jac = method_work.jac
     amat = method_work.amat
     blocks = method_work.blocks
     stats[LU_DECOMPS] += 1
     method_work.jacobian_state[LU_GAMMA_H] = gamma_h
+    if blocks.shape[0] == 2:
+        # one block, W itself (the general loop below costs 1.3 us more per 40 x 40 LU)
+        n = jac.shape[0]
+        for i in range(n):
+            for j in range(n):
+                jac[i, j] = -gamma_h * amat[i, j]
+            jac[i, i] += 1.0
+        if not lu_factor(jac, method_work.piv):
+            method_work.jacobian_state[LU_GAMMA_H] = 0.0
+            return False
+        return True
+    offset = 0
     for b in range(blocks.shape[0] - 1):
         first = blocks[b]
         stop = blocks[b + 1]
-        for i in range(first, stop):
-            for j in range(first, stop):
-                jac[i, j] = -gamma_h * amat[i, j]
-            jac[i, i] += 1.0
-        if not lu_factor_block(jac, method_work.piv, first, stop):
+        m = stop - first
+        w = _packed_block(jac, first, stop, offset)
+        for i in range(m):
+            row = w[i]
+            src = amat[first + i]
+            for j in range(m):
+                row[j] = -gamma_h * src[first + j]
+            row[i] += 1.0
+        if not lu_factor(w, method_work.piv[first:stop]):
             method_work.jacobian_state[LU_GAMMA_H] = 0.0
             return False
+        offset += m * m
     return True
 
 
@@ -196,8 +222,16 @@ def factor_iteration_matrix(method_work, gamma_h, stats):
 def solve_iteration_matrix(method_work, b):
     """b <- W^-1 b in place, with the (block) LU of :func:`factor_iteration_matrix`."""
     blocks = method_work.blocks
+    if blocks.shape[0] == 2:
+        lu_solve(method_work.jac, method_work.piv, b)
+        return
+    offset = 0
     for k in range(blocks.shape[0] - 1):
-        lu_solve_block(method_work.jac, method_work.piv, b, blocks[k], blocks[k + 1])
+        first = blocks[k]
+        stop = blocks[k + 1]
+        lu_solve(_packed_block(method_work.jac, first, stop, offset),
+                 method_work.piv[first:stop], b[first:stop])
+        offset += (stop - first) * (stop - first)
 
 
 @njit(cache=True)

@@ -1,8 +1,8 @@
 """Dense LU factorization with partial pivoting (LAPACK dgetrf) and its solve, for numba.
 
 Used by the linearly implicit methods: factor W = I - gamma h A once per step (or once per
-several steps) and solve for every stage with it. The ``_block`` forms factor and solve one
-diagonal block of W in place (BDF's block-Jacobi iteration matrix, one block per filament).
+several steps) and solve for every stage with it; BDF's block-Jacobi matrix factors one
+block per filament with them (:func:`stokesfil.integrators.base.factor_iteration_matrix`).
 
 The factorization is LAPACK's dgetrf, the one scipy ships in ``scipy.linalg.cython_lapack``,
 reached through numba's own LAPACK binding (``numba_xxgetrf``, the entry numba's
@@ -38,69 +38,50 @@ _KIND_DOUBLE = 100  # ord("d"): the LAPACK kind letter of float64
 
 
 @njit(cache=True, fastmath=SAFE_FASTMATH)
-def lu_factor_block(a, piv, first, stop):
-    """Factor the diagonal block a[first:stop, first:stop] of a (n, n), C-contiguous, in
-    place (dgetrf with leading dimension n: no copy); piv[first:stop] receives its pivots,
-    numbered within the block. Returns False if the block is singular or its factors are
-    not finite; the block is then unusable. The rest of a is not touched."""
-    n = a.shape[1]
-    m = stop - first
-    if m <= 0:
-        return True
-    info = _dgetrf(_KIND_DOUBLE, m, m, a[first:, first:].ctypes, n,
-                   piv[first:].ctypes)
-    if info != 0:
-        return False
-    # x * 0.0 is 0.0 for every finite x and NaN for NaN and +-Inf (no nnan/ninf flags here)
-    probe = 0.0
-    for i in range(first, stop):
-        row = a[i]
-        for j in range(first, stop):
-            probe += row[j] * 0.0
-    return probe == 0.0
-
-
-@njit(cache=True, fastmath=SAFE_FASTMATH)
 def lu_factor(a, piv):
     """Factor a (n, n), C-contiguous, in place; piv (n,) of PIVOT_DTYPE receives the pivots.
 
     Returns False if the matrix is singular (an exactly zero pivot) or the factors are not
     finite (a NaN or Inf in a); the contents of a are then unusable.
     """
-    return lu_factor_block(a, piv, 0, a.shape[0])
-
-
-@njit(cache=True, fastmath=SAFE_FASTMATH)
-def lu_solve_block(lu, piv, b, first, stop):
-    """Solve W_bb x = b[first:stop] in place, with W_bb the diagonal block first:stop of W
-    factored by :func:`lu_factor_block` (the rest of b is not touched)."""
-    # U^T z = b: U^T is the lower triangle of lu, diagonal included
-    for i in range(first, stop):
-        row = lu[i]
-        s = b[i]
-        for j in range(first, i):
-            s -= row[j] * b[j]
-        b[i] = s / row[i]
-    # L^T w = z: L^T is the strict upper triangle of lu, unit diagonal
-    for i in range(stop - 1, first - 1, -1):
-        row = lu[i]
-        s = b[i]
-        for j in range(i + 1, stop):
-            s -= row[j] * b[j]
-        b[i] = s
-    # x = P w: LAPACK's 1-based interchanges within the block, last first
-    for k in range(stop - 1, first - 1, -1):
-        p = first + piv[k] - 1
-        if p != k:
-            tmp = b[k]
-            b[k] = b[p]
-            b[p] = tmp
+    n = a.shape[0]
+    info = _dgetrf(_KIND_DOUBLE, n, n, a.ctypes, n, piv.ctypes)
+    if info != 0:
+        return False
+    # x * 0.0 is 0.0 for every finite x and NaN for NaN and +-Inf (no nnan/ninf flags here)
+    probe = 0.0
+    for i in range(n):
+        row = a[i]
+        for j in range(n):
+            probe += row[j] * 0.0
+    return probe == 0.0
 
 
 @njit(cache=True, fastmath=SAFE_FASTMATH)
 def lu_solve(lu, piv, b):
     """Solve W x = b in place in b (n,), with lu, piv from :func:`lu_factor` of W."""
-    lu_solve_block(lu, piv, b, 0, lu.shape[0])
+    n = lu.shape[0]
+    # U^T z = b: U^T is the lower triangle of lu, diagonal included
+    for i in range(n):
+        row = lu[i]
+        s = b[i]
+        for j in range(i):
+            s -= row[j] * b[j]
+        b[i] = s / row[i]
+    # L^T w = z: L^T is the strict upper triangle of lu, unit diagonal
+    for i in range(n - 1, -1, -1):
+        row = lu[i]
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= row[j] * b[j]
+        b[i] = s
+    # x = P w: LAPACK's 1-based interchanges, last first
+    for k in range(n - 1, -1, -1):
+        p = piv[k] - 1
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
 
 
 def solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
