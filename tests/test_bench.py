@@ -265,3 +265,24 @@ def test_map_estimates_scale_the_sample_to_the_grid():
     # equal run times: the bootstrap interval collapses onto the estimate
     assert est["estimate_minutes_wall_p5"] == pytest.approx(2288 / 60)
     assert est["estimate_minutes_wall_p95"] == pytest.approx(2288 / 60)
+
+
+def test_time_split_costs_bdf_at_its_block_costs():
+    """bdf factors its Newton matrix by filament blocks: its Jacobians and LUs are costed at
+    the block costs (when measured), every other method's at the dense ones."""
+    costs = {"rhs": 1e-4, "jacobian": 2e-3, "lu_factor": 4e-3, "lu_solve": 1e-5,
+             "block_jacobian": 1e-3, "block_lu_factor": 1e-3}
+    stats = {"jacobian_evals": 100, "lu_decompositions": 50, "rhs_evals": 1000}
+    bdf = timing.time_split({"integrator": "bdf", "wall_seconds": 1.0, "stats": stats}, costs)
+    ros = timing.time_split({"integrator": "ros34pw2", "wall_seconds": 1.0, "stats": stats},
+                            costs)
+    assert (bdf["jacobian"], bdf["lu"]) == pytest.approx((0.1, 0.05))
+    assert (ros["jacobian"], ros["lu"]) == pytest.approx((0.2, 0.2))
+
+
+def test_block_costs_are_measured_for_a_pair():
+    from stokesfil.model.scene import pair_scene
+
+    c = timing.component_costs(pair_scene(separation=0.7, base_moment=2.0),
+                               target_seconds=0.002, repeats=1)
+    assert c["block_jacobian"] > 0 and c["block_lu_factor"] > 0

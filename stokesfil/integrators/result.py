@@ -32,12 +32,17 @@ MAX_STRAIN = 0.05
 #: reports/work_precision.md and reports/benchmarks.md. One filament: its omega error is
 #: not monotone in rtol at loose tolerances (rtol 1e-3 and 3.16e-5 meet the target, 3.16e-4,
 #: 1e-4 and 1e-5 miss it), so the default is 3.16e-6, from which every tighter rtol meets it
-#: (omega error 4.8e-4, 0.78 s against ros34pw2's 1.77 s in the same run). Pairs: rtol 1e-5
-#: is the loosest that meets it at both M_b = 2 (5.4e-4) and 3 (6.7e-5); 0.87 s and 2.28 s
-#: against ros34pw2's 1.58 s and 4.14 s (medians of 3 interleaved runs, d = 0.7, T = 20).
+#: (omega error 4.8e-4, 0.285 s against LSODA's 0.88 s in the same run). Pairs: with the
+#: block-Jacobi Newton matrix every rtol from 1e-4 (the loosest on the report's ladder) to
+#: 1e-6 meets it at M_b = 2 (3.7e-4 at 1e-4) and 3 (2.1e-4), and so does 1e-4 at M_b = 0.6
+#: (1.8e-4) and 1 (4.1e-4, d = 0.7, against ros34pw2 at 1e-8); 1e-4 is the fastest at M_b =
+#: 2 and 3 (0.56 s and 1.07 s, medians of 3 interleaved runs, d = 0.7, T = 20). It was 1e-5
+#: before. An omega error of 4e-4 is a phase error of ~5e-3 cycles over T = 20 (a pair at
+#: d = 20, M_b = 1: its phase lag drifts by 5.3e-3 at 1e-4, 2.3e-4 at 1e-5): pass a tighter
+#: rtol where phase lags must be finer than that.
 DEFAULTS: dict[str, Any] = {
     "integrator": "bdf",
-    "scene_defaults": {"single": ("bdf", 3.16e-6), "pair": ("bdf", 1e-5)},
+    "scene_defaults": {"single": ("bdf", 3.16e-6), "pair": ("bdf", 1e-4)},
     "T": 20.0,
     "events": "located",
     "sample_dt": 1e-3,

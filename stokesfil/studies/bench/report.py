@@ -220,7 +220,11 @@ def case_section(records, case: str, costs: dict[str, dict[str, float]] | None =
                   "Per-call cost at the initial state (compiled loops of many calls): "
                   f"RHS {1e6 * c['rhs']:.1f} us, Jacobian M J_f (dense M included) "
                   f"{1e6 * c['jacobian']:.1f} us, LU of W {1e6 * c['lu_factor']:.1f} us, "
-                  f"one LU solve {1e6 * c['lu_solve']:.1f} us. Estimated split of the "
+                  f"one LU solve {1e6 * c['lu_solve']:.1f} us"
+                  + (f"; bdf's block-Jacobi matrix (one block per filament): blocks of A "
+                     f"with F {1e6 * c['block_jacobian']:.1f} us, LU of W's blocks "
+                     f"{1e6 * c['block_lu_factor']:.1f} us" if "block_lu_factor" in c else "")
+                  + ". Estimated split of the "
                   "cheapest runs meeting the target (work counts x per-call cost; 'rest' "
                   "= solves, vector updates, error norms, event handling, Python; for "
                   "the peers the counts are the library's, costed at the compiled "

@@ -17,11 +17,18 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from ...integrators.base import N_STATS, factor_iteration_matrix, make_method_work
 from ...integrators.linalg import PIVOT_DTYPE, lu_factor, lu_solve
 from ...integrators.native import native_step
 from ...kernels.mobility import planar_mobility_product
 from ...model.scene import Scene
-from ...model.system import make_system_work, system_jacobian, system_rhs
+from ...model.system import (
+    filament_blocks,
+    make_system_work,
+    system_jacobian,
+    system_rhs,
+    system_rhs_and_block_jacobian,
+)
 
 
 @njit(cache=True)
@@ -79,6 +86,26 @@ def repeat_lu(matrix, scratch, piv, n_calls):
 
 
 @njit(cache=True)
+def repeat_block_jacobian(system, work, alpha, y, blocks, f_out, out, n_calls):
+    """Call system_rhs_and_block_jacobian (the filament blocks of A and F) n_calls times."""
+    acc = 0.0
+    for _ in range(n_calls):
+        system_rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, out)
+        acc += out[0, 0]
+    return acc
+
+
+@njit(cache=True)
+def repeat_iteration_matrix(method_work, gamma_h, stats, n_calls):
+    """Form and factor W = I - gamma_h A by blocks (factor_iteration_matrix) n_calls times."""
+    acc = 0.0
+    for _ in range(n_calls):
+        factor_iteration_matrix(method_work, gamma_h, stats)
+        acc += method_work.jac[0, 0]
+    return acc
+
+
+@njit(cache=True)
 def repeat_lu_solve(lu, piv, rhs, scratch, n_calls):
     """Solve with a factored matrix n_calls times (rhs copied into scratch each time)."""
     acc = 0.0
@@ -92,7 +119,9 @@ def repeat_lu_solve(lu, piv, rhs, scratch, n_calls):
 def component_costs(scene: Scene, target_seconds: float = 0.05,
                     repeats: int = 7) -> dict[str, float]:
     """Seconds per call of the pieces of a step at the scene's initial state: RHS, Jacobian
-    M J_f (with the dense M), LU of W = I - gamma h M J_f, and one LU solve."""
+    M J_f (with the dense M), LU of W = I - gamma h M J_f, and one LU solve; and, for the
+    block-Jacobi Newton matrix of bdf (one block per filament), the blocks of A with F
+    ("block_jacobian") and the LU of W's blocks, W formed ("block_lu_factor")."""
     system = scene.system()
     work = make_system_work(system)
     y, alpha = scene.initial_state()
@@ -106,7 +135,17 @@ def component_costs(scene: Scene, target_seconds: float = 0.05,
     lu_factor(scratch, piv)
     b = np.ones(n)
     vec = np.empty(n)
+    blocks = filament_blocks(system)
+    block_work = make_method_work(n, 1, True, blocks)
+    block_work.amat[:] = jac
+    stats = np.zeros(N_STATS, dtype=np.int64)
     return {
+        "block_jacobian": seconds_per_call(
+            lambda k: repeat_block_jacobian(system, work, alpha, y, blocks, out,
+                                            np.empty((n, n)), k), target_seconds, repeats)[0],
+        "block_lu_factor": seconds_per_call(
+            lambda k: repeat_iteration_matrix(block_work, 1e-4, stats, k), target_seconds,
+            repeats)[0],
         "rhs": seconds_per_call(lambda k: repeat_rhs(system, work, alpha, y, out, k),
                                 target_seconds, repeats)[0],
         "jacobian": seconds_per_call(
@@ -121,11 +160,18 @@ def component_costs(scene: Scene, target_seconds: float = 0.05,
 
 def time_split(record: dict[str, Any], costs: dict[str, float]) -> dict[str, float]:
     """Estimated seconds of a run spent in Jacobians + LU and in RHS evaluations, from its
-    work counts and the per-call costs; the rest (solves, vector updates, error norms,
-    event handling, Python) is the remainder of the measured wall time."""
+    work counts and the per-call costs (a method whose Newton matrix is factored by blocks,
+    bdf, at the block costs when they were measured); the rest (solves, vector updates,
+    error norms, event handling, Python) is the remainder of the measured wall time."""
+    from ...integrators import registry
+
     st = record.get("stats") or {}
-    jac = (st.get("jacobian_evals") or 0) * costs["jacobian"]
-    lu = (st.get("lu_decompositions") or 0) * costs["lu_factor"]
+    method = registry.METHODS.get(record.get("integrator"))
+    by_blocks = getattr(method, "uses_blocks", False) and "block_lu_factor" in costs
+    jac_cost = costs["block_jacobian"] if by_blocks else costs["jacobian"]
+    lu_cost = costs["block_lu_factor"] if by_blocks else costs["lu_factor"]
+    jac = (st.get("jacobian_evals") or 0) * jac_cost
+    lu = (st.get("lu_decompositions") or 0) * lu_cost
     rhs = (st.get("rhs_evals") or 0) * costs["rhs"]
     wall = record["wall_seconds"]
     return {"jacobian": jac, "lu": lu, "rhs": rhs, "rest": wall - jac - lu - rhs,
