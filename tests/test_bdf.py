@@ -255,3 +255,22 @@ def test_block_jacobi_agrees_with_dense_newton_on_the_coupled_pair():
 def test_jacobian_kind_is_checked():
     with pytest.raises(ValueError, match="jacobian must be one of block, dense"):
         BDF(jacobian="sparse")
+
+
+def test_event_log_and_samples_grow_inside_the_compiled_loop():
+    """The compiled loop logs every switch and a sample at it into buffers that start at 256
+    events: a pair at M_b = 3 flips ~75 times per T, so T = 4 grows them. Every logged flip
+    is a sign change of that filament's alpha between consecutive samples, at the event's
+    time, and stop_after_events stops at exactly that many."""
+    scene = pair_scene(separation=0.7, base_moment=3.0)
+    r = integrate(scene, "bdf", 4.0, rtol=1e-4)
+    assert r.event_t.size > 256
+    assert np.all(np.diff(r.event_t) >= 0.0)
+    for k in (0, 1):
+        mine = r.event_t[r.event_filament == k]
+        flips = np.flatnonzero(np.diff(r.alpha[:, k]) != 0.0) + 1
+        np.testing.assert_array_equal(r.t[flips], mine)
+        np.testing.assert_array_equal(r.alpha[flips, k], r.event_alpha[r.event_filament == k])
+    stopped = integrate(scene, "bdf", 4.0, rtol=1e-4, stop_after_events=300)
+    assert stopped.event_t.size == 300
+    np.testing.assert_array_equal(stopped.event_t, r.event_t[:300])
