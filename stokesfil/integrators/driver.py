@@ -126,7 +126,7 @@ def next_step_size(h, h_try, factor, last):
     return max(h, h_try * factor)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def trial_switch(method_id, system, work, method_work, alpha, t, y, h, tols, y_out, stats, g):
     """One step of size h from y, then the switch functions at its end (event location).
 
@@ -141,7 +141,7 @@ def trial_switch(method_id, system, work, method_work, alpha, t, y, h, tols, y_o
     problem.switch_functions(system, alpha, y_out, g)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def illinois_root(method_id, system, work, method_work, alpha, t_prev, y_prev, tols, stats,
                   k, g_lo, g_hi, h, t_scale, y_trial, g_trial):
     """Root of tau -> g_k(step(y_prev, tau)) on (0, h], with g(0) = g_lo < 0 <= g_hi = g(h),
@@ -178,7 +178,7 @@ def illinois_root(method_id, system, work, method_work, alpha, t_prev, y_prev, t
     return best_tau
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def locate_event(method_id, system, work, method_work, alpha, t_prev, y_prev, h_taken, tols,
                  stats, y, g_new, g_prev, g_trial, y_trial, flips):
     """The earliest switch crossing in the step from (t_prev, y_prev) of size h_taken that
