@@ -176,6 +176,19 @@ def _packed_block(jac, first, stop, offset):
     return jac.reshape(-1)[offset:offset + m * m].reshape((m, m))
 
 
+@njit(cache=True, inline="always")
+def _factor_block(w, amat, first, gamma_h, piv):
+    """w (m, m) <- I - gamma_h A[first:first+m, first:first+m], factored with pivots piv."""
+    m = w.shape[0]
+    for i in range(m):
+        row = w[i]
+        src = amat[first + i]
+        for j in range(m):
+            row[j] = -gamma_h * src[first + j]
+        row[i] += 1.0
+    return lu_factor(w, piv)
+
+
 @njit(cache=True)
 def factor_iteration_matrix(method_work, gamma_h, stats):
     """Form W = I - gamma_h A (A = method_work.amat) and factor it, block by block of
@@ -184,38 +197,27 @@ def factor_iteration_matrix(method_work, gamma_h, stats):
     LU_GAMMA_H. Returns False (LU_GAMMA_H = 0) when W is singular or not finite. The matrix
     of the Rosenbrock-W stages and of BDF's Newton iteration alike."""
     jac = method_work.jac
-    amat = method_work.amat
     blocks = method_work.blocks
     stats[LU_DECOMPS] += 1
     method_work.jacobian_state[LU_GAMMA_H] = gamma_h
     if blocks.shape[0] == 2:
-        # one block, W itself (the general loop below costs 1.3 us more per 40 x 40 LU)
-        n = jac.shape[0]
-        for i in range(n):
-            for j in range(n):
-                jac[i, j] = -gamma_h * amat[i, j]
-            jac[i, i] += 1.0
-        if not lu_factor(jac, method_work.piv):
-            method_work.jacobian_state[LU_GAMMA_H] = 0.0
-            return False
-        return True
-    offset = 0
-    for b in range(blocks.shape[0] - 1):
-        first = blocks[b]
-        stop = blocks[b + 1]
-        m = stop - first
-        w = _packed_block(jac, first, stop, offset)
-        for i in range(m):
-            row = w[i]
-            src = amat[first + i]
-            for j in range(m):
-                row[j] = -gamma_h * src[first + j]
-            row[i] += 1.0
-        if not lu_factor(w, method_work.piv[first:stop]):
-            method_work.jacobian_state[LU_GAMMA_H] = 0.0
-            return False
-        offset += m * m
-    return True
+        # one block is W itself: its arrays as they are (through the packed views and the
+        # pivot slice it cost 1.3 us more per 40 x 40 LU)
+        ok = _factor_block(jac, method_work.amat, 0, gamma_h, method_work.piv)
+    else:
+        ok = True
+        offset = 0
+        for b in range(blocks.shape[0] - 1):
+            first = blocks[b]
+            stop = blocks[b + 1]
+            if not _factor_block(_packed_block(jac, first, stop, offset), method_work.amat,
+                                 first, gamma_h, method_work.piv[first:stop]):
+                ok = False
+                break
+            offset += (stop - first) * (stop - first)
+    if not ok:
+        method_work.jacobian_state[LU_GAMMA_H] = 0.0
+    return ok
 
 
 @njit(cache=True)

@@ -229,6 +229,16 @@ def locate_event(method_id, system, work, method_work, alpha, t_prev, y_prev, h_
     return best_tau
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _record_sample(samples_t, samples_y, samples_alpha, n_samples, t, y, alpha):
+    """Append (t, y, alpha) to the sample buffers (the caller checked there is room)."""
+    ns = n_samples[0]
+    samples_t[ns] = t
+    samples_y[ns, :] = y
+    samples_alpha[ns, :] = alpha
+    n_samples[0] = ns + 1
+
+
 @njit(cache=True, nogil=True)
 def run_segment(method_id, system, work, method_work, alpha, t, y, t_end, h, adaptive, tols,
                 error_order, chunk_steps, stats, y_prev, y_new, g_new, sample_dt, samples_t,
@@ -343,11 +353,7 @@ def run_segment(method_id, system, work, method_work, alpha, t, y, t_end, h, ada
                     events_switch[i] = k
                     events_alpha[i] = alpha[k]
                     n_events[0] = i + 1
-            ns = n_samples[0]
-            samples_t[ns] = t
-            samples_y[ns, :] = y
-            samples_alpha[ns, :] = alpha
-            n_samples[0] = ns + 1
+            _record_sample(samples_t, samples_y, samples_alpha, n_samples, t, y, alpha)
             drop_jacobian(method_work)  # A depends on alpha (the base moment)
             restart_history(method_work)  # and a multistep history spans the discontinuity
             if adaptive:
@@ -361,12 +367,8 @@ def run_segment(method_id, system, work, method_work, alpha, t, y, t_end, h, ada
             h = next_step_size(h_before, h_try,
                                after_accept(method_id, method_work, tols, fac), last)
         # sampling
-        ns = n_samples[0]
         if t >= n_samples[1] * sample_dt - tiny:
-            samples_t[ns] = t
-            samples_y[ns, :] = y
-            samples_alpha[ns, :] = alpha
-            n_samples[0] = ns + 1
+            _record_sample(samples_t, samples_y, samples_alpha, n_samples, t, y, alpha)
             n_samples[1] = int(np.floor(t / sample_dt + 1e-9)) + 1
 
 

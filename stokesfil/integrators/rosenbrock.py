@@ -195,9 +195,9 @@ class RosenbrockW(NativeMethod):
         self.n_stages = int(self.table[0]) + 2
 
     def make_workspace(self, n_unknowns: int, blocks: np.ndarray | None = None) -> MethodWork:
-        # the stages need the whole W (a W-method's order holds for any A, but its
-        # stability and error estimate follow how close A is to the Jacobian): one block
-        work = super().make_workspace(n_unknowns)
+        # uses_blocks stays False: the stages need the whole W (a W-method's order holds for
+        # any A, but its stability and error estimate follow how close A is to the Jacobian)
+        work = super().make_workspace(n_unknowns, blocks)
         work.jacobian_state[JAC_MAX_AGE] = self.table[2]
         return work._replace(coefficients=self.table.copy())
 

@@ -142,8 +142,7 @@ def mobility_matrix_3d(wall, pos, eps, nodes_per_group, coupled, out):
     out[:, :] = 0.0
     tmp = np.empty((3, 3))
     for i in range(n):
-        end = n if coupled else (i // nodes_per_group + 1) * nodes_per_group
-        for j in range(i, end):
+        for j in range(i, _partners(i, n, nodes_per_group, coupled)[1]):
             if wall:
                 blakelet_pair_3d(pos[i, 0], pos[i, 1], pos[i, 2], pos[j, 0], pos[j, 1],
                                  pos[j, 2], eps, tmp)

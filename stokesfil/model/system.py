@@ -108,14 +108,17 @@ def system_forces(system, work, alpha, y):
 
 
 @njit(cache=True, inline="always")
+def _velocities(system, work, y, out):
+    """out = M(y) f with the f already in work.forces; y and out shape (F * N * 2,)."""
+    planar_mobility_product(system.wall, y.reshape((-1, 2)), work.forces, system.eps,
+                            system.n_segments, system.coupled, out.reshape((-1, 2)))
+
+
+@njit(cache=True, inline="always")
 def system_rhs(system, work, alpha, y, out):
     """out = dy/dt = M(y) f(y; alpha); y and out have shape (F * N * 2,)."""
     system_forces(system, work, alpha, y)
-    pos = y.reshape((-1, 2))
-    vel = out.reshape((-1, 2))
-    planar_mobility_product(
-        system.wall, pos, work.forces, system.eps, system.n_segments, system.coupled, vel
-    )
+    _velocities(system, work, y, out)
 
 
 @njit(cache=True)
@@ -215,8 +218,7 @@ def system_rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out
         planar_mobility_matrix(system.wall, nodes, system.eps, n, True, work.filament_mobility)
         jac_out[k * m:(k + 1) * m, k * m:(k + 1) * m] = np.dot(work.filament_mobility,
                                                                work.jac_forces[k])
-    planar_mobility_product(system.wall, y.reshape((-1, 2)), work.forces, system.eps, n,
-                            system.coupled, f_out.reshape((-1, 2)))
+    _velocities(system, work, y, f_out)
 
 
 @njit(cache=True)
