@@ -20,6 +20,7 @@ import numpy as np
 
 from . import __version__
 from .errors import ParameterError, StokesfilError, check_range
+from .model.parameters import BASE_MOMENT, HALF_WIDTH, PHASE_DIFFERENCE, SEPARATION
 
 PAPER_THETA = 0.15 * math.pi
 #: strain above which ``run`` warns (stable runs at the paper's parameters stay below 1 %)
@@ -82,8 +83,8 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--filaments", type=int, choices=(1, 2), help="1 or 2 filaments (default 1)")
     p.add_argument("--preset", metavar="NAME", help="a named reading of the paper (see "
                    "stokesfil presets; default literal); flags and scene-file keys override it")
-    p.add_argument("--Mb", type=float, help="base moment magnitude M_b in B / l, >= 0 "
-                   "(default 1)")
+    p.add_argument("--Mb", type=float, help="base moment magnitude M_b in B / l, "
+                   f"in {BASE_MOMENT.text()} (default 1)")
     p.add_argument("--d", type=float, help=f"pair base separation in l, > {MIN_SEPARATION:g} "
                    "(default 0.7)")
     p.add_argument("--dphi0", type=float, help="pair initial phase difference phi_2 - phi_1 "
@@ -152,10 +153,10 @@ def _merged_run_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def build_scene(args: argparse.Namespace):
     """The scene described by --scene, --preset and the flags (in rising precedence)."""
-    from .model import presets
+    from .model import starts
 
     scene = _build_scene(args)
-    return presets.prepare(scene).validate()
+    return starts.prepare(scene).validate()
 
 
 def _build_scene(args: argparse.Namespace):
@@ -179,7 +180,7 @@ def _build_scene(args: argparse.Namespace):
         options["coupled"] = False
     fil: dict[str, Any] = {}
     if args.theta is not None:
-        theta = check_range("theta", args.theta, 0.0, math.pi / 2)
+        theta = HALF_WIDTH.check("theta", args.theta)
         fil.update(theta_left=-theta, theta_right=theta)
     if args.theta_left is not None:
         fil["theta_left"] = args.theta_left
@@ -207,9 +208,8 @@ def _build_scene(args: argparse.Namespace):
         scene = single_scene(**{**options, **fil})
     else:
         d = 0.7 if args.d is None else args.d
-        check_range("d", d, 0.0)
-        dphi = 0.49 if args.dphi0 is None else check_range("dphi0", args.dphi0, -1.0, 1.0,
-                                                             low_open=False, high_open=False)
+        SEPARATION.check("d", d)
+        dphi = 0.49 if args.dphi0 is None else PHASE_DIFFERENCE.check("dphi0", args.dphi0)
         scene = pair_scene(separation=d, phase_difference=dphi, **{**options, **fil})
     assert isinstance(scene, Scene) and isinstance(scene.filaments[0], Filament)
     return scene.validate()
@@ -282,18 +282,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     except BaseException as exc:
         run_dir.fail(exc)
         raise
-    omegas = ", ".join(f"{w:.5g}" for w in summary["omega"])
+    omegas = ", ".join(_measured(w, ".5g") for w in summary["omega"])
     line = (f"{result.integrator}: T={t_end:g} in {result.wall_seconds:.2f} s, "
             f"{result.stats['steps']} steps, omega = {omegas} cycles/T, "
-            f"Sp = {', '.join(f'{s:.4g}' for s in summary['sperm_number'])}")
-    if summary["Q"] is not None:
-        line += f", Q = {summary['Q']:.3f}"
+            f"Sp = {', '.join(_measured(s, '.4g') for s in summary['sperm_number'])}")
+    if scene.n_filaments >= 2:
+        line += f", Q = {_measured(summary['Q'], '.3f')}"
     print(line)
     print(f"wrote {', '.join(str(run_dir.path / n) for n in run_dir.files)}, "
           f"{run_dir.path / 'summary.json'}")
     if run_dir.replaced:  # a rerun into the same directory does not overwrite silently
         print(f"(replaced an earlier run's {', '.join(run_dir.replaced)} in {run_dir.path})")
-    for note in summary["omega_notes"]:
+    for note in [*summary["omega_notes"], summary["Q_note"]]:
         if note:
             print(f"note: {note}", file=sys.stderr)
     if summary["length_error_max"] > STRAIN_WARNING:
@@ -301,6 +301,14 @@ def cmd_run(args: argparse.Namespace) -> int:
               f"~1/K of a resolved beat; the run may be unstable or under-resolved: reduce "
               f"--dt or --rtol", file=sys.stderr)
     return 0
+
+
+def _measured(value: float | None, fmt: str) -> str:
+    """A number as the run line prints it; "not measured" for None or NaN (the notes after
+    the line say why)."""
+    if value is None or not math.isfinite(value):
+        return "not measured"
+    return format(value, fmt)
 
 
 def scene_dict(scene) -> dict[str, Any]:
@@ -399,6 +407,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else argv))
     try:
         return args.handler(args)
+    except BrokenPipeError:
+        return _closed_pipe()
     except StokesfilError as exc:
         print(f"stokesfil: error: {exc}", file=sys.stderr)
         return 2
@@ -412,6 +422,21 @@ def main(argv: list[str] | None = None) -> int:
 
 #: exit code of an interrupted command (128 + SIGINT)
 INTERRUPTED = 130
+#: exit code when the reader of the output went away (``| head``): 128 + SIGPIPE, as the
+#: shell reports a command that SIGPIPE ended
+CLOSED_PIPE = 141
+
+
+def _closed_pipe() -> int:
+    """The reader of stdout closed it (``stokesfil ... | head``): end quietly. What is
+    still buffered is dropped into /dev/null, so that flushing it at exit does not print
+    a BrokenPipeError either."""
+    import os
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return CLOSED_PIPE
 
 
 def entry() -> None:

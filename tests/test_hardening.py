@@ -235,7 +235,7 @@ def test_scene_file_keys_and_types_are_checked(text, pattern, tmp_path, capsys):
 
 def test_scene_file_booleans_are_honoured(tmp_path):
     scene, run = load_scene_file(write(tmp_path / "s.toml",
-                                       "[scene]\nwall = false\n[run]\nT = 2\n"))
+                                       "[scene]\nwall = false\n[[filament]]\n[run]\nT = 2\n"))
     assert scene.wall is False and run == {"T": 2}
 
 
@@ -408,7 +408,8 @@ def _bad_scene_inputs(tmp_path: Path) -> dict[str, list[str]]:
     ("T 1e306", ["--T", "1e306"], r"\bT must be in \(0, 1e\+06\], got 1e\+306"),
     ("sample-dt 1e-320", ["--sample-dt", "1e-320"], r"sample_dt must be >= T / 1e\+07"),
     ("negative dt", ["--dt", "-1e-5"], r"\bdt must be in \[1e-12, 1\), got -1e-05"),
-    ("negative Mb", ["--Mb", "-2e0"], r"\bMb must be in \[0, inf\), got -2\.0"),
+    ("negative Mb", ["--Mb", "-2e0"], r"\bMb must be in \(0, inf\), got -2\.0"),
+    ("zero Mb", ["--Mb", "0"], r"\bMb must be in \(0, inf\), got 0\.0"),
 ])
 def test_bad_run_input_is_one_line_and_exit_2(case, flags, pattern, tmp_path, capsys):
     file = write(tmp_path / "file", "not a directory")

@@ -19,6 +19,7 @@ from stokesfil.model.midpoint import (
     midpoint_rhs_and_jacobian,
 )
 from stokesfil.model.scene import load_scene_file, pair_scene, single_scene
+from stokesfil.model.starts import prepare
 from stokesfil.model.system import make_system_work, system_forces
 
 
@@ -72,13 +73,13 @@ def test_scene_file_preset_key_file_keys_and_flag(tmp_path):
     scene, run = load_scene_file(path)
     assert scene.preset == "spheres" and scene.regularization == pytest.approx(0.05)
     assert scene.base_height == pytest.approx(0.05) and run == {}
-    path.write_text('[scene]\npreset = "spheres"\neps = 0.08\n')
+    path.write_text('[scene]\npreset = "spheres"\neps = 0.08\n[[filament]]\n')
     scene, _ = load_scene_file(path)
     assert scene.regularization == 0.08 and scene.base_height == pytest.approx(0.025)
     scene, run = load_scene_file(path, "euler-paper-step")  # the --preset flag wins
     assert scene.preset == "euler-paper-step" and scene.stiffness == 3500.0
     assert run == {"integrator": "euler", "dt": 2e-5, "events": "step-end"}
-    path.write_text('[scene]\npreset = "bogus"\n')
+    path.write_text('[scene]\npreset = "bogus"\n[[filament]]\n')
     with pytest.raises(Exception, match="preset must be one of"):
         load_scene_file(path)
 
@@ -132,7 +133,7 @@ def test_limit_cycle_start_keeps_phase_difference_and_bends_filament_2():
     0.05 rad at M_b = 3) with the base angle of its phase, so dphi(0) is unchanged."""
     opts = presets.get("limit-cycle-start").scene_overrides(20)
     plain = pair_scene(0.7, 0.3, 3.0, **opts)
-    shaped = presets.prepare(plain)
+    shaped = prepare(plain)
     angles = np.array(shaped.filaments[1].segment_angles)
     tilt, alpha = plain.filaments[1].initial_tilt_alpha()
     assert angles[0] == pytest.approx(tilt, abs=1e-12)

@@ -52,7 +52,7 @@ WORK_ATOL = 8
 
 def assert_same_results(rows_a, rows_b) -> None:
     """Same keys, one row each, equal parameters, results equal to round-off (the
-    tolerances above)."""
+    tolerances above); a result not measured (None) in one store is None in the other."""
     a, b = by_key(rows_a), by_key(rows_b)
     assert len(a) == len(rows_a) and len(b) == len(rows_b)
     assert set(a) == set(b)
@@ -61,7 +61,11 @@ def assert_same_results(rows_a, rows_b) -> None:
         assert a[key]["params"] == b[key]["params"]
         for name in RESULT_KEYS:
             va, vb = a[key]["results"][name], b[key]["results"][name]
-            if isinstance(va, float):
+            if va is None or vb is None:
+                # not measured (a tiny run may see fewer than two left switches on one CPU
+                # and more on another): missing equals missing, never a number
+                assert va is None and vb is None, (name, va, vb)
+            elif isinstance(va, float):
                 assert va == pytest.approx(vb, rel=VALUE_RTOL, abs=VALUE_RTOL), name
             else:
                 assert va == pytest.approx(vb, rel=WORK_RTOL, abs=WORK_ATOL), name
@@ -226,8 +230,9 @@ def test_dry_run_counts_what_a_store_lacks(tmp_path, capsys):
     before = path.read_bytes()
     assert run_cli(["sweep", "--dphi0", "0.1,0.2,0.3", "--N", "10", "--T", "0.6", "--Tstar",
                     "0.3", "--mc", "2", "--dry-run", "--store", str(path)]) == 0
-    assert capsys.readouterr().out.strip() == \
-        f"5 runs in the grid, 2 in {path}, 3 to run"
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[-1] == f"5 runs in the grid, 2 in {path}, 3 to run"
+    assert "dphi0: 0.1, 0.2, 0.3 (3 values)" in out
     assert path.read_bytes() == before
 
 

@@ -31,6 +31,7 @@ the root search are in ``event_location_steps``.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 
@@ -71,6 +72,8 @@ MAX_CHUNK_STEPS = 200_000
 #: a step estimated to cost more than this runs in a worker thread, so that Ctrl-C is
 #: honoured while it computes
 THREAD_STEP_SECONDS = 0.05
+#: a run whose own estimate exceeds this many seconds is announced before it starts
+COST_WARNING_SECONDS = 300.0
 #: explicit methods are checked against the spectral stability estimate up to this many
 #: unknowns (an eigenvalue problem of that size takes about a second)
 SPECTRAL_CHECK_MAX_UNKNOWNS = 800
@@ -402,7 +405,10 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
     events = EventLog()
     method_id = method.step_id
     step_estimate = step_seconds_estimate(n, method.n_stages, method.needs_jacobian)
-    check_step_count(info, system, alpha, y, settings, step_estimate)
+    cost_warnings = check_step_count(info, system, alpha, y, settings, step_estimate)
+    if progress:
+        for text in cost_warnings:
+            print(f"stokesfil: warning: {text}", file=sys.stderr)
     chunk = chunk_steps_for(step_estimate)
     if step_estimate > THREAD_STEP_SECONDS:
         def call(fn, *args):
@@ -471,34 +477,63 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
                   dict(zip(STAT_NAMES, map(int, stats), strict=True)), wall, t, y, alpha)
 
 
-def check_step_count(info, system, alpha, y, settings: dict, step_seconds: float) -> None:
+def check_step_count(info, system, alpha, y, settings: dict, step_seconds: float) -> list[str]:
     """Refuse a run whose step count is known in advance to exceed max_steps: a fixed step
     with T / dt > max_steps, or an explicit method whose spectral stability estimate at the
     start (:func:`~stokesfil.integrators.spectral.spectral_dt_limit`) needs more steps than
-    that. The message gives the estimate and what it would cost."""
+    that. The message gives the estimate and what it would cost.
+
+    Returns the warnings of a run that may start but whose own estimates say it is costly
+    (more than :data:`COST_WARNING_SECONDS` by the step estimate) or a fixed step above the
+    spectral stability limit (it will diverge): the CLI prints them before the first step.
+    """
     t_end, max_steps = settings["T"], settings["max_steps"]
-    if not settings["adaptive"] and t_end / settings["dt"] > max_steps:
+    warnings: list[str] = []
+    if not settings["adaptive"]:
         steps = t_end / settings["dt"]
-        raise ParameterError(
-            f"{info.name} at dt={settings['dt']:g} takes {steps:.3g} steps to T={t_end:g}, "
-            f"more than max_steps={max_steps:g} (about {steps * step_seconds / 3600:.3g} h)"
-        )
+        if steps > max_steps:
+            raise ParameterError(
+                f"{info.name} at dt={settings['dt']:g} takes {steps:.3g} steps to T={t_end:g}, "
+                f"more than max_steps={max_steps:g} (about {steps * step_seconds / 3600:.3g} h)"
+            )
+        if steps * step_seconds > COST_WARNING_SECONDS:
+            warnings.append(f"{info.name} at dt={settings['dt']:g} takes {steps:.3g} steps to "
+                            f"T={t_end:g}: about {_duration(steps * step_seconds)} by the "
+                            f"step estimate")
     if y.size > SPECTRAL_CHECK_MAX_UNKNOWNS:
-        return
+        return warnings
     from .spectral import spectral_dt_limit
 
     try:
         limit = spectral_dt_limit(system, alpha, y, info)
     except Exception:  # defined for filament systems; other problems skip the check
-        return
-    if limit and t_end / limit > max_steps:
-        steps = t_end / limit
+        return warnings
+    if not limit:
+        return warnings
+    steps = t_end / limit
+    if steps > max_steps:
         raise ParameterError(
             f"{info.name} is stable here only for dt <= {limit:.3g} (spectral estimate at "
             f"t=0), so T={t_end:g} takes at least {steps:.3g} steps, more than max_steps="
             f"{max_steps:g} (about {steps * step_seconds / 3600:.3g} h): use an implicit "
             f"method (stokesfil integrators), a shorter T, or a softer scene"
         )
+    if settings["adaptive"] and steps * step_seconds > COST_WARNING_SECONDS:
+        warnings.append(f"{info.name} is stable here only for dt <= {limit:.3g} (spectral "
+                        f"estimate at t=0): at least {steps:.3g} steps to T={t_end:g}, about "
+                        f"{_duration(steps * step_seconds)}; an implicit method is cheaper")
+    if not settings["adaptive"] and settings["dt"] > limit:
+        warnings.append(f"{info.name} at dt={settings['dt']:g} is above its spectral stability "
+                        f"limit dt <= {limit:.3g} at t=0: the run is likely to diverge")
+    return warnings
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def divergence_error(info, system, alpha, y_bad, t, steps, h, status,

@@ -19,11 +19,11 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError, check_int, check_range
+from . import presets
+from .parameters import BASE_MOMENT, MIN_SEPARATION, SEGMENTS, STIFFNESS, TARGET_ANGLE
 from .system import PlanarSystem
 
 PAPER_THETA = 0.15 * math.pi  # Theta of docs/model.md §1
-#: bases closer than this can touch during a beat (docs/model.md §1: "d > 0.4")
-MIN_SEPARATION = 0.4
 #: allowed eps / ds: a blob much smaller than the node spacing leaves the filament a row of
 #: point forces with gaps (and steps shrink with eps); larger than the filament is no model
 MIN_EPS_PER_DS = 0.05
@@ -75,10 +75,10 @@ class Filament:
         return tilt_alpha_from_phase(self.phase, self.theta_left, self.theta_right)
 
     def validate(self, name: str = "filament") -> None:
-        check_range(f"{name} Mb", self.base_moment, 0.0, math.inf, low_open=False)
+        BASE_MOMENT.check(f"{name} Mb", self.base_moment)
         check_range(f"{name} base x", self.base_x)
-        tl = check_range(f"{name} theta-left", self.theta_left, -math.pi / 2, math.pi / 2)
-        tr = check_range(f"{name} theta-right", self.theta_right, -math.pi / 2, math.pi / 2)
+        tl = TARGET_ANGLE.check(f"{name} theta-left", self.theta_left)
+        tr = TARGET_ANGLE.check(f"{name} theta-right", self.theta_right)
         if not tl < tr:
             raise ParameterError(
                 f"{name} targets must be ordered -pi/2 < theta-left < theta-right < pi/2, "
@@ -86,6 +86,10 @@ class Filament:
             )
         if self.phase is not None:
             check_range(f"{name} phase", self.phase, 0.0, 1.0, low_open=False)
+            if self.tilt != 0.0 or self.alpha != 1:
+                raise ParameterError(
+                    f"{name} gives a phase and a tilt or alpha: the phase sets both; give "
+                    f"one or the other (tilt={self.tilt:g}, alpha={self.alpha:+d})")
         else:
             check_range(f"{name} tilt", self.tilt, -math.pi / 2, math.pi / 2)
             if self.alpha not in (1, -1):
@@ -168,8 +172,8 @@ class Scene:
         return self.coupled and self.n_filaments > 1
 
     def validate(self) -> Scene:
-        check_int("N", self.n_segments, 2, 2000)
-        check_range("K", self.stiffness, 0.0, math.inf)
+        check_int("N", self.n_segments, int(SEGMENTS.low), int(SEGMENTS.high))
+        STIFFNESS.check("K", self.stiffness)
         if self.eps is not None:
             check_range("eps", self.eps, 0.0, math.inf)
             low = MIN_EPS_PER_DS * self.ds
@@ -406,18 +410,34 @@ def read_scene_data(path: str | Path) -> dict[str, Any]:
                 f"unknown table or key {key!r} in scene file {path}; allowed: "
                 f"{', '.join(SCENE_FILE_TABLES)}"
             )
-    filaments = data.get("filament", [{}])
+    scene = checked_table(data.get("scene", {}), "[scene]", SCENE_KEYS)
+    run = checked_table(data.get("run", {}), "[run]", RUN_KEYS)
+    if "filament" not in data:
+        raise ParameterError(
+            f"scene file {path} has no [[filament]] table: give one per filament (an empty "
+            f"[[filament]] is one filament at x = 0 with the defaults)"
+        )
+    filaments = data["filament"]
     if not isinstance(filaments, list):
         raise ParameterError(
             f"filaments in {path} are [[filament]] tables (double brackets, one per "
             f"filament), got a single [filament] table"
         )
-    return {
-        "scene": checked_table(data.get("scene", {}), "[scene]", SCENE_KEYS),
-        "filament": [checked_table(fd, f"[[filament]] {i + 1}", FILAMENT_KEYS)
-                     for i, fd in enumerate(filaments)],
-        "run": checked_table(data.get("run", {}), "[run]", RUN_KEYS),
-    }
+    checked = [checked_table(fd, f"[[filament]] {i + 1}", FILAMENT_KEYS)
+               for i, fd in enumerate(filaments)]
+    for i, fd in enumerate(checked):
+        both = [k for k in ("tilt", "alpha") if k in fd]
+        if "phase" in fd and both:
+            raise ParameterError(
+                f"[[filament]] {i + 1} of {path} gives phase and {' and '.join(both)}: the "
+                f"phase sets the initial base angle and alpha; give one or the other"
+            )
+        if "theta" in fd and ("theta_left" in fd or "theta_right" in fd):
+            raise ParameterError(
+                f"[[filament]] {i + 1} of {path} gives theta and theta_left/theta_right: "
+                f"theta is the symmetric half-width; give one or the other"
+            )
+    return {"scene": scene, "filament": checked, "run": run}
 
 
 def load_scene_file(
@@ -430,8 +450,6 @@ def load_scene_file(
     else literal) sets defaults that the file's own keys override. Returns (scene, run
     options).
     """
-    from . import presets
-
     data = read_scene_data(path)
     reading = presets.get(preset or data["scene"].get("preset", presets.DEFAULT_PRESET))
     sc = {**reading.scene_overrides(data["scene"].get("N", 20)), **data["scene"]}

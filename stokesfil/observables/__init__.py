@@ -238,6 +238,26 @@ def sync_order_parameter(result, t_from: float, first: int = 0, second: int = 1)
     return float(-np.sum(v1 * v2 * np.diff(cuts)) / (t_end - t_from))
 
 
+def q_note(result, t_from: float, first: int = 0, second: int = 1) -> str | None:
+    """None when Q over [t_from, T] measures a phase relation: both filaments switch in the
+    window. Otherwise why Q is not measured: a filament whose alpha stays constant over the
+    window makes Q = +-1 say only which way each is pushed, which reads like a result."""
+    t_end = result.t_end
+    for k in (first, second):
+        inside = result.event_t[(result.event_filament == k) & (result.event_t >= t_from)]
+        if inside.size == 0:
+            return (f"Q not measured: filament {k + 1} does not switch in [T*, T] = "
+                    f"[{t_from:.4g}, {t_end:.4g}], so its alpha is constant there")
+    return None
+
+
+def measured_q(result, t_from: float, first: int = 0, second: int = 1) -> float | None:
+    """:func:`sync_order_parameter`, or None when :func:`q_note` says it is not measured."""
+    if q_note(result, t_from, first, second) is not None:
+        return None
+    return sync_order_parameter(result, t_from, first, second)
+
+
 def summarize(result, t_from: float) -> dict[str, Any]:
     """The numbers ``stokesfil run`` writes to summary.json."""
     sc = result.scene
@@ -259,7 +279,8 @@ def summarize(result, t_from: float) -> dict[str, Any]:
         "omega_notes": [omega_note(result, k, t_from) for k in range(sc.n_filaments)],
         "period_spread": [float(np.ptp(p)) if p.size else math.nan for p in per],
         "waviness": [waviness(result, k, t_from) for k in range(sc.n_filaments)],
-        "Q": sync_order_parameter(result, t_from) if sc.n_filaments >= 2 else None,
+        "Q": measured_q(result, t_from) if sc.n_filaments >= 2 else None,
+        "Q_note": q_note(result, t_from) if sc.n_filaments >= 2 else None,
         "length_error_max": length_error_max(result),
         "n_switches": int(result.event_t.size),
     }

@@ -16,6 +16,7 @@ import numpy as np
 from .. import observables as obs
 from ..errors import ParameterError, check_range
 from ..integrators import integrate, registry
+from ..integrators.result import MAX_T
 from .model import OscillatorScene, phases
 
 #: defaults of an oscillator run (CLI, sweeps, reports); T and T* are this package's choice
@@ -99,7 +100,7 @@ def run_summary(scene: OscillatorScene, T: float = RUN_DEFAULTS["T"],
                 Tstar: float | None = None, **options: Any):
     """(result, summary) of one run (T* defaults to 0.75 T); options go to
     :func:`integrate_oscillators`."""
-    T = check_range("T", T, 0.0)
+    T = check_range("T", T, 0.0, MAX_T, high_open=False)
     Tstar = check_range("Tstar", 0.75 * T if Tstar is None else Tstar, 0.0, T, low_open=False)
     wall0 = time.perf_counter()
     result = integrate_oscillators(scene, T, **options)

@@ -15,7 +15,7 @@ from .sweep_kind import KIND_NAME, OSCILLATOR_PAIR_KIND
 
 
 def add_sweep_parser(osc) -> None:
-    from ..sweep.cli import OneLineParser, add_param_flags, cmd_sweep
+    from ..sweep.cli import OneLineParser, add_param_flags, add_sweep_flags, cmd_sweep
 
     p = osc.add_parser(
         "sweep", help="map a grid of pair runs (F, d, dphi0, Monte Carlo) into a sweep store",
@@ -26,15 +26,6 @@ def add_sweep_parser(osc) -> None:
     p.__class__ = OneLineParser
     add_param_flags(p.add_argument_group("parameters (values, lists or ranges)"),
                     OSCILLATOR_PAIR_KIND.params)
-    p.add_argument("--mc", type=int, default=0, help="random draws dphi0 ~ U(-0.5, 0.5) per "
-                   "(F, d, ...) combination")
-    p.add_argument("--seed", type=int, default=1, help="seed of the draws (default 1)")
-    p.add_argument("--store", help="the store, a path ending in .sqlite")
-    p.add_argument("--workers", type=int, help="worker processes (default: the cores)")
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a dask distributed "
-                   "scheduler instead of a local pool")
-    p.add_argument("--retry-failed", action="store_true", help="rerun runs stored as failed")
-    p.add_argument("--dry-run", action="store_true", help="say what would run, run nothing")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_sweep_flags(p, "random draws dphi0 ~ U(-0.5, 0.5) per (F, d, ...) combination")
     p.set_defaults(handler=cmd_sweep, kind=KIND_NAME)
 

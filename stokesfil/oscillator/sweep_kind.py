@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..integrators.result import MAX_T
 from ..sweep.kinds import Column, MonteCarlo, Param, RunKind, canonical_float, register_kind
 from .model import PAIR_MAP_PARAMETERS, XI_FLOOR
 from .run import RUN_DEFAULTS
@@ -53,7 +54,7 @@ MODEL_PARAMS = (
     Param("no_coupling", bool, False, "uncoupled pair", sweepable=False),
 )
 RUN_PARAMS = (
-    Param("T", float, RUN_DEFAULTS["T"], "end time", low=0.0),
+    Param("T", float, RUN_DEFAULTS["T"], "end time", low=0.0, high=MAX_T, high_open=False),
     Param("Tstar", float, None, "start of the Q window (default 0.75 T)", low=0.0,
           low_open=False),
     Param("integrator", str, RUN_DEFAULTS["integrator"], "integrator (stokesfil integrators)"),

@@ -73,6 +73,51 @@ def _kind_flags() -> dict[str, Any]:
     return flags
 
 
+def add_sweep_flags(p: argparse.ArgumentParser, mc_help: str) -> None:
+    """The flags of every command that maps a grid into a store (``sweep``,
+    ``oscillator sweep``): draws, seed, store, executor, limits, dry run, progress."""
+    from .grid import DEFAULT_MAX_RUNS
+
+    p.add_argument("--mc", type=int, default=0, help=mc_help)
+    p.add_argument("--seed", type=int, default=1, help="seed of the Monte Carlo draws "
+                   "(default 1)")
+    p.add_argument("--store", help=f"the store, a path ending in {STORE_SUFFIX}")
+    add_executor_flags(p)
+    p.add_argument("--retry-failed", action="store_true", help="rerun runs stored as failed")
+    p.add_argument("--max-runs", type=int, default=DEFAULT_MAX_RUNS, help="refuse a grid of "
+                   f"more runs than this, counted before it is expanded (default "
+                   f"{DEFAULT_MAX_RUNS:,})")
+    p.add_argument("--dry-run", action="store_true", help="print the values of every axis "
+                   "and what would run; run nothing")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def add_executor_flags(p: argparse.ArgumentParser) -> None:
+    """``--workers`` and ``--scheduler`` (read by :func:`executor_from_args`)."""
+    p.add_argument("--workers", type=int, help="worker processes of the local pool (default: "
+                   "the cores; 0 runs in this process); not with --scheduler")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this dask "
+                   "distributed scheduler instead of a local pool (its workers set the "
+                   "parallelism)")
+
+
+def executor_from_args(args: argparse.Namespace):
+    """(workers, client) from ``--workers`` / ``--scheduler``, checked (one-line
+    ParameterError): a dask client connected to the scheduler, or None and the local pool's
+    worker count. Call it after every other input check: it connects."""
+    from .engine import check_workers
+
+    check_workers(args.workers)
+    if args.scheduler is None:
+        return args.workers, None
+    if args.workers is not None:
+        raise ParameterError("--workers sets the local pool; with --scheduler the cluster's "
+                             "workers run the sweep: give one of them")
+    from .executors import connect
+
+    return None, connect(args.scheduler)
+
+
 def register(sub) -> None:
     p = sub.add_parser(
         "sweep", help="map a grid of runs (pairs: M_b, d, dphi0, Monte Carlo) into a store",
@@ -84,18 +129,8 @@ def register(sub) -> None:
                    "`stokesfil sweep kinds` lists them)")
     add_param_flags(p.add_argument_group("parameters of the run kinds (values, lists or "
                                          "ranges)"), _kind_flags().values())
-    p.add_argument("--mc", type=int, default=0, help="Monte Carlo draws of the kind's drawn "
-                   "parameter per combination of the others (pairs: dphi0 ~ U(-0.5, 0.5))")
-    p.add_argument("--seed", type=int, default=1, help="seed of the Monte Carlo draws "
-                   "(default 1)")
-    p.add_argument("--store", help=f"the store, a path ending in {STORE_SUFFIX}")
-    p.add_argument("--workers", type=int, help="worker processes (default: the cores; 0 runs "
-                   "in this process)")
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this dask "
-                   "distributed scheduler instead of a local pool")
-    p.add_argument("--retry-failed", action="store_true", help="rerun runs stored as failed")
-    p.add_argument("--dry-run", action="store_true", help="say what would run, run nothing")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_sweep_flags(p, "Monte Carlo draws of the kind's drawn parameter per combination of "
+                    "the others (pairs: dphi0 ~ U(-0.5, 0.5))")
     p.set_defaults(handler=cmd_sweep)
     ssub = p.add_subparsers(dest="sweep_command", required=False, parser_class=OneLineParser)
     show = ssub.add_parser("show", help="print the rows of a store")
@@ -143,25 +178,28 @@ def grid_from_args(args: argparse.Namespace):
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from .engine import check_workers, run_sweep
+    from .executors import check_scheduler_address
+    from .store import Store, check_writable
 
     grid = grid_from_args(args)
     path = _store_path(args.store)
     check_workers(args.workers)
-    points = grid.points()
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler)
+    if args.max_runs < 1:
+        raise ParameterError(f"--max-runs must be an integer >= 1, got {args.max_runs}")
+    points = grid.points(args.max_runs)
     if args.dry_run:
-        from .store import Store
-
         have = Store(path, readonly=True).statuses() if path.exists() else {}
         todo = sum(1 for p in points if p.key not in have)
+        for line in grid.axis_lines():
+            print(line)
         print(f"{len(points)} runs in the grid, {len(points) - todo} in {path}, {todo} to run")
         return 0
-    client = None
-    if args.scheduler:
-        from .executors import connect
-
-        client = connect(args.scheduler)
+    check_writable(path)
+    workers, client = executor_from_args(args)
     try:
-        summary = run_sweep(points, path, client, workers=args.workers,
+        summary = run_sweep(points, path, client, workers=workers,
                             retry_failed=args.retry_failed, progress=not args.quiet)
     finally:
         if client is not None:
@@ -192,6 +230,11 @@ def cmd_show(args: argparse.Namespace) -> int:
 
     with _open_readonly(args.store_path) as store:
         rows = store.rows(args.show_kind)
+        if args.show_kind is not None and not rows:
+            held = sorted({r["kind"] for r in store.rows()})
+            print(f"sweep show: no rows of kind {args.show_kind} in {args.store_path}; it "
+                  f"holds {', '.join(held) if held else 'no rows'}", file=sys.stderr)
+            return 1
     if args.format == "json":
         json.dump(rows, sys.stdout, indent=1)
         print()

@@ -17,6 +17,7 @@ import concurrent.futures as cf
 import ctypes
 import multiprocessing
 import os
+import re
 import signal
 import socket
 import sys
@@ -190,11 +191,39 @@ class DaskExecutor:
         """The client belongs to the caller: leave it open."""
 
 
-def connect(address: str):
-    """A ``distributed.Client`` of the scheduler at ``address`` (one-line ParameterError when
-    dask.distributed is missing or the scheduler does not answer within 10 s)."""
+#: the address schemes of a dask scheduler (its web dashboard is http://, not one of them)
+SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")
+_ADDRESS = re.compile(r"(?P<scheme>[a-z]+)://(?P<host>\[[0-9A-Fa-f:.]+\]|[^\s:/\[\]]+)"
+                      r":(?P<port>[0-9]+)")
+
+
+def check_scheduler_address(address: str) -> str:
+    """``address`` if it reads SCHEME://HOST:PORT with a scheme of
+    :data:`SCHEDULER_SCHEMES` and a port in 1..65535, else a one-line ParameterError (checked
+    before any work, and before dask parses it: its own errors are tracebacks)."""
     from ..errors import ParameterError
 
+    form = f"SCHEME://HOST:PORT with SCHEME one of {', '.join(SCHEDULER_SCHEMES)}, e.g. " \
+           f"tcp://127.0.0.1:8786"
+    match = _ADDRESS.fullmatch(address.strip())
+    if match is None:
+        raise ParameterError(f"--scheduler must be {form}, got {address!r}")
+    if match["scheme"] not in SCHEDULER_SCHEMES:
+        hint = " (http is the dashboard; the scheduler listens on tcp)" if \
+            match["scheme"].startswith("http") else ""
+        raise ParameterError(f"--scheduler must be {form}, got {address!r}{hint}")
+    if not 1 <= int(match["port"]) <= 65535:
+        raise ParameterError(f"--scheduler port must be in [1, 65535], got {address!r}")
+    return address.strip()
+
+
+def connect(address: str):
+    """A ``distributed.Client`` of the scheduler at ``address`` (one-line ParameterError for
+    a malformed address, when dask.distributed is missing or the scheduler does not answer
+    within 10 s)."""
+    from ..errors import ParameterError
+
+    address = check_scheduler_address(address)
     try:
         from distributed import Client
     except ImportError:
@@ -202,5 +231,6 @@ def connect(address: str):
                              "'stokesfil[sweep]'") from None
     try:
         return Client(address, timeout=10)
-    except OSError as exc:
-        raise ParameterError(f"--scheduler {address}: cannot connect ({exc})") from None
+    except (OSError, ValueError, TypeError) as exc:  # TimeoutError is an OSError
+        raise ParameterError(f"--scheduler {address}: cannot connect ({one_line(exc)})") \
+            from None

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from collections import Counter, defaultdict
 from pathlib import Path
 from typing import Any
@@ -191,7 +192,33 @@ def pair_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path) -> list[
             for (mb, d), c in sorted(longer.items())],
     }
     paths.append(write_json(out_dir / "pair_summary.json", summary, indent=1))
+    note = left_out_note(rows, setting)
+    if note:
+        print(f"sweep plot: {note}", file=sys.stderr)
     return [p for p in paths if p is not None]
+
+
+def left_out_note(rows: list[dict[str, Any]], setting: dict[str, Any]) -> str | None:
+    """What the pair figures did not draw: failed rows, and rows of settings other than the
+    main one (the longer-horizon rows of the main setting are drawn), counted per setting;
+    None when every pair row was drawn."""
+    base = {k: v for k, v in setting.items() if k not in ("T", "Tstar")}
+    pair = [r for r in rows if r["kind"] == "filament-pair"]
+    failed = sum(1 for r in pair if r["status"] != "ok")
+    others: Counter = Counter()
+    for r in pair:
+        if r["status"] != "ok":
+            continue
+        own = json.loads(setting_of(r["params"]))
+        if {k: v for k, v in own.items() if k not in ("T", "Tstar")} != base or (
+                own["T"] < setting["T"]):
+            others[setting_text(own)] += 1
+    if not failed and not others:
+        return None
+    parts = [f"{failed} failed"] if failed else []
+    parts += [f"{n} of another setting ({text})" for text, n in others.most_common()]
+    return (f"left out {failed + sum(others.values())} of {len(pair)} filament-pair rows: "
+            + "; ".join(parts) + f". Drawn: {setting_text(setting)}")
 
 
 def _region_bands(ax) -> None:

@@ -26,15 +26,22 @@ from .kinds import Param, RunKind, canonical_float, get_kind
 
 #: largest number of values one range may expand to (a typo such as step 1e-9 is refused)
 MAX_RANGE_VALUES = 100_000
+#: how far (in steps, relative) a range's stop may lie off its grid and still count as on it
+RANGE_ROUNDOFF = 1e-9
+#: largest grid :meth:`Grid.points` expands unless told otherwise (``--max-runs``): counted
+#: before anything is expanded; at ~1 s a pair run it is a week of one core
+DEFAULT_MAX_RUNS = 100_000
 
 
 def parse_values(param: Param, text: str) -> tuple[Any, ...]:
     """Values of ``param`` from a comma list whose items are values or ``start:stop:step``
-    ranges (stop included when it lies on the grid).
+    ranges (the stop included; a step that does not divide stop - start is refused).
 
     Refuses an empty list or item, a zero step, a step of the wrong sign and values out of
     the parameter's range, each with a one-line ParameterError naming the flag.
     """
+    if param.type is str and not param.sweepable:
+        return (param.check(str(text).strip()),)  # one value, commas and colons its own (JSON)
     items = [s.strip() for s in str(text).split(",")]
     if not any(items) or not all(items):
         raise ParameterError(f"{param.flag}: empty value in {text!r}")
@@ -69,6 +76,13 @@ def _expand_range(param: Param, item: str) -> list[Any]:
                              f"wrong sign for {start:g} -> {stop:g})")
     span = (stop - start) / step
     count = int(math.floor(span + 1e-9)) + 1
+    if abs(span - round(span)) > RANGE_ROUNDOFF * max(1.0, abs(span)):
+        below = start + (count - 1) * step
+        raise ParameterError(
+            f"{param.flag}: range {item!r} does not reach its stop: the step {step:g} does "
+            f"not divide {stop:g} - {start:g} ({span:.4g} steps), so {stop:g} would be "
+            f"left out; give a stop on the grid ({canonical_float(below):g} or "
+            f"{canonical_float(below + step):g}) or a list")
     if count > MAX_RANGE_VALUES:
         raise ParameterError(f"{param.flag}: range {item!r} has {count} values "
                              f"(at most {MAX_RANGE_VALUES})")
@@ -117,8 +131,51 @@ class Grid:
             values[name] = (True,) if p.type is bool and text is True else parse_values(p, text)
         return cls(kind, values, mc, seed)
 
-    def points(self) -> list[Point]:
-        """The runs of this grid, without repeats (same key), deterministic order."""
+    def size(self) -> int:
+        """The number of runs the grid describes (before repeats are merged), counted from
+        the value lists without expanding them: the product of their lengths, plus ``mc``
+        draws per combination of the values of the other parameters."""
+        kind = get_kind(self.kind)
+        counts = {p.name: len(self.values.get(p.name) or (None,)) for p in kind.params}
+        total = math.prod(counts.values())
+        if self.mc and kind.mc is not None:
+            total += int(self.mc) * math.prod(n for name, n in counts.items()
+                                              if name != kind.mc.param)
+        return total
+
+    def axis_lines(self) -> list[str]:
+        """One line per parameter: its values (all of them) or its default, then the draws;
+        what ``--dry-run`` prints, so a range's expansion can be read before anything runs."""
+        kind = get_kind(self.kind)
+        lines = []
+        for p in kind.params:
+            vals = self.values.get(p.name)
+            if vals is None:
+                shown = "resolved" if p.default is None else _show(p.default)
+                lines.append(f"{p.name}: default ({shown})")
+            else:
+                count = f" ({len(vals)} values)" if len(vals) > 1 else ""
+                lines.append(f"{p.name}: {', '.join(_show(v) for v in vals)}{count}")
+        if self.mc and kind.mc is not None:
+            lines.append(f"{kind.mc.param}: + {self.mc} draws ~ U({kind.mc.low:g}, "
+                         f"{kind.mc.high:g}) per combination of the others, seed {self.seed}")
+        return lines
+
+    def check_size(self, max_runs: int = DEFAULT_MAX_RUNS) -> int:
+        """:meth:`size`, or a one-line ParameterError when it exceeds ``max_runs``."""
+        total = self.size()
+        if total > max_runs:
+            axes = ", ".join(f"{name} {len(vals)}" for name, vals in self.values.items()
+                             if len(vals) > 1)
+            draws = f", --mc {self.mc}" if self.mc else ""
+            raise ParameterError(
+                f"the grid has {total:,} runs ({axes or 'one combination'}{draws}), more "
+                f"than --max-runs {max_runs:,}: coarsen it, or raise --max-runs if you mean it")
+        return total
+
+    def points(self, max_runs: int = DEFAULT_MAX_RUNS) -> list[Point]:
+        """The runs of this grid, without repeats (same key), deterministic order; a grid of
+        more than ``max_runs`` runs is refused before anything is expanded."""
         kind = get_kind(self.kind)
         if self.mc < 0 or int(self.mc) != self.mc:
             raise ParameterError(f"--mc must be an integer >= 0, got {self.mc!r}")
@@ -126,6 +183,7 @@ class Grid:
             raise ParameterError(f"--seed must be an integer >= 0, got {self.seed!r}")
         if self.mc and kind.mc is None:
             raise ParameterError(f"kind {kind.name} has no Monte Carlo parameter; drop --mc")
+        self.check_size(max_runs)
         lists = []
         for p in kind.params:
             vals = self.values.get(p.name)
@@ -154,6 +212,12 @@ class Grid:
                     key = run_key(kind, params)
                     points.setdefault(key, Point(kind.name, params, key, int(self.seed), j))
         return list(points.values())
+
+
+def _show(value: Any, width: int = 60) -> str:
+    """A value as the dry run prints it (a long string, a scene's JSON, cut to ``width``)."""
+    text = f"{value:.12g}" if isinstance(value, float) else str(value)
+    return text if len(text) <= width else f"{text[:width]}... ({len(text)} characters)"
 
 
 def mc_draws(seed: int, anchor: dict[str, Any], count: int, low: float, high: float) -> list:

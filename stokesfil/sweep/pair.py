@@ -13,8 +13,25 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from ..integrators.result import DEFAULTS, EVENT_POLICIES, default_method, resolve_settings
+from ..integrators.result import (
+    DEFAULTS,
+    EVENT_POLICIES,
+    MAX_T,
+    default_method,
+    resolve_settings,
+)
 from ..model import presets
+from ..model.parameters import (
+    BASE_MOMENT,
+    HALF_WIDTH,
+    MIN_SEPARATION,
+    PHASE_DIFFERENCE,
+    SEGMENTS,
+    SEPARATION,
+    STIFFNESS,
+    TARGET_ANGLE,
+)
+from ..model.scene import MAX_EPS, MIN_EPS_PER_DS
 from .kinds import Column, MonteCarlo, Param, RunKind, canonical_float, register_kind
 
 #: sampling interval of a sweep run: Q and omega come from the exact switch events, the
@@ -32,23 +49,24 @@ def _integrator_names() -> tuple[str, ...]:
 
 
 SCENE_PARAMS = (
-    Param("Mb", float, 1.0, "base moment M_b (B / l)", low=0.0),
-    Param("N", int, 20, "segments per filament", low=2, high=2000, low_open=False,
-          high_open=False),
-    Param("K", float, 5000.0, "tensile stiffness K", low=0.0),
-    Param("eps", float, None, "Stokeslet regularization (default ds = 1/N)", low=0.0),
-    Param("theta", float, PAPER_THETA, "symmetric switch half-width Theta (rad)", low=0.0,
-          high=math.pi / 2),
+    Param("Mb", float, 1.0, "base moment M_b (B / l)", **BASE_MOMENT.kwargs()),
+    Param("N", int, 20, "segments per filament", **SEGMENTS.kwargs()),
+    Param("K", float, 5000.0, "tensile stiffness K", **STIFFNESS.kwargs()),
+    Param("eps", float, None, f"Stokeslet regularization (default ds = 1/N; allowed "
+          f"[{MIN_EPS_PER_DS:g} ds, {MAX_EPS:g}])", low=0.0, high=MAX_EPS, high_open=False),
+    Param("theta", float, PAPER_THETA, "symmetric switch half-width Theta (rad)",
+          **HALF_WIDTH.kwargs()),
     Param("theta_left", float, None, "signed left target theta_L (rad; default -theta)",
-          low=-math.pi / 2, high=math.pi / 2),
+          **TARGET_ANGLE.kwargs()),
     Param("theta_right", float, None, "signed right target theta_R (rad; default +theta)",
-          low=-math.pi / 2, high=math.pi / 2),
+          **TARGET_ANGLE.kwargs()),
     Param("no_wall", bool, False, "free space instead of the wall", sweepable=False),
     Param("preset", str, presets.DEFAULT_PRESET, "named reading (stokesfil presets); it sets "
           "the parameters left at their defaults", choices=tuple(presets.PRESETS)),
 )
 RUN_PARAMS = (
-    Param("T", float, DEFAULTS["T"], "end time (units of l^4 mu / B)", low=0.0),
+    Param("T", float, DEFAULTS["T"], "end time (units of l^4 mu / B)", low=0.0, high=MAX_T,
+          high_open=False),
     Param("Tstar", float, None, "start of the window of Q and omega (default 0.75 T)",
           low=0.0, low_open=False),
     Param("integrator", str, None, "integrator (stokesfil integrators; default the fastest "
@@ -64,10 +82,10 @@ RUN_PARAMS = (
 )
 PAIR_PARAMS = (
     SCENE_PARAMS[:1]
-    + (Param("d", float, 0.7, "base separation d (l), > 0.4 so the filaments cannot touch",
-             low=0.4),
-       Param("dphi0", float, 0.49, "initial phase difference phi_2(0) - phi_1(0)", low=-1.0,
-             high=1.0, low_open=False, high_open=False))
+    + (Param("d", float, 0.7, f"base separation d (l), > {MIN_SEPARATION:g} so the filaments "
+             "cannot touch", **SEPARATION.kwargs()),
+       Param("dphi0", float, 0.49, "initial phase difference phi_2(0) - phi_1(0)",
+             **PHASE_DIFFERENCE.kwargs()))
     + SCENE_PARAMS[1:]
     + (Param("no_coupling", bool, False, "no hydrodynamic coupling between the filaments",
              sweepable=False),)
@@ -105,6 +123,8 @@ def resolve_common(params: dict[str, Any]) -> dict[str, Any]:
     p["wall"] = not p.pop("no_wall")
     if "no_coupling" in p:
         p["coupled"] = not p.pop("no_coupling")
+    # the checks of `stokesfil run` and of a scene file, before any run
+    _scene(p, start=False).validate()
     return resolve_run(p, 2 if "d" in p else 1)
 
 
@@ -146,8 +166,11 @@ def _with_preset(p: dict[str, Any]) -> dict[str, Any]:
     return p
 
 
-def _scene(p: dict[str, Any]):
+def _scene(p: dict[str, Any], start: bool = True):
+    """The scene of resolved parameters; ``start`` False leaves out a preset's start state
+    (the limit-cycle start integrates the filament alone: not for checking a point)."""
     from ..model.scene import pair_scene, single_scene
+    from ..model.starts import prepare
 
     # the preset's fields that are not sweep parameters (base height, Stokeslet placement,
     # switch arclength, tension model)
@@ -158,9 +181,9 @@ def _scene(p: dict[str, Any]):
     options = dict(n_segments=p["N"], stiffness=p["K"], eps=p["eps"], wall=p["wall"],
                    theta_left=p["theta_left"], theta_right=p["theta_right"], **extra)
     if "d" in p:
-        return presets.prepare(pair_scene(separation=p["d"], phase_difference=p["dphi0"],
-                                          base_moment=p["Mb"], coupled=p["coupled"],
-                                          **options))
+        scene = pair_scene(separation=p["d"], phase_difference=p["dphi0"],
+                           base_moment=p["Mb"], coupled=p["coupled"], **options)
+        return prepare(scene) if start else scene
     return single_scene(base_moment=p["Mb"], **options)
 
 
@@ -211,7 +234,7 @@ def run_pair(p: dict[str, Any]) -> dict[str, Any]:
 
     result = _integrate(p, p["T"])
     phi = obs.phases(result)[-1]
-    return {"Q": obs.sync_order_parameter(result, p["Tstar"]),
+    return {"Q": obs.measured_q(result, p["Tstar"]),
             "omega_1": obs.frequency(result, 0, p["Tstar"]),
             "omega_2": obs.frequency(result, 1, p["Tstar"]),
             "dphi_end": wrapped_phase_difference(float(phi[0]), float(phi[1])),

@@ -10,8 +10,10 @@ Layout (schema version :data:`SCHEMA_VERSION`)::
 The journal is in WAL mode with ``synchronous=FULL``: a run is in the store once its
 transaction commits, and killing the writer at any moment (SIGKILL included) leaves every
 committed row and no partial one. Only the process that owns the store writes to it; workers
-return their results to it. Two sweeps writing one store at once are safe (SQLite's locks)
-but may compute a run twice; the later row replaces the identical earlier one.
+return their results to it. One sweep writes a store at a time: a second one started while
+the first is live is refused (an ``flock`` on the file, dropped by the kernel when its holder
+dies), since it would compute the same missing runs again. Readers (``sweep show``, ``plot``,
+``--dry-run``) never wait for it.
 
 What a row's key covers (:func:`stokesfil.sweep.grid.run_key`): the kind, the kind's
 ``model_version`` and every resolved parameter (scene, integrator, tolerances, T, T*). A
@@ -28,9 +30,11 @@ for writing.
 from __future__ import annotations
 
 import datetime
+import fcntl
 import json
 import os
 import sqlite3
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -92,7 +96,7 @@ def check_existing(path: Path) -> int:
         raise StoreError(f"{path} is truncated ({size} bytes, its header says "
                          f"{pages * page_size}); refusing to touch it")
     try:
-        conn = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+        conn = sqlite3.connect(read_only_uri(path), uri=True)
         try:
             check = conn.execute("PRAGMA quick_check").fetchall()
             if check != [("ok",)]:
@@ -102,11 +106,15 @@ def check_existing(path: Path) -> int:
             if "meta" not in tables:
                 raise StoreError(f"{path} is an SQLite file but not a sweep store (no meta "
                                  "table); refusing to touch it")
-            meta = dict(conn.execute("SELECT name, value FROM meta").fetchall())
+            try:
+                meta = dict(conn.execute("SELECT name, value FROM meta").fetchall())
+            except sqlite3.OperationalError:
+                raise StoreError(f"{path} is an SQLite file of another application (its meta "
+                                 "table is not a store's); refusing to touch it") from None
         finally:
             conn.close()
     except sqlite3.DatabaseError as exc:
-        raise StoreError(f"{path} is corrupt or truncated ({exc}); refusing to touch it") from None
+        raise StoreError(describe_sqlite_error(path, exc)) from None
     if meta.get("application") != APPLICATION:
         raise StoreError(f"{path} is an SQLite file of another application "
                          f"({meta.get('application')!r}); refusing to touch it")
@@ -122,6 +130,71 @@ def check_existing(path: Path) -> int:
     return version
 
 
+def read_only_uri(path: Path) -> str:
+    """The URI that opens ``path`` read-only. A store in WAL mode needs its ``-shm`` file
+    to be read, which SQLite creates beside it: in a directory that cannot be written
+    (a store shipped read-only, a read-only mount) and with no ``-wal`` file (so no writer
+    can be live: a writer keeps one), the file is opened as immutable instead."""
+    uri = f"{path.resolve().as_uri()}?mode=ro"
+    wal = Path(f"{path}-wal")
+    if not _directory_writable(path.parent) and not wal.exists():
+        uri += "&immutable=1"
+    return uri
+
+
+def _directory_writable(directory: Path) -> bool:
+    """Whether a file can be created in ``directory`` (tried, not guessed from the mode
+    bits: root ignores them, an immutable directory does not)."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".stokesfil-write-test-", dir=directory)
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(probe)
+    return True
+
+
+def describe_sqlite_error(path: Path, exc: sqlite3.Error) -> str:
+    """One line for an SQLite error on ``path`` that says what is wrong with it: a file
+    that cannot be opened or written is not called corrupt (a user could delete a good store
+    because of that word)."""
+    code = getattr(exc, "sqlite_errorname", "")
+    if code.startswith("SQLITE_CANTOPEN") or code.startswith("SQLITE_PERM"):
+        return f"cannot open store {path} ({exc}): check the permissions of it and its directory"
+    if code.startswith("SQLITE_READONLY"):
+        return f"cannot write store {path}: it or its directory is read-only ({exc})"
+    if code.startswith("SQLITE_BUSY") or code.startswith("SQLITE_LOCKED"):
+        return f"store {path} is locked by another process ({exc}); try again when it is done"
+    if code.startswith("SQLITE_NOTADB"):
+        return f"{path} is not a sweep store (not an SQLite database); refusing to touch it"
+    if code.startswith("SQLITE_CORRUPT"):
+        return f"{path} is corrupt ({exc}); refusing to touch it"
+    return f"cannot use store {path} ({code or type(exc).__name__}: {exc}); refusing to touch it"
+
+
+def check_writable(path: str | Path) -> Path:
+    """Raise StoreError (one line) unless the store at ``path`` can be written: an existing
+    file opened for writing (nothing is changed), or a directory in which the new store (and
+    SQLite's ``-wal`` and ``-shm`` files) can be created. Called before any run is computed,
+    so results are never computed and then lost."""
+    path = Path(path)
+    if path.is_dir():
+        raise StoreError(f"cannot write store {path}: it is a directory")
+    if not path.parent.is_dir():
+        raise StoreError(f"cannot write store {path}: directory {path.parent} does not exist")
+    if path.exists():
+        try:
+            with path.open("r+b"):
+                pass
+        except OSError as exc:
+            raise StoreError(f"cannot write store {path}: {exc.strerror} (the file is "
+                             "read-only or immutable)") from None
+    if not _directory_writable(path.parent):
+        raise StoreError(f"cannot write store {path}: its directory {path.parent} is not "
+                         f"writable (SQLite keeps {path.name}-wal and -shm beside the store)")
+    return path
+
+
 class Store:
     """A sweep store at ``path`` (created when missing and ``create`` is true).
 
@@ -131,23 +204,37 @@ class Store:
     def __init__(self, path: str | Path, *, create: bool = True, readonly: bool = False):
         self.path = Path(path)
         self.readonly = readonly
+        self._writer_lock = None
         if self.path.exists():
             check_existing(self.path)
         elif not create or readonly:
             raise StoreError(f"store {self.path} does not exist")
-        else:
-            _create(self.path)
-        uri = self.path.resolve().as_uri() + ("?mode=ro" if readonly else "")
-        self.conn = sqlite3.connect(uri, uri=True, timeout=30.0, isolation_level=None)
         if not readonly:
-            self.conn.execute("PRAGMA journal_mode=WAL")
-            self.conn.execute("PRAGMA synchronous=FULL")
+            check_writable(self.path)
+            if not self.path.exists():
+                _create(self.path)
+            self._writer_lock = _take_writer_lock(self.path)
+        uri = read_only_uri(self.path) if readonly else self.path.resolve().as_uri()
+        try:
+            self.conn = sqlite3.connect(uri, uri=True, timeout=30.0, isolation_level=None)
+            if not readonly:
+                self.conn.execute("PRAGMA journal_mode=WAL")
+                self.conn.execute("PRAGMA synchronous=FULL")
+        except sqlite3.Error as exc:
+            self._release()
+            raise StoreError(describe_sqlite_error(self.path, exc)) from None
 
     def transaction(self):
         return _Transaction(self.conn)
 
     def close(self) -> None:
         self.conn.close()
+        self._release()
+
+    def _release(self) -> None:
+        lock, self._writer_lock = self._writer_lock, None
+        if lock is not None:
+            lock.close()  # closing the descriptor drops the flock
 
     def __enter__(self) -> Store:
         return self
@@ -190,11 +277,29 @@ class Store:
         return int(self.conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
 
 
+def _take_writer_lock(path: Path):
+    """An open descriptor of ``path`` holding an exclusive ``flock``: one writing sweep per
+    store. A second sweep started on a store that a live sweep is writing would compute the
+    same missing runs again (both read the store's contents at their start); it is refused
+    instead. The kernel drops the lock when its holder exits, SIGKILL included, so a killed
+    sweep never leaves a stale lock. (flock and SQLite's own POSIX locks do not interact;
+    the descriptor stays open until the store is closed, so SQLite's locks are not dropped by
+    closing it early.)"""
+    fh = path.open("rb")
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.close()
+        raise StoreError(f"store {path} is being written by another sweep that is still "
+                         "running: wait for it to finish (then rerun this command to add "
+                         "what it did not compute), or give another --store") from None
+    return fh
+
+
 def _create(path: Path) -> None:
     """A new empty store, built under a temporary name and renamed into place, so a kill
     during creation never leaves a half-made file at ``path``."""
-    if not path.parent.is_dir():
-        raise StoreError(f"directory of store {path} does not exist")
+    check_writable(path)
     tmp = path.with_name(f".{path.name}.creating-{os.getpid()}")
     conn = sqlite3.connect(tmp, isolation_level=None)
     try:

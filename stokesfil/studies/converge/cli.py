@@ -18,6 +18,7 @@ def register_study(ssub) -> None:
         "grid convergence index and whether the levels are in the asymptotic range. Writes "
         "converge.json, converge.md and converge.png to --out.")
     from ...cli import add_integration_arguments, add_scene_arguments
+    from ...sweep.cli import add_executor_flags
 
     add_scene_arguments(c)
     add_integration_arguments(c)
@@ -34,10 +35,7 @@ def register_study(ssub) -> None:
                    "with --levels (default 2)")
     c.add_argument("--store", help="SQLite store of the runs (default OUT/converge.sqlite); "
                    "rerunning the same command computes only what is missing")
-    c.add_argument("--workers", type=int, help="local worker processes (default: the cores; "
-                   "0 runs in this process)")
-    c.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler "
-                   "(tcp://HOST:PORT) instead of the local pool")
+    add_executor_flags(c)
     c.add_argument("--out", default="stokesfil-converge", help="output directory (default "
                    "./stokesfil-converge)")
     c.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -78,7 +76,11 @@ def _base_value(param: str, scene, opts: dict) -> float:
 def _converge(args: argparse.Namespace) -> int:
     from ...cli import _merged_run_options, build_scene
     from ...errors import ParameterError
+    from ...sweep.cli import executor_from_args
+    from ...sweep.engine import check_workers
+    from ...sweep.executors import check_scheduler_address
     from ...sweep.grid import parse_values
+    from ...sweep.store import check_writable
     from ..engine import ensure_writable_dir
     from .kind import SCENE_KIND
     from .study import check_levels, refinement_levels, run_converge
@@ -97,20 +99,18 @@ def _converge(args: argparse.Namespace) -> int:
         values = refinement_levels(args.param, _base_value(args.param, scene, opts),
                                    args.ratio, args.levels)
     values = check_levels(args.param, values, info.adaptive and not args.fixed_step)
-    if args.workers is not None and args.workers < 0:
-        raise ParameterError(f"--workers must be >= 0, got {args.workers}")
+    check_workers(args.workers)
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler)
     out = ensure_writable_dir(args.out)
     store = Path(args.store) if args.store else out / "converge.sqlite"
-    client = None
-    if args.scheduler:
-        from ...sweep.executors import connect
-
-        client = connect(args.scheduler)
+    check_writable(store)
+    workers, client = executor_from_args(args)
     command = "stokesfil " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["study"] else \
         f"stokesfil study converge --param {args.param}"
     try:
         report = run_converge(scene, args.param, values, opts, store, out, client=client,
-                              workers=args.workers, progress=not args.quiet, command=command)
+                              workers=workers, progress=not args.quiet, command=command)
     finally:
         if client is not None:
             client.close()

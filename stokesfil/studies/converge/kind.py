@@ -58,13 +58,40 @@ def scene_to_json(scene) -> str:
     return json.dumps(canon(data), sort_keys=True, separators=(",", ":"))
 
 
+#: what summary.json records about a scene beyond its fields (derived, not input)
+RECORDED_ONLY = ("preset_parameters", "eps_used", "ds")
+
+
 def scene_from_json(text: str):
-    """The Scene of :func:`scene_to_json`."""
+    """The Scene of :func:`scene_to_json`, or of the ``scene`` that summary.json records
+    (its derived entries :data:`RECORDED_ONLY` are left out). One-line ParameterError for
+    text that is not such a JSON object (the scene's own checks are
+    :meth:`Scene.validate`'s)."""
     from ...model.scene import Filament, Scene
 
-    data = json.loads(text)
-    filaments = tuple(Filament(**f) for f in data.pop("filaments"))
-    return Scene(filaments=filaments, **data)
+    def bad(why: str) -> ParameterError:
+        return ParameterError(f"--scene-json: not a scene's JSON ({why}); give the JSON "
+                              f"that scene_to_json or summary.json's \"scene\" holds")
+
+    try:
+        data = json.loads(text)
+    except (TypeError, json.JSONDecodeError) as exc:
+        raise bad(str(exc)) from None
+    if not isinstance(data, dict) or not isinstance(data.get("filaments"), list):
+        raise bad("an object with a filaments list is needed")
+    data = {k: v for k, v in data.items() if k not in RECORDED_ONLY}
+    fields = set(Scene.__dataclass_fields__)
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise bad(f"unknown scene field(s) {', '.join(unknown)}")
+    filaments = []
+    for i, f in enumerate(data.pop("filaments")):
+        if not isinstance(f, dict) or set(f) - set(Filament.__dataclass_fields__):
+            raise bad(f"filament {i + 1} is not an object of Filament fields")
+        if f.get("segment_angles") is not None:
+            f = {**f, "segment_angles": tuple(f["segment_angles"])}
+        filaments.append(Filament(**f))
+    return Scene(filaments=tuple(filaments), **data)
 
 
 SCENE_KIND_PARAMS = (
@@ -126,7 +153,7 @@ def run_scene(p: dict[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {f"omega_{k + 1}": w for k, w in enumerate(omegas)}
     out.update(
         Sp_1=obs.sperm_number(omegas[0], scene.ds)["radians"],
-        Q=obs.sync_order_parameter(result, p["Tstar"]) if scene.n_filaments > 1 else None,
+        Q=obs.measured_q(result, p["Tstar"]) if scene.n_filaments > 1 else None,
         tip_x_phase0=tip_x, tip_z_phase0=tip_z, max_strain=obs.length_error_max(result),
         steps=result.stats["steps"], rejected_steps=result.stats.get("rejected_steps"),
         rhs_evals=result.stats["rhs_evals"], integrate_seconds=result.wall_seconds)

@@ -36,6 +36,7 @@ from ...integrators.result import default_method
 from ...integrators.spectral import STABILITY_POLYNOMIALS, ray_limit
 from ...model import presets
 from ...model.scene import Scene, pair_scene, single_scene
+from ...model.starts import prepare
 from ..verification import load_definitions
 from ..verification.paper_checks import _crossing, beat_statistics, run_length
 from . import n_cause
@@ -139,7 +140,7 @@ def preset_scene(name: str, base_moment: float, pair: tuple[float, float] | None
     if pair is None:
         return single_scene(base_moment, **opts).validate()
     d, dphi0 = pair
-    return presets.prepare(pair_scene(d, dphi0, base_moment, **opts)).validate()
+    return prepare(pair_scene(d, dphi0, base_moment, **opts)).validate()
 
 
 def euler_dt_limit(scene: Scene, states: list[tuple[np.ndarray, np.ndarray]]) -> float:

@@ -15,7 +15,7 @@ def register(sub) -> None:
     p.add_argument("--only", nargs="+", metavar="NAME",
                    help=f"run only these checks: {_check_names_help()}")
     p.add_argument("--suite", metavar="DIR", help="directory of the suite definition "
-                   "(suite.toml, paper.toml; default: verification/ of the checkout)")
+                   "(suite.toml, paper.toml; default: the suite shipped with stokesfil)")
     p.add_argument("--out", default=DEFAULT_OUT, help=f"output directory (default "
                    f"./{DEFAULT_OUT}; regenerate the committed reports with --out reports)")
     p.add_argument("--junit", metavar="FILE", help="also write JUnit XML (one test case per "

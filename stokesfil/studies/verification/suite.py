@@ -1,6 +1,7 @@
 """The suite definition of ``stokesfil verify``: found, read and checked against the registry.
 
-The definition is data in the checkout's top-level ``verification/`` directory:
+The definition is data in the checkout's top-level ``verification/`` directory, shipped in
+the package as ``stokesfil.verification_suite``:
 ``suite.toml`` (per check: the model section, the criterion in words, the sizes of --quick
 and --full, the tolerances) and ``paper.toml`` (the statements of Guo et al. 2018 the checks
 are graded against). :func:`load_suite` returns, per check, its table of ``suite.toml`` with
@@ -10,34 +11,40 @@ the paper statements it names under ``"paper"``: the ``config`` of its
 
 from __future__ import annotations
 
+import importlib.resources
 import tomllib
 from pathlib import Path
 from typing import Any
 
 from ...errors import ParameterError
-from ..engine import checkout_root
 
 SUITE_FILE = "suite.toml"
 PAPER_FILE = "paper.toml"
-SUITE_DIR = "verification"
+#: the package the build maps the checkout's top-level ``verification/`` onto (setup.py)
+SUITE_PACKAGE = "stokesfil.verification_suite"
 
 
 def find_suite_dir(explicit: str | Path | None = None) -> Path:
-    """``explicit`` (``--suite DIR``) if given, else ``verification/`` of the checkout the
-    package was imported from; ParameterError (one line, saying where it looked) if there is
-    no ``suite.toml`` there."""
+    """``explicit`` (``--suite DIR``) if given, else the suite shipped with the package
+    (:data:`SUITE_PACKAGE`, read through :mod:`importlib.resources`: the installed copy in a
+    wheel, the checkout's ``verification/`` in an editable install); ParameterError (one
+    line, saying where it looked) if there is no ``suite.toml`` there."""
     if explicit is not None:
         where = Path(explicit)
         if not (where / SUITE_FILE).is_file():
             raise ParameterError(f"--suite {where}: no {SUITE_FILE} in that directory")
         return where
-    root = checkout_root()
-    if root is not None and (root / SUITE_DIR / SUITE_FILE).is_file():
-        return root / SUITE_DIR
-    looked = (root / SUITE_DIR / SUITE_FILE) if root is not None else (
-        Path(__file__).resolve().parents[3] / SUITE_DIR / SUITE_FILE)
-    raise ParameterError(f"verification suite not found: looked for {looked} (the package is "
-                         "not run from a stokesfil checkout); pass --suite DIR")
+    try:
+        shipped = importlib.resources.files(SUITE_PACKAGE)
+    except ModuleNotFoundError:
+        raise ParameterError(f"verification suite not found: this installation has no "
+                             f"{SUITE_PACKAGE} package (reinstall stokesfil); pass --suite "
+                             f"DIR") from None
+    where = Path(str(shipped))
+    if not (where / SUITE_FILE).is_file():
+        raise ParameterError(f"verification suite not found: no {SUITE_FILE} in {where} "
+                             f"(reinstall stokesfil); pass --suite DIR")
+    return where
 
 
 def _read(path: Path) -> dict[str, Any]:

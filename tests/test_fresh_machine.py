@@ -1,0 +1,368 @@
+"""A new user on another machine (issue 19): bad inputs, kills and an installed package.
+
+Each case a user hit on a fresh 2-core machine, reproduced, with its new behaviour: one
+line and exit 2 before any work (never a traceback, never input silently ignored), stores
+whose problems are named for what they are, grids counted before they are expanded, one
+writer per store, and a wheel that carries the verification suite.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sqlite3
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from stokesfil.cli import main
+from stokesfil.errors import ParameterError
+from stokesfil.model.scene import Filament, load_scene_file
+from stokesfil.studies.converge.kind import scene_from_json, scene_to_json
+from stokesfil.sweep import Grid, Store, StoreError
+from stokesfil.sweep.executors import check_scheduler_address
+from stokesfil.sweep.grid import DEFAULT_MAX_RUNS
+from stokesfil.sweep.store import check_writable
+
+REPO = Path(__file__).resolve().parents[1]
+#: a place nobody can write, root included (CI runs as root, for whom chmod is no barrier)
+UNWRITABLE = Path("/sys/stokesfil-test")
+#: the smallest pair runs a sweep can compute (nothing in this file computes one to the end)
+TINY = ["--N", "6", "--T", "0.05", "--Tstar", "0.01"]
+
+
+def run_cli(argv: list[str]) -> int:
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code)
+
+
+def one_error_line(capsys) -> str:
+    """The single stderr line of a refused command (fails on a traceback or more lines)."""
+    err = capsys.readouterr().err
+    lines = err.splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert lines[0].startswith(("stokesfil: error: ", "stokesfil sweep: error: ")), lines[0]
+    return lines[0]
+
+
+def refused(argv: list[str], pattern: str, capsys) -> str:
+    """Run the command; it must exit 2 with one line matching ``pattern``."""
+    import re
+
+    code = run_cli(argv)
+    line = one_error_line(capsys)
+    assert code == 2, line
+    assert re.search(pattern, line), line
+    return line
+
+
+def immutable(path: Path) -> None:
+    """Make ``path`` unwritable for root too (chattr +i); skip where the file system has no
+    such attribute (the writability logic is also tested without it, below)."""
+    if shutil.which("chattr") is None or subprocess.run(
+            ["chattr", "+i", str(path)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i is not available on this file system")
+
+
+def mutable(path: Path) -> None:
+    subprocess.run(["chattr", "-i", str(path)], capture_output=True)
+
+
+# --- the dask scheduler address -----------------------------------------------------------
+
+@pytest.mark.parametrize("address, pattern", [
+    ("not-a-url", r"--scheduler must be SCHEME://HOST:PORT .*got 'not-a-url'"),
+    ("http://127.0.0.1:8786", r"got 'http://127\.0\.0\.1:8786' \(http is the dashboard"),
+    ("tcp://127.0.0.1:notaport", r"--scheduler must be SCHEME://HOST:PORT .*notaport"),
+    ("tcp://127.0.0.1:70000", r"--scheduler port must be in \[1, 65535\]"),
+])
+@pytest.mark.parametrize("command", ["sweep", "converge"])
+def test_bad_scheduler_address_is_one_line_before_any_work(command, address, pattern,
+                                                           tmp_path, capsys):
+    if command == "sweep":
+        argv = ["sweep", "--Mb", "1", *TINY, "--store", str(tmp_path / "s.sqlite")]
+    else:
+        argv = ["study", "converge", "--param", "N", "--values", "6,8,10", "--T", "0.05",
+                "--out", str(tmp_path / "c")]
+    refused(argv + ["--scheduler", address], pattern, capsys)
+    assert not (tmp_path / "s.sqlite").exists() and not (tmp_path / "c").exists()
+
+
+def test_good_scheduler_addresses_pass_the_check():
+    for address in ("tcp://127.0.0.1:8786", "tls://scheduler.example:8786",
+                    "tcp://[::1]:8786"):
+        assert check_scheduler_address(address) == address
+
+
+def test_workers_with_a_scheduler_is_refused_not_ignored(tmp_path, capsys):
+    refused(["sweep", "--Mb", "1", *TINY, "--store", str(tmp_path / "s.sqlite"),
+             "--scheduler", "tcp://127.0.0.1:8786", "--workers", "2"],
+            r"--workers sets the local pool; with --scheduler .* give one of them", capsys)
+    assert not (tmp_path / "s.sqlite").exists()
+
+
+# --- stores that cannot be written or read ------------------------------------------------
+
+def test_immutable_store_is_refused_before_any_run(tmp_path, capsys):
+    path = tmp_path / "s.sqlite"
+    Store(path).close()
+    immutable(path)
+    try:
+        refused(["sweep", "--Mb", "1", *TINY, "--store", str(path), "--workers", "0",
+                 "--quiet"], r"cannot write store .*s\.sqlite: .*read-only or immutable",
+                capsys)
+        with Store(path, readonly=True) as store:  # a good store, still readable
+            assert store.count() == 0
+    finally:
+        mutable(path)
+
+
+def test_new_store_in_an_unwritable_directory_is_refused_before_any_run(tmp_path, capsys):
+    directory = tmp_path / "locked"
+    directory.mkdir()
+    immutable(directory)
+    try:
+        refused(["sweep", "--Mb", "1", *TINY, "--store", str(directory / "s.sqlite")],
+                r"cannot write store .*: its directory .* is not writable", capsys)
+    finally:
+        mutable(directory)
+    refused(["sweep", "--Mb", "1", *TINY, "--store", str(UNWRITABLE / "s.sqlite")],
+            r"cannot write store .*: directory .* does not exist", capsys)
+
+
+def test_check_writable_does_not_trust_mode_bits(tmp_path, monkeypatch):
+    """The check opens the file for writing (as SQLite will): a file that refuses that is
+    unwritable whatever its mode bits say (root ignores them)."""
+    path = tmp_path / "s.sqlite"
+    Store(path).close()
+    assert check_writable(path) == path
+    real_open = Path.open
+
+    def refusing_open(self, mode="r", *args, **kwargs):
+        if self == path and "+" in mode:
+            raise PermissionError(13, "Permission denied", str(self))
+        return real_open(self, mode, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "open", refusing_open)
+    with pytest.raises(StoreError, match="cannot write store .*Permission denied"):
+        check_writable(path)
+
+
+def test_good_store_in_a_read_only_directory_is_read_not_called_corrupt(tmp_path, capsys):
+    directory = tmp_path / "shipped"
+    directory.mkdir()
+    path = directory / "s.sqlite"
+    with Store(path) as store:
+        store.conn.execute("PRAGMA journal_mode=WAL")
+    immutable(directory)
+    try:
+        assert run_cli(["sweep", "show", str(path)]) == 0
+        assert "the store has no rows" in capsys.readouterr().out
+    finally:
+        mutable(directory)
+
+
+def test_another_applications_database_with_a_meta_table_is_named_so(tmp_path):
+    path = tmp_path / "other.sqlite"
+    conn = sqlite3.connect(path)
+    conn.execute("CREATE TABLE meta (id INTEGER, payload BLOB)")
+    conn.commit()
+    conn.close()
+    with pytest.raises(StoreError, match="SQLite file of another application") as info:
+        Store(path)
+    assert "corrupt" not in str(info.value)
+
+
+def test_a_second_sweep_on_a_live_store_is_refused(tmp_path, capsys):
+    path = tmp_path / "s.sqlite"
+    live = Store(path)  # a sweep that is writing it: holds the writer lock
+    try:
+        refused(["sweep", "--Mb", "1", *TINY, "--store", str(path), "--workers", "0"],
+                r"store .* is being written by another sweep that is still running", capsys)
+        assert run_cli(["sweep", "show", str(path)]) == 0  # readers never wait
+        capsys.readouterr()
+    finally:
+        live.close()
+    with Store(path) as again:  # the lock goes with its holder
+        assert again.count() == 0
+
+
+def test_the_writer_lock_dies_with_a_killed_sweep(tmp_path):
+    path = tmp_path / "s.sqlite"
+    code = ("import os, signal, sys; from stokesfil.sweep import Store; "
+            f"s = Store({str(path)!r}); print('locked', flush=True); "
+            "os.kill(os.getpid(), signal.SIGKILL)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert proc.stdout.strip() == "locked" and proc.returncode == -9
+    with Store(path) as store:
+        assert store.count() == 0
+
+
+# --- inputs that were misread -------------------------------------------------------------
+
+def test_range_whose_step_misses_the_stop_is_refused(tmp_path, capsys):
+    refused(["sweep", "--Mb", "1:2:0.3", *TINY, "--store", str(tmp_path / "s.sqlite"),
+             "--dry-run"], r"--Mb: range '1:2:0\.3' does not reach its stop: the step 0\.3 "
+                           r"does not divide 2 - 1 .*\(1\.9 or 2\.2\)", capsys)
+
+
+def test_dry_run_prints_every_axis(tmp_path, capsys):
+    code = run_cli(["sweep", "--Mb", "1:1.9:0.3", "--d", "0.7,0.9", *TINY, "--mc", "2",
+                    "--store", str(tmp_path / "s.sqlite"), "--dry-run"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "Mb: 1, 1.3, 1.6, 1.9 (4 values)" in out
+    assert "d: 0.7, 0.9 (2 values)" in out
+    assert "K: default (5000)" in out and "eps: default (resolved)" in out
+    assert "dphi0: + 2 draws ~ U(-0.5, 0.5) per combination of the others, seed 1" in out
+    assert "24 runs in the grid" in out  # 4 x 2 x (the default dphi0 + 2 draws)
+    assert not (tmp_path / "s.sqlite").exists()
+
+
+def test_scene_file_without_filaments_is_refused(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text("[scene]\nN = 20\n")
+    with pytest.raises(ParameterError, match=r"has no \[\[filament\]\] table"):
+        load_scene_file(path)
+
+
+@pytest.mark.parametrize("keys, pattern", [
+    ("tilt = 0.2\nphase = 0.3", "gives phase and tilt"),
+    ("alpha = -1\nphase = 0.3", "gives phase and alpha"),
+    ("theta = 0.3\ntheta_left = -0.2", "gives theta and theta_left/theta_right"),
+])
+def test_scene_file_filament_with_two_spellings_of_one_thing_is_refused(keys, pattern,
+                                                                        tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(f"[[filament]]\n{keys}\n")
+    with pytest.raises(ParameterError, match=pattern):
+        load_scene_file(path)
+    with pytest.raises(ParameterError, match="gives a phase and a tilt or alpha"):
+        Filament(phase=0.3, tilt=0.2).validate()
+
+
+@pytest.mark.parametrize("flags, pattern", [
+    (["--kind", "filament", "--Mb", "0"], r"--Mb must be in \(0, inf\)"),
+    (["--kind", "filament", "--eps", "10"], r"--eps must be in \(0, 1\]"),
+    (["--kind", "filament", "--eps", "0.001"], r"eps must be in \[0\.05 ds, 1\]"),
+    (["--kind", "filament", "--T", "inf"], r"--T must be in \(0, 1e\+06\]"),
+    (["--kind", "oscillator-pair", "--T", "inf"], r"--T must be in \(0, 1e\+06\]"),
+    (["--kind", "scene", "--scene-json", "notjson"], r"--scene-json: not a scene's JSON"),
+    (["--kind", "scene", "--scene-json", '{"filaments": []}'],
+     r"a scene needs at least one filament"),
+])
+def test_sweep_ranges_are_those_of_run(flags, pattern, tmp_path, capsys):
+    """One set of parameter checks: a value `stokesfil run` refuses is refused by the grid
+    check too, before a store exists, not turned into failed rows."""
+    refused(["sweep", *flags, "--store", str(tmp_path / "s.sqlite"), "--dry-run"], pattern,
+            capsys)
+    assert not (tmp_path / "s.sqlite").exists()
+
+
+def test_run_refuses_what_the_sweep_refuses(tmp_path, capsys):
+    refused(["run", "--Mb", "0", "--out", str(tmp_path / "r")], r"Mb must be in \(0, inf\)",
+            capsys)
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("flags, pattern", [
+    (["--Mb", "0.6:3.0:0.001", "--d", "0.5:1.1:0.001"],
+     r"the grid has 1,443,001 runs \(Mb 2401, d 601\), more than --max-runs 100,000"),
+    (["--Mb", "1", "--mc", "100000", "--dphi0", "0.01,0.49"],
+     r"the grid has 100,002 runs .*--mc 100000"),
+])
+def test_huge_grids_are_counted_and_refused_before_expansion(flags, pattern, tmp_path,
+                                                             capsys):
+    refused(["sweep", *flags, "--store", str(tmp_path / "s.sqlite"), "--dry-run"], pattern,
+            capsys)
+
+
+def test_grid_size_is_counted_without_expanding():
+    grid = Grid("filament-pair", {"Mb": tuple(range(1, 1001)), "d": tuple(
+        0.5 + 0.001 * i for i in range(601))}, mc=20)
+    assert grid.size() == 1000 * 601 * 21
+    with pytest.raises(ParameterError, match="more than --max-runs"):
+        grid.points()
+    assert DEFAULT_MAX_RUNS == 100_000
+
+
+def test_summary_scene_is_accepted_back_as_a_scene_json():
+    """What summary.json records of a scene (``scene``: its fields plus what was derived)
+    is accepted as ``--scene-json``; the canonical JSON round-trips."""
+    from stokesfil.cli import scene_dict
+    from stokesfil.model.scene import pair_scene
+
+    scene = pair_scene(0.7, 0.49, 2.0)
+    canonical = scene_to_json(scene)
+    assert scene_to_json(scene_from_json(canonical)) == canonical
+    recorded = json.loads(json.dumps(scene_dict(scene)))
+    assert scene_to_json(scene_from_json(json.dumps(recorded))) == canonical
+
+
+# --- an installed wheel -------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory) -> Path:
+    """The wheel ``pip`` builds from this checkout (no build isolation: the installed
+    setuptools, no download)."""
+    out = tmp_path_factory.mktemp("wheel")
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
+                           "--no-build-isolation", "-q", "-w", str(out), str(REPO)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    (path,) = out.glob("stokesfil-*.whl")
+    return path
+
+
+def test_wheel_carries_the_verification_suite_and_the_scenes(wheel):
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for data in ("suite.toml", "paper.toml", "README.md"):
+        assert f"stokesfil/verification_suite/{data}" in names
+    for scene in ("single", "pair-Mb2", "pair-Mb3"):
+        assert f"stokesfil/scenes/{scene}.toml" in names
+    shipped = zipfile.ZipFile(wheel).read("stokesfil/verification_suite/suite.toml")
+    assert shipped == (REPO / "verification" / "suite.toml").read_bytes()
+
+
+def test_installed_wheel_verifies_outside_the_checkout(wheel, tmp_path):
+    """The wheel installed into a directory of its own, run from a directory that is not a
+    checkout: ``verify`` finds its suite (through importlib.resources) and a kernel check
+    passes; the shipped scenes load. numba's JIT is off in these processes: a new install
+    location compiles every kernel afresh (20 s here), and what is tested is what the wheel
+    carries, not the compiler (the compiled kernels pass the same check in the checkout)."""
+    target = tmp_path / "site"
+    proc = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q",
+                           "--target", str(target), str(wheel)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "NUMBA_CACHE_DIR")}
+    env["PYTHONPATH"] = str(target)
+    env["NUMBA_DISABLE_JIT"] = "1"
+    probe = subprocess.run(
+        [sys.executable, "-c", "import stokesfil, stokesfil.verification_suite as v; "
+         "print(stokesfil.__file__); print(v.__file__)"],
+        cwd=work, env=env, capture_output=True, text=True, timeout=120)
+    assert probe.returncode == 0, probe.stderr
+    assert all(line.startswith(str(target)) for line in probe.stdout.split()), probe.stdout
+    proc = subprocess.run(
+        [sys.executable, "-m", "stokesfil", "verify", "--quick", "--only", "kernel_no_slip",
+         "--out", str(work / "reports")],
+        cwd=work, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    report = json.loads((work / "reports" / "verification.json").read_text())
+    verdicts = {r["name"]: r["status"] for r in report["checks"]}
+    assert verdicts == {"kernel_no_slip": "PASS"}, verdicts
+    scenes = subprocess.run(
+        [sys.executable, "-c", "from stokesfil.model.scene import load_scene_file; "
+         "print(load_scene_file('pair-Mb3')[0].n_filaments)"],
+        cwd=work, env=env, capture_output=True, text=True, timeout=120)
+    assert scenes.stdout.strip() == "2", scenes.stderr
