@@ -21,6 +21,7 @@ import numpy as np
 from . import __version__
 from .errors import ParameterError, StokesfilError, check_range
 from .model.parameters import BASE_MOMENT, HALF_WIDTH, PHASE_DIFFERENCE, SEPARATION
+from .output import remove_unused_directories
 
 PAPER_THETA = 0.15 * math.pi
 #: strain above which ``run`` warns (stable runs at the paper's parameters stay below 1 %)
@@ -410,9 +411,11 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         return _closed_pipe()
     except StokesfilError as exc:
+        remove_unused_directories()  # a refused command leaves no empty --out behind
         print(f"stokesfil: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # a file that cannot be read or written: one line, not a traceback
+        remove_unused_directories()
         print(f"stokesfil: error: {_os_error_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

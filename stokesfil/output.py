@@ -38,6 +38,36 @@ RUN_FILES = (SUMMARY, "trajectory.npz", "beat.png")
 _PARTIAL = ".partial-"
 
 
+#: directories :func:`make_directory` created in this process, newest last
+_CREATED: list[Path] = []
+
+
+def make_directory(path: str | Path) -> Path:
+    """``mkdir -p path``, remembering each directory it creates, so that a command refused
+    after checking its outputs (and before writing one) can leave nothing behind
+    (:func:`remove_unused_directories`). OSError as mkdir raises it."""
+    path = Path(path)
+    missing = []
+    for parent in (path, *path.parents):
+        if parent.exists():
+            break
+        missing.append(parent)
+    path.mkdir(parents=True, exist_ok=True)
+    _CREATED.extend(reversed(missing))
+    return path
+
+
+def remove_unused_directories() -> None:
+    """Remove the directories :func:`make_directory` created that are still empty (the
+    command that made them was refused before it wrote anything), deepest first."""
+    while _CREATED:
+        path = _CREATED.pop()
+        try:
+            path.rmdir()  # only an empty directory goes
+        except OSError:
+            pass
+
+
 @contextmanager
 def atomic_path(final: str | Path) -> Iterator[Path]:
     """Yield a temporary path next to ``final`` (same suffix, so writers that read it still
@@ -77,7 +107,7 @@ class RunDirectory:
         if self.path.exists() and not self.path.is_dir():
             raise ParameterError(f"{where} is a file; it must name a directory")
         try:
-            self.path.mkdir(parents=True, exist_ok=True)
+            make_directory(self.path)
         except OSError as exc:
             raise ParameterError(f"{where}: cannot create the directory ({exc.strerror})"
                                  ) from None

@@ -366,3 +366,93 @@ def test_installed_wheel_verifies_outside_the_checkout(wheel, tmp_path):
          "print(load_scene_file('pair-Mb3')[0].n_filaments)"],
         cwd=work, env=env, capture_output=True, text=True, timeout=120)
     assert scenes.stdout.strip() == "2", scenes.stderr
+
+
+# --- outputs, pipes, notes ----------------------------------------------------------------
+
+@pytest.mark.parametrize("argv, pattern", [
+    (["run", "--integrator", "euler", "--rtol", "1e-3", "--out", "{out}/run"],
+     r"rtol does nothing for euler"),
+    (["verify", "--only", "kernel_no_slip", "--junit", str(UNWRITABLE / "j.xml"), "--out",
+      "{out}/verify"], r"--junit .*not a writable directory"),
+])
+def test_a_refused_command_leaves_no_directory_behind(argv, pattern, tmp_path, capsys):
+    refused([a.replace("{out}", str(tmp_path / "new")) for a in argv], pattern, capsys)
+    assert not (tmp_path / "new").exists()
+
+
+def test_output_cut_by_head_ends_quietly(tmp_path):
+    """``stokesfil sweep show STORE | head -1``: no BrokenPipeError, no traceback; the exit
+    status is 141 (128 + SIGPIPE), as for a command that SIGPIPE ended."""
+    path = tmp_path / "s.sqlite"
+    with Store(path) as store:
+        for i in range(3000):  # more than a pipe buffer of output
+            store.conn.execute(
+                "INSERT INTO runs VALUES (?, 'filament', '1', ?, 'ok', NULL, ?, 0.1, '0', "
+                "NULL, NULL, NULL, NULL, '2026-01-01')",
+                (f"k{i:05d}", json.dumps({"Mb": 1.0 + i}), json.dumps({"omega": 0.5})))
+    proc = subprocess.run(
+        f"{sys.executable} -m stokesfil sweep show {path} --format csv | head -1; "
+        "echo status ${PIPESTATUS[0]}", shell=True, executable="/bin/bash",
+        capture_output=True, text=True, timeout=120, env={**os.environ,
+                                                          "PYTHONPATH": str(REPO)})
+    assert proc.stdout.splitlines()[0].startswith("key,kind,status")
+    assert proc.stdout.splitlines()[-1] == "status 141"
+    assert proc.stderr == "", proc.stderr
+
+
+def test_show_of_a_kind_the_store_lacks_says_what_it_holds(tmp_path, capsys):
+    path = tmp_path / "s.sqlite"
+    Store(path).close()
+    assert run_cli(["sweep", "show", str(path), "--kind", "filament-pair"]) == 1
+    assert "no rows of kind filament-pair" in capsys.readouterr().err
+
+
+def test_plot_says_which_rows_it_left_out():
+    from stokesfil.sweep.figures import left_out_note, setting_of
+
+    def row(T, status="ok", integrator="bdf"):
+        return {"kind": "filament-pair", "status": status, "key": str(T), "params": {
+            "Mb": 1.0, "d": 0.7, "dphi0": 0.49, "N": 20, "K": 5000.0, "eps": 0.05,
+            "wall": True, "T": T, "Tstar": 0.75 * T, "integrator": integrator, "dt": 1e-5,
+            "rtol": 1e-4, "atol": 1e-4}}
+
+    main = json.loads(setting_of(row(20.0)["params"]))
+    assert left_out_note([row(20.0), row(80.0)], main) is None  # a longer horizon is drawn
+    note = left_out_note([row(20.0), row(10.0), row(20.0, "failed"),
+                          row(20.0, integrator="ros2")], main)
+    assert note.startswith("left out 3 of 4 filament-pair rows: 1 failed; ")
+    assert "1 of another setting (N = 20, K = 5000, eps = 0.05, wall, T = 10" in note
+    assert "ros2" in note
+
+
+def test_cost_and_unstable_step_are_announced_before_the_run():
+    """A fixed step above the spectral limit (it will diverge) and a run its own estimate
+    puts past COST_WARNING_SECONDS are said before the first step."""
+    from stokesfil.integrators.driver import COST_WARNING_SECONDS, check_step_count
+    from stokesfil.integrators.registry import get
+    from stokesfil.model.scene import single_scene
+
+    scene = single_scene(1.0)
+    system = scene.system()
+    y, alpha = scene.initial_state()
+    info = get("euler").info
+    base = {"T": 20.0, "max_steps": 50_000_000, "adaptive": False}
+    unstable = check_step_count(info, system, alpha, y, {**base, "dt": 1e-4}, 1e-6)
+    assert any("above its spectral stability limit" in w for w in unstable), unstable
+    assert check_step_count(info, system, alpha, y, {**base, "dt": 1e-5}, 1e-6) == []
+    costly = check_step_count(info, system, alpha, y, {**base, "dt": 1e-5},
+                              2 * COST_WARNING_SECONDS / 2e6)
+    assert any("2e+06 steps to T=20: about 10 min" in w for w in costly), costly
+
+
+def test_q_of_a_pair_that_does_not_switch_in_the_window_is_not_measured():
+    from stokesfil import observables as obs
+    from stokesfil.integrators import integrate
+    from stokesfil.model.scene import pair_scene
+
+    result = integrate(pair_scene(0.7, 0.49, 1.0, n_segments=6), "ros34pw2", 0.05)
+    assert result.event_t.size == 0
+    assert obs.measured_q(result, 0.01) is None
+    assert "Q not measured: filament 1 does not switch" in obs.q_note(result, 0.01)
+    assert obs.summarize(result, 0.01)["Q"] is None

@@ -9,6 +9,7 @@ from typing import Any
 
 from ...errors import ParameterError
 from ...jsonio import write_json
+from ...output import make_directory
 from .markdown import result_section, summary_table
 from .provenance import Provenance
 from .result import StudyResult
@@ -25,7 +26,7 @@ def ensure_writable_dir(path: str | Path, option: str = "--out") -> Path:
     """
     path = Path(path)
     try:
-        path.mkdir(parents=True, exist_ok=True)
+        make_directory(path)
         fd, probe = tempfile.mkstemp(prefix=".write-test-", dir=path)
         os.close(fd)
         os.unlink(probe)
