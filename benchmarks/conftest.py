@@ -23,6 +23,16 @@ from stokesfil.model.scene import pair_scene, single_scene
 from stokesfil.studies.engine import Provenance
 
 
+@pytest.hookimpl(tryfirst=True)
+def pytest_cmdline_main(config):
+    """Benchmarks time in one process: the test suite's ``-n auto`` (pyproject addopts)
+    would distribute them, and pytest-benchmark switches itself off under xdist; the
+    suite's ``--benchmark-disable`` is undone here."""
+    config.option.numprocesses = 0
+    config.option.dist = "no"
+    config.option.benchmark_disable = False
+
+
 def pytest_benchmark_update_machine_info(config, machine_info):
     """CPU model and the versions that set the speed, next to pytest-benchmark's own."""
     facts = Provenance.start("pytest benchmarks").as_dict()

@@ -58,8 +58,10 @@ def test_short_single_run_writes_outputs(tmp_path, capsys):
 
 
 def test_short_pair_run_gives_numeric_q(tmp_path, capsys):
-    code = run_cli(["run", "--filaments", "2", "--T", "0.5", "--Tstar", "0.1", "--quiet",
-                    "--out", str(tmp_path)])
+    # M_b = 3 beats with period ~0.05 T, so both filaments switch in [T*, T] and Q is
+    # measured (a shorter run reports Q as not measured: test_fresh_machine.py)
+    code = run_cli(["run", "--filaments", "2", "--Mb", "3", "--T", "0.3", "--Tstar", "0.1",
+                    "--quiet", "--out", str(tmp_path)])
     captured = capsys.readouterr()
     assert code == 0, captured.err
     summary = json.loads((tmp_path / "summary.json").read_text())

@@ -249,7 +249,7 @@ def test_scene_file_filament_with_two_spellings_of_one_thing_is_refused(keys, pa
 
 
 @pytest.mark.parametrize("flags, pattern", [
-    (["--kind", "filament", "--Mb", "0"], r"--Mb must be in \(0, inf\)"),
+    (["--kind", "filament", "--Mb", "-1"], r"--Mb must be in \[0, inf\)"),
     (["--kind", "filament", "--eps", "10"], r"--eps must be in \(0, 1\]"),
     (["--kind", "filament", "--eps", "0.001"], r"eps must be in \[0\.05 ds, 1\]"),
     (["--kind", "filament", "--T", "inf"], r"--T must be in \(0, 1e\+06\]"),
@@ -267,9 +267,21 @@ def test_sweep_ranges_are_those_of_run(flags, pattern, tmp_path, capsys):
 
 
 def test_run_refuses_what_the_sweep_refuses(tmp_path, capsys):
-    refused(["run", "--Mb", "0", "--out", str(tmp_path / "r")], r"Mb must be in \(0, inf\)",
-            capsys)
+    refused(["run", "--eps", "10", "--out", str(tmp_path / "r")], r"eps must be in "
+            r"\[0\.05 ds, 1\]", capsys)
     assert not (tmp_path / "r").exists()
+
+
+def test_undriven_filament_runs_and_says_omega_is_not_measured(tmp_path, capsys):
+    """M_b = 0 is a scene of both run and sweep (a passive filament); it never switches,
+    and the run says so instead of suggesting a longer T."""
+    assert run_cli(["run", "--Mb", "0", "--N", "6", "--T", "0.05", "--quiet", "--out",
+                    str(tmp_path / "r")]) == 0
+    captured = capsys.readouterr()
+    assert "omega = not measured cycles/T" in captured.out
+    assert "M_b = 0: an undriven filament never switches" in captured.err
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["omega"] == [None] and summary["sperm_number"] == [None]
 
 
 @pytest.mark.parametrize("flags, pattern", [

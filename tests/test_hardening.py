@@ -408,8 +408,7 @@ def _bad_scene_inputs(tmp_path: Path) -> dict[str, list[str]]:
     ("T 1e306", ["--T", "1e306"], r"\bT must be in \(0, 1e\+06\], got 1e\+306"),
     ("sample-dt 1e-320", ["--sample-dt", "1e-320"], r"sample_dt must be >= T / 1e\+07"),
     ("negative dt", ["--dt", "-1e-5"], r"\bdt must be in \[1e-12, 1\), got -1e-05"),
-    ("negative Mb", ["--Mb", "-2e0"], r"\bMb must be in \(0, inf\), got -2\.0"),
-    ("zero Mb", ["--Mb", "0"], r"\bMb must be in \(0, inf\), got 0\.0"),
+    ("negative Mb", ["--Mb", "-2e0"], r"\bMb must be in \[0, inf\), got -2\.0"),
 ])
 def test_bad_run_input_is_one_line_and_exit_2(case, flags, pattern, tmp_path, capsys):
     file = write(tmp_path / "file", "not a directory")

@@ -133,13 +133,13 @@ def test_invalid_scene_raises_parameter_error_naming_parameter(make_scene, patte
 
 
 def test_valid_edge_scenes_pass():
-    """Just inside every range: N = 2, d slightly above 0.4, M_b just above 0 (M_b = 0 is
-    refused: a filament without drive never switches), targets near +-pi/2."""
+    """Just inside every range: N = 2, d slightly above 0.4, M_b = 0 (an undriven filament),
+    targets near +-pi/2."""
     Scene(n_segments=2).validate()
     pair_scene(separation=0.4 + 1e-9).validate()
-    single_scene(1e-9).validate()
-    with pytest.raises(ParameterError, match=r"Mb must be in \(0, inf\), got 0\.0"):
-        single_scene(0.0).validate()
+    single_scene(0.0).validate()
+    with pytest.raises(ParameterError, match=r"Mb must be in \[0, inf\), got -1e-09"):
+        single_scene(-1e-9).validate()
     single_scene(theta_left=-1.57, theta_right=1.57).validate()
 
 

@@ -228,12 +228,20 @@ def test_a_tolerance_edit_in_suite_toml_is_what_the_check_uses(tmp_path, capsys)
     assert "<= 1e-30" in root.find("testcase/failure").get("message")
 
 
-def test_verify_outside_a_checkout_says_where_it_looked(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(suite_module, "checkout_root", lambda: None)
+def test_an_installation_without_its_suite_says_where_it_looked(monkeypatch, tmp_path,
+                                                               capsys):
+    """The suite ships in the package (stokesfil.verification_suite; the wheel test of
+    test_fresh_machine.py runs it from an installed wheel); an installation that lost it, or
+    a --suite directory without suite.toml, is one line naming where it looked."""
+    monkeypatch.setattr(suite_module, "SUITE_PACKAGE", "stokesfil.no_such_suite")
     code = cli_main(["verify", "--only", "kernel_no_slip", "--out", str(tmp_path)])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1
-    assert "looked for" in err and "suite.toml" in err and "--suite" in err
+    assert "stokesfil.no_such_suite" in err and "reinstall" in err and "--suite" in err
+    monkeypatch.setattr(suite_module, "SUITE_PACKAGE", "stokesfil.scenes")  # no suite.toml
+    code = cli_main(["verify", "--only", "kernel_no_slip", "--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "no suite.toml in" in err and "scenes" in err
     code = cli_main(["verify", "--suite", str(tmp_path / "nowhere"), "--out", str(tmp_path)])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "nowhere" in err

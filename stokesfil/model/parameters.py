@@ -44,8 +44,8 @@ class Bounds:
 #: bases closer than this can touch during a beat (docs/model.md §1: "d > 0.4")
 MIN_SEPARATION = 0.4
 
-#: M_b (B / l): a filament without drive never switches, so it has no beat to measure
-BASE_MOMENT = Bounds(0.0)
+#: M_b (B / l); 0 is an undriven filament (it relaxes and never switches: no beat to measure)
+BASE_MOMENT = Bounds(0.0, low_open=False)
 #: N, segments per filament
 SEGMENTS = Bounds(2, 2000, low_open=False, high_open=False)
 #: K (B / l^2)

@@ -146,6 +146,8 @@ def omega_note(result, filament: int, t_from: float) -> str | None:
                 f"[T*, T] = [{t_from:.4g}, {t_end:.4g}] (2 needed)")
     period = beat_period_estimate(result, filament)
     mb = result.scene.filaments[filament].base_moment
+    if mb == 0.0:
+        return f"{name}: omega not measured: M_b = 0: an undriven filament never switches"
     if period is None:
         return (f"{name}: omega not measured: no switch happened by T = {t_end:.4g}, too short "
                 f"for M_b = {mb:g}; try --T {max(20.0, 10.0 * t_end):.3g}")
