@@ -452,7 +452,11 @@ def entry() -> None:
     """
     import os
 
-    code = main()
+    try:
+        code = main()
+    except KeyboardInterrupt:  # during start-up (imports, the parser), before main's own
+        print("stokesfil: interrupted", file=sys.stderr)
+        code = INTERRUPTED
     if code == INTERRUPTED:
         sys.stdout.flush()
         sys.stderr.flush()

@@ -468,3 +468,31 @@ def test_q_of_a_pair_that_does_not_switch_in_the_window_is_not_measured():
     assert obs.measured_q(result, 0.01) is None
     assert "Q not measured: filament 1 does not switch" in obs.q_note(result, 0.01)
     assert obs.summarize(result, 0.01)["Q"] is None
+
+
+def test_ctrl_c_of_a_pool_sweep_leaves_no_resource_warning(tmp_path):
+    """SIGINT while the pool computes: exit 130, one line, no traceback, and no "leaked
+    semaphore" warning of multiprocessing's resource tracker (the pool is joined and its
+    queues released before the CLI leaves). It leaves within 0.15 s here; the 60 s timeout
+    only guards against a hang (no timing is asserted)."""
+    import signal
+    import time
+
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "stokesfil", "sweep", "--Mb", "3", "--dphi0", "0.1,0.2,0.3",
+         "--N", "8", "--T", "200", "--store", str(tmp_path / "s.sqlite"), "--workers", "2"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    seen = b""
+    while b"0/3" not in seen:  # the bar is up: the workers are computing
+        chunk = proc.stderr.read1(4096)
+        assert chunk, seen.decode(errors="replace")
+        seen += chunk
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, rest = proc.communicate(timeout=60)
+    text = (seen + rest).decode(errors="replace")
+    assert proc.returncode == 130, text
+    assert text.rstrip().endswith("stokesfil: interrupted")
+    assert "Traceback" not in text and "leaked" not in text and "Warning" not in text, text

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import ctypes
+import gc
 import multiprocessing
 import os
 import re
@@ -117,13 +118,23 @@ class LocalPool:
         """Nothing to do: the parent has filled the on-disk cache the workers load."""
 
     def close(self, kill: bool = False) -> None:
+        """Shut the pool down; ``kill`` first SIGKILLs its workers (Ctrl-C, a dead worker).
+        Either way the pool is joined and its queues released before this returns: the
+        interrupted CLI leaves with ``os._exit``, and queues left to their finalizers would
+        make multiprocessing's resource tracker warn about leaked semaphores."""
         pool, self._pool = self._pool, None
         if pool is None:
             return
         if kill:
             for proc in list(getattr(pool, "_processes", {}).values()):
                 proc.kill()
-        pool.shutdown(wait=not kill, cancel_futures=True)
+        pool.shutdown(wait=True, cancel_futures=True)
+        for queue in (getattr(pool, "_call_queue", None), getattr(pool, "_result_queue", None)):
+            if queue is not None:
+                queue.close()
+                queue.join_thread()
+        del pool
+        gc.collect()  # the SemLocks unregister from the resource tracker as they are freed
 
 
 class _Call:
