@@ -10,6 +10,12 @@ from typing import Any
 import numpy as np
 
 
+def canonical_float(value: float) -> float:
+    """A float rounded to 12 significant digits, so 0.1 + 0.2 and 0.3 are the same point
+    (sweep keys, canonical scene JSON)."""
+    return float(f"{float(value):.12g}")
+
+
 def jsonable(obj: Any) -> Any:
     """Plain JSON types: numpy scalars and arrays converted, non-finite floats -> None."""
     if isinstance(obj, dict):

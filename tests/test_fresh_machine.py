@@ -21,8 +21,7 @@ import pytest
 
 from stokesfil.cli import main
 from stokesfil.errors import ParameterError
-from stokesfil.model.scene import Filament, load_scene_file
-from stokesfil.studies.converge.kind import scene_from_json, scene_to_json
+from stokesfil.model.scene import Filament, load_scene_file, scene_from_json, scene_to_json
 from stokesfil.sweep import Grid, Store, StoreError
 from stokesfil.sweep.executors import check_scheduler_address
 from stokesfil.sweep.grid import DEFAULT_MAX_RUNS
@@ -496,3 +495,24 @@ def test_ctrl_c_of_a_pool_sweep_leaves_no_resource_warning(tmp_path):
     assert proc.returncode == 130, text
     assert text.rstrip().endswith("stokesfil: interrupted")
     assert "Traceback" not in text and "leaked" not in text and "Warning" not in text, text
+
+
+def test_a_runs_summary_json_is_accepted_back_as_its_scene(tmp_path, capsys):
+    """``stokesfil run --scene DIR/summary.json`` reruns what that run recorded: the same
+    scene (its canonical JSON) and run options; --preset does not apply to it."""
+    first = tmp_path / "first"
+    assert run_cli(["run", "--filaments", "2", "--Mb", "3", "--d", "0.9", "--dphi0", "0.3",
+                    "--N", "8", "--T", "0.05", "--quiet", "--out", str(first)]) == 0
+    again = tmp_path / "again"
+    assert run_cli(["run", "--scene", str(first / "summary.json"), "--quiet", "--out",
+                    str(again)]) == 0
+    capsys.readouterr()
+    a, b = (json.loads((d / "summary.json").read_text()) for d in (first, again))
+    assert a["scene"] == b["scene"]
+    assert (a["T"], a["Tstar"], a["integrator"], a["rtol"]) == (
+        b["T"], b["Tstar"], b["integrator"], b["rtol"])
+    refused(["run", "--scene", str(first / "summary.json"), "--preset", "spheres", "--out",
+             str(tmp_path / "x")], r"--preset does not apply to the JSON scene", capsys)
+    (tmp_path / "bad.json").write_text("{not json")
+    refused(["run", "--scene", str(tmp_path / "bad.json"), "--out", str(tmp_path / "y")],
+            r"scene file .*bad\.json is not readable JSON", capsys)

@@ -10,15 +10,17 @@ Lengths are in filament length l; the filament has N segments of rest length ds 
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import ParameterError, check_int, check_range
+from ..jsonio import canonical_float
 from . import presets
 from .parameters import BASE_MOMENT, MIN_SEPARATION, SEGMENTS, STIFFNESS, TARGET_ANGLE
 from .system import PlanarSystem
@@ -321,6 +323,77 @@ def scene_label(scene: Scene) -> str:
     return ", ".join(parts)
 
 
+def scene_to_json(scene: Scene) -> str:
+    """Canonical JSON of a Scene (sorted keys, floats at 12 significant digits): how the
+    ``scene`` run kind keys a scene, and what :func:`scene_from_json` reads back."""
+
+    def canon(value):
+        if isinstance(value, float):
+            return canonical_float(value)
+        if isinstance(value, dict):
+            return {k: canon(v) for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [canon(v) for v in value]
+        return value
+
+    return json.dumps(canon(asdict(scene)), sort_keys=True, separators=(",", ":"))
+
+
+#: what summary.json records about a scene beyond its fields (derived, not input)
+RECORDED_ONLY = ("preset_parameters", "eps_used", "ds")
+
+
+def scene_from_json(text: str, where: str = "--scene-json") -> Scene:
+    """The Scene of :func:`scene_to_json`, or of the ``scene`` that summary.json records
+    (its derived entries :data:`RECORDED_ONLY` are left out). One-line ParameterError naming
+    ``where`` for text that is not such a JSON object (the scene's own checks are
+    :meth:`Scene.validate`'s)."""
+
+    def bad(why: str) -> ParameterError:
+        return ParameterError(f"{where}: not a scene's JSON ({why}); give the JSON that "
+                              f"scene_to_json or summary.json's \"scene\" holds")
+
+    try:
+        data = json.loads(text)
+    except (TypeError, json.JSONDecodeError) as exc:
+        raise bad(str(exc)) from None
+    if not isinstance(data, dict) or not isinstance(data.get("filaments"), list):
+        raise bad("an object with a filaments list is needed")
+    data = {k: v for k, v in data.items() if k not in RECORDED_ONLY}
+    unknown = sorted(set(data) - set(Scene.__dataclass_fields__))
+    if unknown:
+        raise bad(f"unknown scene field(s) {', '.join(unknown)}")
+    filaments = []
+    for i, f in enumerate(data.pop("filaments")):
+        if not isinstance(f, dict) or set(f) - set(Filament.__dataclass_fields__):
+            raise bad(f"filament {i + 1} is not an object of Filament fields")
+        if f.get("segment_angles") is not None:
+            f = {**f, "segment_angles": tuple(f["segment_angles"])}
+        filaments.append(Filament(**f))
+    return Scene(filaments=tuple(filaments), **data)
+
+
+#: run options of a summary.json that a scene read from it brings along (``--scene``)
+SUMMARY_RUN_KEYS = ("T", "Tstar", "integrator", "rtol", "atol", "events")
+
+
+def load_json_scene(path: Path, preset: str | None) -> tuple[Scene, dict[str, Any]]:
+    """A scene from JSON: a summary.json of ``stokesfil run`` (its ``scene``, and the run
+    options :data:`SUMMARY_RUN_KEYS` it recorded) or a scene's own JSON
+    (:func:`scene_to_json`). The preset is part of such a scene already."""
+    if preset is not None:
+        raise ParameterError(f"--preset does not apply to the JSON scene {path}: its preset "
+                             "is applied in its fields already")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ParameterError(f"scene file {path} is not readable JSON ({exc})") from None
+    if isinstance(data, dict) and isinstance(data.get("scene"), dict):  # a summary.json
+        run = {k: data[k] for k in SUMMARY_RUN_KEYS if data.get(k) is not None}
+        return scene_from_json(json.dumps(data["scene"]), str(path)).validate(), run
+    return scene_from_json(json.dumps(data), str(path)).validate(), {}
+
+
 #: the tables of a scene file, and the keys and value types each takes (float: any number)
 SCENE_KEYS: dict[str, type] = {"N": int, "K": float, "eps": float, "wall": bool,
                                "coupled": bool, "base_height": float, "preset": str}
@@ -447,9 +520,12 @@ def load_scene_file(
 
     Keys and types: :data:`SCENE_KEYS`, :data:`FILAMENT_KEYS`, :data:`RUN_KEYS` (the run
     options of ``stokesfil run``). The preset (``preset`` argument, else the [scene] key,
-    else literal) sets defaults that the file's own keys override. Returns (scene, run
-    options).
+    else literal) sets defaults that the file's own keys override. A ``.json`` file is a
+    summary.json or a scene's JSON (:func:`load_json_scene`), so what a run records is
+    accepted back. Returns (scene, run options).
     """
+    if Path(path).suffix == ".json":
+        return load_json_scene(Path(path), preset)
     data = read_scene_data(path)
     reading = presets.get(preset or data["scene"].get("preset", presets.DEFAULT_PRESET))
     sc = {**reading.scene_overrides(data["scene"].get("N", 20)), **data["scene"]}

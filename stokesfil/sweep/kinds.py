@@ -20,17 +20,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import ParameterError
+from ..jsonio import canonical_float
+
+__all__ = ["canonical_float"]  # re-exported: the kinds round their parameters with it
 
 #: modules whose import registers a run kind
 KIND_MODULES: list[str] = ["stokesfil.sweep.pair", "stokesfil.oscillator.sweep_kind",
                             "stokesfil.studies.converge.kind"]
 
 _TYPES = {float: "float", int: "int", str: "str", bool: "bool"}
-
-
-def canonical_float(value: float) -> float:
-    """A float rounded to 12 significant digits, so 0.1 + 0.2 and 0.3 are the same point."""
-    return float(f"{float(value):.12g}")
 
 
 @dataclass(frozen=True)

@@ -17,13 +17,13 @@ them). Observables (docs/model.md §6), all scalars:
 
 from __future__ import annotations
 
-import json
 import math
-from dataclasses import asdict, replace
+from dataclasses import replace
 from typing import Any
 
 from ...errors import ParameterError
-from ...sweep.kinds import Column, Param, RunKind, canonical_float, register_kind
+from ...model.scene import scene_from_json, scene_to_json
+from ...sweep.kinds import Column, Param, RunKind, register_kind
 from ...sweep.pair import RUN_PARAMS, WORK_COLUMNS, resolve_run
 
 #: sampling interval of a study run (the observables come from the exact switch events; the
@@ -40,58 +40,6 @@ OBSERVABLES = (
     Column("tip_z_phase0", "filament 1 tip height at its last left switch (l)", ".8g"),
     Column("max_strain", "largest segment strain over the samples", ".4g"),
 )
-
-
-def scene_to_json(scene) -> str:
-    """Canonical JSON of a Scene (sorted keys, floats at 12 significant digits)."""
-    data = asdict(scene)
-
-    def canon(value):
-        if isinstance(value, float):
-            return canonical_float(value)
-        if isinstance(value, dict):
-            return {k: canon(v) for k, v in value.items()}
-        if isinstance(value, list | tuple):
-            return [canon(v) for v in value]
-        return value
-
-    return json.dumps(canon(data), sort_keys=True, separators=(",", ":"))
-
-
-#: what summary.json records about a scene beyond its fields (derived, not input)
-RECORDED_ONLY = ("preset_parameters", "eps_used", "ds")
-
-
-def scene_from_json(text: str):
-    """The Scene of :func:`scene_to_json`, or of the ``scene`` that summary.json records
-    (its derived entries :data:`RECORDED_ONLY` are left out). One-line ParameterError for
-    text that is not such a JSON object (the scene's own checks are
-    :meth:`Scene.validate`'s)."""
-    from ...model.scene import Filament, Scene
-
-    def bad(why: str) -> ParameterError:
-        return ParameterError(f"--scene-json: not a scene's JSON ({why}); give the JSON "
-                              f"that scene_to_json or summary.json's \"scene\" holds")
-
-    try:
-        data = json.loads(text)
-    except (TypeError, json.JSONDecodeError) as exc:
-        raise bad(str(exc)) from None
-    if not isinstance(data, dict) or not isinstance(data.get("filaments"), list):
-        raise bad("an object with a filaments list is needed")
-    data = {k: v for k, v in data.items() if k not in RECORDED_ONLY}
-    fields = set(Scene.__dataclass_fields__)
-    unknown = sorted(set(data) - fields)
-    if unknown:
-        raise bad(f"unknown scene field(s) {', '.join(unknown)}")
-    filaments = []
-    for i, f in enumerate(data.pop("filaments")):
-        if not isinstance(f, dict) or set(f) - set(Filament.__dataclass_fields__):
-            raise bad(f"filament {i + 1} is not an object of Filament fields")
-        if f.get("segment_angles") is not None:
-            f = {**f, "segment_angles": tuple(f["segment_angles"])}
-        filaments.append(Filament(**f))
-    return Scene(filaments=tuple(filaments), **data)
 
 
 SCENE_KIND_PARAMS = (

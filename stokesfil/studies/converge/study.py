@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 
 from ...errors import ParameterError
+from ...model.scene import scene_to_json
 from ..convergence import grid_convergence
-from .kind import OBSERVABLES, SCENE_KIND, scene_to_json
+from .kind import OBSERVABLES, SCENE_KIND
 
 #: parameter -> (direction of refinement: +1 grows, -1 shrinks; h of a value)
 REFINABLE = {
