@@ -250,8 +250,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             rtol = default_rtol
     run_dir = RunDirectory(args.out).check()
     if not args.quiet and cache_is_cold(run_segment):
-        print("stokesfil: compiling kernels (first run of this checkout, ~30 s; cached on "
-              "disk after that)...", file=sys.stderr)
+        print("stokesfil: compiling kernels (first run of this checkout, 1-2 min on 2 "
+              "cores; cached on disk after that)...", file=sys.stderr)
     start_info = {"integrator": method, "T": t_end, "Tstar": t_star,
                   "options": {k: v for k, v in opts.items() if k not in ("T", "Tstar")},
                   "scene": scene_dict(scene)}

@@ -634,7 +634,7 @@ def test_cold_compile_cache_is_announced(tmp_path, monkeypatch, capsys):
 
     monkeypatch.setattr(cache, "cache_is_cold", lambda dispatcher: True)
     assert run_cli(["run", "--T", "0.2", "--out", str(tmp_path)]) == 0
-    assert "compiling kernels (first run of this checkout, ~30 s" in capsys.readouterr().err
+    assert "compiling kernels (first run of this checkout, 1-2 min" in capsys.readouterr().err
 
 
 def test_cold_cache_detection(tmp_path):

@@ -425,7 +425,7 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
     # restarts its clock afterwards so that its ETA does not count the compilation
     compiling = progress and cache_is_cold(run_segment)
     bar = progress_bar(progress, t_end, info.name + (
-        " (compiling kernels, first run only, ~30 s)" if compiling else ""))
+        " (compiling kernels, first run only, 1-2 min)" if compiling else ""))
     wall0 = time.perf_counter()
     try:
         while True:
