@@ -26,12 +26,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from . import _numba_cache
-
 __version__ = "0.1.0"
-
-# before any module defines a cached kernel
-_numba_cache.install()
 
 #: public name -> (module, attribute or None for the module itself)
 _PUBLIC = {

@@ -109,3 +109,8 @@ def cache_is_cold(dispatcher) -> bool:
     except AttributeError:  # no disk cache for it (uncacheable, or the cache is unwritable)
         return not dispatcher.signatures
     return not dispatcher.signatures and not index.exists()
+
+
+# on import: every module of this package that defines a cached kernel imports this module
+# first (``from .. import _numba_cache``), so ``import stokesfil`` itself loads no numba
+install()

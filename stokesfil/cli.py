@@ -53,11 +53,11 @@ class HyphenKeepingHelpFormatter(argparse.HelpFormatter):
                              break_on_hyphens=False)
 
 
-def _add_run_parser(sub) -> None:
+def _add_run_parser(sub, help_text: str) -> None:
     from .integrators.result import DEFAULTS
 
     p = sub.add_parser(
-        "run", help="simulate one filament or a pair and draw the beat",
+        "run", help=help_text,
         formatter_class=HyphenKeepingHelpFormatter,
         description="Simulate filaments of Guo et al. (2018) above a no-slip wall; writes "
         "summary.json, trajectory.npz and beat.png to --out (summary.json last, with a "
@@ -345,21 +345,49 @@ def cmd_integrators(args: argparse.Namespace) -> int:
     return 0
 
 
-#: modules that add a subcommand: each has ``register(subparsers)``, which adds its parser
-#: with ``set_defaults(handler=fn)``; ``fn(args) -> exit code``
-SUBCOMMAND_MODULES = (
-    "stokesfil.studies.verification.cli",
-    "stokesfil.studies.stability.cli",
-    "stokesfil.studies.bench.cli",
-    "stokesfil.oscillator.cli",
-    "stokesfil.sweep.cli",
-    "stokesfil.studies.cli",
-    "stokesfil.model.presets_cli",
-    "stokesfil.studies.fidelity.cli",
-)
+#: every subcommand: (the module whose ``register(subparsers, help_text)`` adds its parser,
+#: None for the two defined here; its line in ``stokesfil --help``). Only the subcommand
+#: that runs is imported and built, so ``--help`` and ``--version`` load no numba, no
+#: matplotlib and no study (each handler is ``set_defaults(handler=fn)``, ``fn(args) ->
+#: exit code``)
+SUBCOMMANDS: dict[str, tuple[str | None, str]] = {
+    "run": (None, "simulate one filament or a pair and draw the beat"),
+    "integrators": (None, "list the registered integrators"),
+    "verify": ("stokesfil.studies.verification.cli",
+               "run the verification studies and write reports"),
+    "stability": ("stokesfil.studies.stability.cli",
+                  "largest stable dt of each fixed-step method (bisection vs spectral "
+                  "estimate), and the hard-case table"),
+    "bench": ("stokesfil.studies.bench.cli", "benchmarks: work-precision diagrams, RHS "
+              "scaling"),
+    "oscillator": ("stokesfil.oscillator.cli", "the low-order shape-dependent oscillator "
+                   "(one, or a pair with far-field coupling)"),
+    "sweep": ("stokesfil.sweep.cli", "map a grid of runs (pairs: M_b, d, dphi0, Monte Carlo) "
+              "into a store"),
+    "study": ("stokesfil.studies.cli", "studies of your own scene: converge (observed order, "
+              "Richardson extrapolation, GCI), work-precision (cheapest integrator at an "
+              "accuracy)"),
+    "presets": ("stokesfil.model.presets_cli", "list the named readings of the paper "
+                "(--preset NAME)"),
+    "fidelity": ("stokesfil.studies.fidelity.cli", "each preset's Sp range, waviness onset, "
+                 "Euler step limit and pair outcomes against the paper (reports/fidelity.md)"),
+}
 
 
-def make_parser() -> argparse.ArgumentParser:
+def add_subcommand(sub, name: str) -> None:
+    """Build the full parser of one subcommand (importing its module)."""
+    module, help_text = SUBCOMMANDS[name]
+    if name == "run":
+        _add_run_parser(sub, help_text)
+    elif name == "integrators":
+        sub.add_parser(name, help=help_text).set_defaults(handler=cmd_integrators)
+    else:
+        importlib.import_module(module).register(sub, help_text)
+
+
+def make_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of ``stokesfil``: every subcommand fully built when ``argv`` is None,
+    else only the one ``argv`` names (the others listed by name and help line)."""
     parser = argparse.ArgumentParser(
         prog="stokesfil",
         description="Elastic microfilaments in Stokes flow above a no-slip wall "
@@ -367,11 +395,12 @@ def make_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    _add_run_parser(sub)
-    sub.add_parser("integrators", help="list the registered integrators").set_defaults(
-        handler=cmd_integrators)
-    for name in SUBCOMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    chosen = None if argv is None else next((a for a in argv if a in SUBCOMMANDS), None)
+    for name, (_, help_text) in SUBCOMMANDS.items():
+        if argv is None or name == chosen:
+            add_subcommand(sub, name)
+        else:
+            sub.add_parser(name, help=help_text, add_help=False)
     return parser
 
 
@@ -404,8 +433,8 @@ def _os_error_line(exc: OSError) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = make_parser()
-    args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else argv))
+    argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
+    args = make_parser(argv).parse_args(argv)
     try:
         return args.handler(args)
     except BrokenPipeError:

@@ -516,3 +516,49 @@ def test_a_runs_summary_json_is_accepted_back_as_its_scene(tmp_path, capsys):
     (tmp_path / "bad.json").write_text("{not json")
     refused(["run", "--scene", str(tmp_path / "bad.json"), "--out", str(tmp_path / "y")],
             r"scene file .*bad\.json is not readable JSON", capsys)
+
+
+# --- start-up -----------------------------------------------------------------------------
+
+def test_help_and_version_load_no_numba_and_no_study():
+    """``stokesfil --help`` / ``--version`` build only the top-level parser: numba,
+    matplotlib and the studies stay unimported (start-up was 2 s; now about numpy's import
+    time)."""
+    code = ("import sys, contextlib, io; from stokesfil.cli import main\n"
+            "for argv in (['--help'], ['--version']):\n"
+            "    with contextlib.redirect_stdout(io.StringIO()):\n"
+            "        try: main(argv)\n"
+            "        except SystemExit: pass\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'matplotlib')"
+            " or m.startswith('stokesfil.studies')))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]", proc.stdout
+
+
+def test_every_subcommand_builds_and_the_full_parser_lists_them(capsys):
+    from stokesfil.cli import SUBCOMMANDS, make_parser
+
+    full = make_parser()
+    for name in SUBCOMMANDS:
+        parser = make_parser([name])  # only this one built
+        with pytest.raises(SystemExit):
+            parser.parse_args([name, "--help"])
+        assert capsys.readouterr().out.startswith(f"usage: stokesfil {name}")
+    with pytest.raises(SystemExit):
+        full.parse_args(["--help"])
+    out = capsys.readouterr().out
+    assert all(name in out for name in SUBCOMMANDS)
+
+
+def test_every_compiled_module_installs_the_cache_locator_first():
+    """A module that defines a cached kernel imports stokesfil._numba_cache (which installs
+    the package's cache locator) before numba decorates anything: ``import stokesfil`` no
+    longer does it for them."""
+    import re
+
+    for path in sorted((REPO / "stokesfil").rglob("*.py")):
+        text = path.read_text()
+        if path.name != "_numba_cache.py" and re.search(r"@njit\(.*cache=True", text):
+            assert "_numba_cache" in text, path

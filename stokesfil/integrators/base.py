@@ -43,6 +43,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
+from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
 from .linalg import PIVOT_DTYPE, lu_factor, lu_solve
 
 # indices into the stats array

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from numba import njit
 
+from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
+
 SAFETY = 0.9
 FACTOR_MIN = 0.2
 FACTOR_MAX = 5.0

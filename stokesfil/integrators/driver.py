@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit
 
 from .. import problem
-from .._numba_cache import cache_is_cold
+from .._numba_cache import cache_is_cold  # also installs the cache locator before the njit
 from ..errors import IntegrationError, ParameterError
 from .base import (
     EVENT_STEPS,

@@ -28,6 +28,8 @@ import numpy as np
 from numba import njit, types
 from numba.np.linalg import _LAPACK, F_INT_nptype
 
+from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
+
 #: numba fastmath flags that keep NaN and Inf semantics
 SAFE_FASTMATH = {"contract", "arcp", "reassoc", "nsz"}
 #: dtype of the pivot array (LAPACK's integer width)

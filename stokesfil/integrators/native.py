@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from numba import njit
 
+from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
 from .base import (
     BDF_STEP,
     EULER_STEP,

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from numba import njit
 
-from .. import problem
+from .. import (
+    _numba_cache,  # noqa: F401 - installs the cache locator before the njit below
+    problem,
+)
 from .base import RHS_EVALS, RK4_STEP, MethodInfo, NativeMethod
 
 

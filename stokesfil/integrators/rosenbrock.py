@@ -33,7 +33,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .. import problem
+from .. import (
+    _numba_cache,  # noqa: F401 - installs the cache locator before the njit below
+    problem,
+)
 from .base import (
     JAC_AGE,
     JAC_EVALS,

@@ -25,6 +25,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
+
 INV_8PI = 1.0 / (8.0 * np.pi)
 #: LLVM fast-math flags for the hot planar kernels: reassociation and contraction (about 1.7x
 #: measured on the mobility product), but NaN and Inf keep their meaning so that divergence

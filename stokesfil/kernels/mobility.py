@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
 from .blakelet import (
     FASTMATH,
     blakelet_pair_3d,

@@ -21,7 +21,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .. import problem
+from .. import (
+    _numba_cache,  # noqa: F401 - installs the cache locator before the njit below
+    problem,
+)
 from .system import (
     PlanarSystem,
     failure_reason,

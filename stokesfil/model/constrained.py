@@ -52,7 +52,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .. import problem
+from .. import (
+    _numba_cache,  # noqa: F401 - installs the cache locator before the njit below
+    problem,
+)
 from ..integrators.linalg import PIVOT_DTYPE, lu_factor, lu_solve
 from ..kernels.mobility import planar_mobility_matrix
 from .chord_switch import chord_switch_functions

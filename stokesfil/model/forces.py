@@ -23,6 +23,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
+
 
 @njit(cache=True, inline="always")
 def _segment_geometry(nodes, ds):

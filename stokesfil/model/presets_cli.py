@@ -6,8 +6,9 @@ import argparse
 import textwrap
 
 
-def register(sub) -> None:
-    p = sub.add_parser("presets", help="list the named readings of the paper (--preset NAME)",
+def register(sub, help_text: str) -> None:
+    """Add this subcommand's parser to ``sub`` (help_text: its line in ``stokesfil --help``)."""
+    p = sub.add_parser("presets", help=help_text,
                        description="Each preset reads one under-specified sentence of the "
                        "paper; `stokesfil run --preset NAME` or `preset = \"NAME\"` in a scene "
                        "file's [scene] table selects it. Flags and scene-file keys override "

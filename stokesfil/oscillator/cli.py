@@ -48,9 +48,9 @@ def add_model_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-coupling", action="store_true", help="uncoupled pair")
 
 
-def register(sub) -> None:
-    p = sub.add_parser("oscillator", help="the low-order shape-dependent oscillator "
-                       "(one, or a pair with far-field coupling)",
+def register(sub, help_text: str) -> None:
+    """Add this subcommand's parser to ``sub`` (help_text: its line in ``stokesfil --help``)."""
+    p = sub.add_parser("oscillator", help=help_text,
                        description="The paper's low-order model (docs/model.md §7) on the "
                        "filaments' integrators and located switch events.")
     osc = p.add_subparsers(dest="oscillator_command", required=True)

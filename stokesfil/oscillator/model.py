@@ -35,7 +35,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .. import problem
+from .. import (
+    _numba_cache,  # noqa: F401 - installs the cache locator before the njit below
+    problem,
+)
 from ..errors import ParameterError, check_range
 from ..model.scene import tilt_alpha_from_phase
 

@@ -10,10 +10,9 @@ import importlib
 STUDY_COMMAND_MODULES = ("stokesfil.studies.converge.cli", "stokesfil.studies.bench.study")
 
 
-def register(sub) -> None:
-    p = sub.add_parser("study", help="studies of your own scene: converge (observed order, "
-                       "Richardson extrapolation, GCI), work-precision (cheapest integrator "
-                       "at an accuracy)")
+def register(sub, help_text: str) -> None:
+    """Add this subcommand's parser to ``sub`` (help_text: its line in ``stokesfil --help``)."""
+    p = sub.add_parser("study", help=help_text)
     ssub = p.add_subparsers(dest="study_command", required=True)
     for name in STUDY_COMMAND_MODULES:
         importlib.import_module(name).register_study(ssub)

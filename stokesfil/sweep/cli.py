@@ -118,9 +118,10 @@ def executor_from_args(args: argparse.Namespace):
     return None, connect(args.scheduler)
 
 
-def register(sub) -> None:
+def register(sub, help_text: str) -> None:
+    """Add this subcommand's parser to ``sub`` (help_text: its line in ``stokesfil --help``)."""
     p = sub.add_parser(
-        "sweep", help="map a grid of runs (pairs: M_b, d, dphi0, Monte Carlo) into a store",
+        "sweep", help=help_text,
         description="Compute every run of a grid that the store lacks, each written in its own "
         "transaction as it finishes (kill and rerun to resume). Lists are comma-separated, "
         "ranges start:stop:step with stop included. Subcommands: show, plot, kinds.")

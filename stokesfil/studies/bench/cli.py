@@ -15,8 +15,9 @@ from ..engine import DEFAULT_OUT, Provenance, ensure_writable_dir
 from .study import _flush_print
 
 
-def register(sub) -> None:
-    p = sub.add_parser("bench", help="benchmarks: work-precision diagrams, RHS scaling")
+def register(sub, help_text: str) -> None:
+    """Add this subcommand's parser to ``sub`` (help_text: its line in ``stokesfil --help``)."""
+    p = sub.add_parser("bench", help=help_text)
     bsub = p.add_subparsers(dest="bench_command", required=True)
     w = bsub.add_parser("work-precision", help="error against time for every integrator")
     w.add_argument("--quick", action="store_true", help="fewer settings, shorter runs")

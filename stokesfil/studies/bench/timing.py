@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from ... import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
 from ...integrators.base import N_STATS, factor_iteration_matrix, make_method_work
 from ...integrators.linalg import PIVOT_DTYPE, lu_factor, lu_solve
 from ...integrators.native import native_step

@@ -10,9 +10,9 @@ import time
 from pathlib import Path
 
 
-def register(sub) -> None:
-    p = sub.add_parser("fidelity", help="each preset's Sp range, waviness onset, Euler step "
-                       "limit and pair outcomes against the paper (reports/fidelity.md)")
+def register(sub, help_text: str) -> None:
+    """Add this subcommand's parser to ``sub`` (help_text: its line in ``stokesfil --help``)."""
+    p = sub.add_parser("fidelity", help=help_text)
     p.add_argument("--presets", nargs="+", metavar="NAME", help="presets to run (default: "
                    "all, in the order of stokesfil presets)")
     p.add_argument("--quick", action="store_true", help="coarser M_b grid, N <= 40")

@@ -14,9 +14,9 @@ TITLES = {"stability": "Largest stable step of the fixed-step integrators",
           "hard_cases": "Hard cases: every integrator at its default settings"}
 
 
-def register(sub) -> None:
-    p = sub.add_parser("stability", help="largest stable dt of each fixed-step method "
-                       "(bisection vs spectral estimate), and the hard-case table")
+def register(sub, help_text: str) -> None:
+    """Add this subcommand's parser to ``sub`` (help_text: its line in ``stokesfil --help``)."""
+    p = sub.add_parser("stability", help=help_text)
     p.add_argument("--methods", nargs="+", help="methods to study (default: all fixed-step; "
                    "with --hard all registered)")
     p.add_argument("--hard", action="store_true", help="run the hard-case table instead")

@@ -7,8 +7,9 @@ import argparse
 from ..engine import DEFAULT_OUT
 
 
-def register(sub) -> None:
-    p = sub.add_parser("verify", help="run the verification studies and write reports")
+def register(sub, help_text: str) -> None:
+    """Add this subcommand's parser to ``sub`` (help_text: its line in ``stokesfil --help``)."""
+    p = sub.add_parser("verify", help=help_text)
     g = p.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_true", help="CI-sized studies (default)")
     g.add_argument("--full", action="store_true", help="paper-sized studies")
