@@ -75,7 +75,14 @@ def _add_run_parser(sub) -> None:
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     """The flags that describe a scene (read by :func:`build_scene`); shared by ``run`` and
     the studies that take a scene."""
-    from .model.scene import MAX_EPS, MIN_EPS_PER_DS, MIN_SEPARATION
+    from .model.scene import (
+        HYDRODYNAMICS,
+        MAX_EPS,
+        MAX_RADIUS,
+        MIN_EPS_PER_DS,
+        MIN_SEPARATION,
+        PAPER_RADIUS,
+    )
 
     p.add_argument("--scene", metavar="FILE", help="TOML scene file ([scene], [[filament]], "
                    "[run] tables; see README)")
@@ -102,6 +109,11 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-wall", action="store_true", help="free space instead of the wall")
     p.add_argument("--no-coupling", action="store_true", help="no hydrodynamic coupling "
                    "between filaments")
+    p.add_argument("--hydrodynamics", metavar="MODEL", help=f"{', '.join(HYDRODYNAMICS)}: "
+                   "stokeslets (docs/model.md §4, default), rft or sbt (slender-body models, "
+                   "§9)")
+    p.add_argument("--radius", "--a", dest="radius", type=float, help="filament radius a in "
+                   f"l, in (0, {MAX_RADIUS:g}], read by rft and sbt (default {PAPER_RADIUS:g})")
 
 
 def add_integration_arguments(p: argparse.ArgumentParser) -> None:
@@ -177,6 +189,9 @@ def _build_scene(args: argparse.Namespace):
         options["wall"] = False
     if args.no_coupling:
         options["coupled"] = False
+    for flag, field in (("hydrodynamics", "hydrodynamics"), ("radius", "radius")):
+        if getattr(args, flag, None) is not None:
+            options[field] = getattr(args, flag)
     fil: dict[str, Any] = {}
     if args.theta is not None:
         theta = check_range("theta", args.theta, 0.0, math.pi / 2)

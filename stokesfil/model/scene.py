@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError, check_int, check_range
+from . import rft, sbt
 from .system import PlanarSystem
 
 PAPER_THETA = 0.15 * math.pi  # Theta of docs/model.md §1
@@ -34,6 +35,14 @@ STOKESLET_PLACEMENTS = ("nodes", "midpoints")
 TENSION_MODELS = ("penalty", "constraint")
 #: the mobility near the wall (Scene.wall_mobility)
 WALL_MOBILITIES = ("images", "damped")
+#: the hydrodynamic models besides today's node Stokeslets (Scene.hydrodynamics): each is
+#: one module with ``check(scene)`` (ParameterError for what it cannot represent) and
+#: ``build_system(scene)`` (its compiled system); docs/methods.md "Adding a hydrodynamic model"
+HYDRODYNAMIC_MODELS = {"rft": rft, "sbt": sbt}
+HYDRODYNAMICS = ("stokeslets", *HYDRODYNAMIC_MODELS)
+#: the filament radius a of [Guo 2018] (l), and the range a scene may set
+PAPER_RADIUS = 0.05
+MAX_RADIUS = 0.2
 
 
 @dataclass(frozen=True)
@@ -131,6 +140,11 @@ class Scene:
         interpolated between nodes (model/chord_switch.py)
     tension : "penalty" (docs/model.md §3: the K e_n forces) or "constraint" (tensions as
         Lagrange multipliers that hold every segment at ds, model/constrained.py; K unused)
+    hydrodynamics : "stokeslets" (docs/model.md §4, regularized Stokeslets at the nodes),
+        "rft" (local resistive-force theory) or "sbt" (nonlocal slender-body theory above
+        the wall), docs/model.md §9
+    radius : the filament radius a (l), a physical parameter independent of N, read by
+        rft and sbt only (stokeslets' thickness is eps)
     """
 
     filaments: tuple[Filament, ...] = (Filament(),)
@@ -146,6 +160,8 @@ class Scene:
     tension: str = "penalty"
     wall_mobility: str = "images"
     motor_length: float = 0.0
+    hydrodynamics: str = "stokeslets"
+    radius: float = PAPER_RADIUS
 
     @property
     def ds(self) -> float:
@@ -196,6 +212,12 @@ class Scene:
             raise ParameterError(f"wall mobility must be one of {', '.join(WALL_MOBILITIES)}"
                                  f", got {self.wall_mobility!r}")
         check_range("motor length", self.motor_length, 0.0, 1.0, low_open=False)
+        if self.hydrodynamics not in HYDRODYNAMICS:
+            raise ParameterError(f"hydrodynamics must be one of {', '.join(HYDRODYNAMICS)}, "
+                                 f"got {self.hydrodynamics!r}")
+        check_range("a (filament radius)", self.radius, 0.0, MAX_RADIUS, high_open=False)
+        if self.hydrodynamics in HYDRODYNAMIC_MODELS:
+            HYDRODYNAMIC_MODELS[self.hydrodynamics].check(self)
         if self.motor_length > 0 and self.tension != "constraint":
             raise ParameterError("motor length > 0 works with tension = constraint only")
         if self.wall_mobility == "damped" and self.tension != "constraint":
@@ -217,10 +239,31 @@ class Scene:
                 )
         return self
 
-    def system(self) -> PlanarSystem:
-        """The compiled-system parameters for this scene (validated)."""
-        self.validate()
+    def planar_fields(self) -> dict[str, Any]:
+        """The fields of :class:`~.system.PlanarSystem` for this scene (the literal model's;
+        a model changes what it reads differently)."""
         fs = self.filaments
+        return dict(
+            n_filaments=len(fs),
+            n_segments=int(self.n_segments),
+            base=np.array([[f.base_x, self.base_height] for f in fs], dtype=float),
+            base_moment=np.array([f.base_moment for f in fs], dtype=float),
+            theta_left=np.array([f.theta_left for f in fs], dtype=float),
+            theta_right=np.array([f.theta_right for f in fs], dtype=float),
+            stiffness=float(self.stiffness),
+            ds=self.ds,
+            eps=self.regularization,
+            wall=bool(self.wall),
+            coupled=self.needs_coupling,
+        )
+
+    def system(self) -> Any:
+        """The compiled-system parameters for this scene (validated): a
+        :class:`~.system.PlanarSystem` or one of its variants, or the system of the
+        hydrodynamic model (:data:`HYDRODYNAMIC_MODELS`)."""
+        self.validate()
+        if self.hydrodynamics in HYDRODYNAMIC_MODELS:
+            return HYDRODYNAMIC_MODELS[self.hydrodynamics].build_system(self)
         kind, extra = PlanarSystem, {}
         stiffness = float(self.stiffness)
         if self.stokeslets == "midpoints":
@@ -239,19 +282,7 @@ class Scene:
             extra = {"switch_position": switch_position, "relaxation_time": RELAXATION_TIME,
                      "wall_damping": self.wall_mobility == "damped",
                      "motor_length": float(self.motor_length)}
-        return kind(
-            n_filaments=len(fs),
-            n_segments=int(self.n_segments),
-            base=np.array([[f.base_x, self.base_height] for f in fs], dtype=float),
-            base_moment=np.array([f.base_moment for f in fs], dtype=float),
-            theta_left=np.array([f.theta_left for f in fs], dtype=float),
-            theta_right=np.array([f.theta_right for f in fs], dtype=float),
-            stiffness=stiffness,
-            ds=self.ds,
-            eps=self.regularization,
-            wall=bool(self.wall),
-            coupled=self.needs_coupling, **extra,
-        )
+        return kind(**{**self.planar_fields(), "stiffness": stiffness}, **extra)
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(y0, alpha0): nodes on an arc (straight by default) leaving the base at its tilt."""
@@ -319,7 +350,8 @@ def scene_label(scene: Scene) -> str:
 
 #: the tables of a scene file, and the keys and value types each takes (float: any number)
 SCENE_KEYS: dict[str, type] = {"N": int, "K": float, "eps": float, "wall": bool,
-                               "coupled": bool, "base_height": float, "preset": str}
+                               "coupled": bool, "base_height": float, "preset": str,
+                               "hydrodynamics": str, "a": float}
 FILAMENT_KEYS: dict[str, type] = {"x": float, "Mb": float, "theta": float,
                                   "theta_left": float, "theta_right": float, "tilt": float,
                                   "alpha": int, "phase": float, "curvature": float}
@@ -453,5 +485,6 @@ def load_scene_file(
         stokeslets=sc.get("stokeslets", "nodes"), switch_arclength=sc.get("switch_arclength"),
         tension=sc.get("tension", "penalty"), wall_mobility=sc.get("wall_mobility", "images"),
         motor_length=sc.get("motor_length", 0.0),
+        hydrodynamics=sc.get("hydrodynamics", "stokeslets"), radius=sc.get("a", PAPER_RADIUS),
     )
     return scene.validate(), {**reading.run, **data["run"]}

@@ -43,8 +43,13 @@ OBSERVABLES = (
 
 
 def scene_to_json(scene) -> str:
-    """Canonical JSON of a Scene (sorted keys, floats at 12 significant digits)."""
+    """Canonical JSON of a Scene (sorted keys, floats at 12 significant digits). Under the
+    default hydrodynamics (stokeslets, which does not read the radius) the two fields of
+    docs/model.md §9 are left out, so that the keys of stores written before them hold."""
     data = asdict(scene)
+    if data.get("hydrodynamics") == "stokeslets":
+        data.pop("hydrodynamics")
+        data.pop("radius")
 
     def canon(value):
         if isinstance(value, float):
