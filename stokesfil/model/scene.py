@@ -172,6 +172,13 @@ class Scene:
         return self.ds if self.eps is None else float(self.eps)
 
     @property
+    def drag_radius(self) -> float:
+        """The radius a (l) of the Sperm number's xi_perp = 4 pi mu / ln(2 l / a): the
+        filament's radius under a slender model (docs/model.md §9), else the paper's reading
+        a = eps = ds (docs/model.md §6)."""
+        return float(self.radius) if self.hydrodynamics in HYDRODYNAMIC_MODELS else self.ds
+
+    @property
     def n_filaments(self) -> int:
         return len(self.filaments)
 

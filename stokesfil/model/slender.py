@@ -282,6 +282,35 @@ def mobility(system: SlenderPlanarSystem, y: np.ndarray) -> np.ndarray:
     return work.mobility.copy()
 
 
+def node_forces(system: SlenderPlanarSystem, y: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """The node forces f (F * N, 2) on the fluid at state y (F N 2,) and mode alpha (F,)."""
+    work = make_slender_work(system)
+    system_forces(system, work, np.ascontiguousarray(alpha, dtype=float),
+                  np.ascontiguousarray(y, dtype=float))
+    return work.forces.copy()
+
+
+def induced_flow(system: SlenderPlanarSystem, y: np.ndarray, alpha: np.ndarray,
+                 points: np.ndarray) -> np.ndarray:
+    """The fluid velocity (P, 3) at points (P, 3) (l) off the filaments: the nonlocal
+    operator's kernel (blob eps, the wall's images with ``wall``) applied to the node forces
+    at state y. A local model has no flow field: ValueError."""
+    from ..kernels import regularized_blakelet, regularized_stokeslet
+
+    if not system.nonlocal_part:
+        raise ValueError("a local drag law (nonlocal_part = False) defines no flow field")
+    f = node_forces(system, y, alpha)
+    src = np.zeros((f.shape[0], 3))
+    src[:, 0] = y[0::2]
+    src[:, 2] = y[1::2]
+    force3 = np.zeros((f.shape[0], 3))
+    force3[:, 0] = f[:, 0]
+    force3[:, 2] = f[:, 1]
+    kernel = regularized_blakelet if system.wall else regularized_stokeslet
+    tensors = kernel(np.asarray(points, float)[:, None, :], src[None, :, :], system.eps)
+    return np.einsum("pmij,mj->pi", tensors, force3)
+
+
 def _fill_nodes_py(system: SlenderPlanarSystem, y: np.ndarray, nodes: np.ndarray) -> None:
     nf, n = system.n_filaments, system.n_segments
     nodes[:, 0, :] = system.base

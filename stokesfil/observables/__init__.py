@@ -160,8 +160,11 @@ def omega_note(result, filament: int, t_from: float) -> str | None:
 
 
 def perpendicular_drag(a: float) -> float:
-    """xi_perp = 4 pi mu / ln(2 l / a) (docs/model.md §6), with l = mu = 1."""
-    return 4.0 * math.pi / math.log(2.0 / a)
+    """xi_perp = 4 pi mu / ln(2 l / a) (docs/model.md §6), with l = mu = 1: the rft drag
+    law's (docs/model.md §9.1)."""
+    from ..model.rft import drag_coefficients
+
+    return drag_coefficients(a)[0]
 
 
 def sperm_number(omega_cycles: float, a: float) -> dict[str, float]:
@@ -242,7 +245,7 @@ def summarize(result, t_from: float) -> dict[str, Any]:
     """The numbers ``stokesfil run`` writes to summary.json."""
     sc = result.scene
     omegas = [frequency(result, k, t_from) for k in range(sc.n_filaments)]
-    sps = [sperm_number(w, sc.ds) for w in omegas]
+    sps = [sperm_number(w, sc.drag_radius) for w in omegas]
     per = [periods(result, k, t_from) for k in range(sc.n_filaments)]
     out = {
         "omega": omegas,

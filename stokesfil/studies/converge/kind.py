@@ -130,7 +130,7 @@ def run_scene(p: dict[str, Any]) -> dict[str, Any]:
     tip_x, tip_z = _tip_at_last_left_switch(result)
     out: dict[str, Any] = {f"omega_{k + 1}": w for k, w in enumerate(omegas)}
     out.update(
-        Sp_1=obs.sperm_number(omegas[0], scene.ds)["radians"],
+        Sp_1=obs.sperm_number(omegas[0], scene.drag_radius)["radians"],
         Q=obs.sync_order_parameter(result, p["Tstar"]) if scene.n_filaments > 1 else None,
         tip_x_phase0=tip_x, tip_z_phase0=tip_z, max_strain=obs.length_error_max(result),
         steps=result.stats["steps"], rejected_steps=result.stats.get("rejected_steps"),
