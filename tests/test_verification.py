@@ -44,7 +44,7 @@ from stokesfil.studies.verification.suite import find_suite_dir
 REQUIRED = [
     "kernel_no_slip", "kernel_reciprocity", "kernel_divergence", "kernel_blake_limit",
     "mobility_positive_definite", "convergence_dt", "convergence_N",
-    "convergence_N_convergent", "length_vs_K",
+    "convergence_N_convergent", "convergence_N_rft", "convergence_N_sbt", "length_vs_K",
     "frequency_vs_paper", "limit_cycle_independent_of_ic", "asymmetric_switch",
     "integrator_agreement",
 ]

@@ -34,6 +34,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ... import observables as obs
+from ...errors import ParameterError
 from ...kernels import mobility_matrix
 from ...model.scene import scene_label, single_scene
 from ..convergence import observed_order
@@ -225,24 +226,44 @@ def _n_figure(series_rows, shapes, n_values, figure_dir: Path) -> str:
     return save_figure(fig, figure_dir, "convergence_N.png")
 
 
+def _optional_size(ctx: StudyContext, key: str, default: Any) -> Any:
+    try:
+        return ctx.size(key)
+    except ParameterError:
+        return default
+
+
+@register("convergence_N_sbt")  # decorators apply bottom up: registered in report order
+@register("convergence_N_rft")
 @register("convergence_N_convergent")
-def convergence_N_convergent(ctx: StudyContext) -> StudyResult:
-    """omega and the shape at phase 0 against N under one preset (``convergent``) at
-    M_b = 1: PASS when every local observed order of both is above min_order - tolerance,
-    FINDING when a series does not converge, FAIL when the time-integration error of omega
-    (rtol against control_rtol at the finest N) is not below a tenth of the smallest
-    N-difference (the N-dependence would not be spatial)."""
+def convergence_N_series(ctx: StudyContext) -> StudyResult:
+    """omega and the shape at phase 0 against N for one model of one filament at M_b = 1:
+    the preset (sizes.preset, default literal) and the hydrodynamics (sizes.hydrodynamics,
+    default stokeslets, docs/model.md §9) of the check's definition. PASS when every local
+    observed order of both is above min_order - tolerance, FINDING when a series does not
+    converge, FAIL when the time-integration error of omega (rtol against control_rtol at
+    the finest N) is not below a tenth of the smallest N-difference (the N-dependence would
+    not be spatial)."""
     from ...model import presets
 
+    check = ctx.name or "convergence_N_series"
     n_values, t_end, t_from = ctx.size("N"), ctx.size("T"), ctx.size("t_from")
     rtol, control_rtol = ctx.size("rtol"), ctx.size("control_rtol")
-    name = ctx.size("preset")
+    name = _optional_size(ctx, "preset", presets.DEFAULT_PRESET)
+    hydrodynamics = _optional_size(ctx, "hydrodynamics", "stokeslets")
+    report = ctx.size("report")
+    label = name if hydrodynamics == "stokeslets" else hydrodynamics
     min_order, tolerance = ctx.criterion("min_order"), ctx.criterion("order_tolerance")
     time_fraction = ctx.criterion("time_error_fraction")
     reading = presets.get(name)
+
+    def scene_at(n: int):
+        return single_scene(1.0, **{**reading.scene_overrides(n), "n_segments": n,
+                                    "hydrodynamics": hydrodynamics})
+
     rows, shapes = [], []
     for n in n_values:
-        scene = single_scene(1.0, **{**reading.scene_overrides(n), "n_segments": n})
+        scene = scene_at(n)
         result = run(scene, "ros34pw2", t_end, rtol=rtol, max_strain=1.0)
         shapes.append(shape_at_left_switch(result))
         rows.append({"N": n, "eps/ds": scene.regularization * n,
@@ -255,38 +276,41 @@ def convergence_N_convergent(ctx: StudyContext) -> StudyResult:
     omega = _series_order([r["omega (cycles/T)"] for r in rows], threshold)
     shape_diffs = [shape_distance(a, b) for a, b in zip(shapes, shapes[1:], strict=False)]
     shape = _difference_orders(shape_diffs, threshold)
-    finest = single_scene(1.0, **{**reading.scene_overrides(n_values[-1]),
-                                  "n_segments": n_values[-1]})
+    finest = scene_at(n_values[-1])
     omega_tight = obs.frequency(run(finest, "ros34pw2", t_end, rtol=control_rtol,
                                     max_strain=1.0), 0, t_from)
     time_error = abs(omega_tight - rows[-1]["omega (cycles/T)"])
     valid = bool(time_error < time_fraction * min(omega["differences"]))
     converging = omega["converging"] and shape["converging"]
     status = "FAIL" if not valid else ("PASS" if converging else "FINDING")
-    verdicts = [_verdict(f"omega, {name}", omega), _verdict(f"shape at phase 0, {name}", shape)]
+    verdicts = [_verdict(f"omega, {label}", omega), _verdict(f"shape at phase 0, {label}",
+                                                             shape)]
+    thickness = (f"eps = {finest.regularization:g}" if hydrodynamics == "stokeslets"
+                 else f"a = {finest.radius:g}")
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10.5, 4.2))
     ax1.semilogx(n_values, [r["omega (cycles/T)"] for r in rows], "o-", base=2)
     ax1.set_xlabel("N")
     ax1.set_ylabel("omega (cycles / T)")
-    ax1.set_title(f"{name}: omega vs N (M_b = 1, eps = {finest.regularization:g})", fontsize=9)
+    ax1.set_title(f"{label}: omega vs N (M_b = 1, {thickness})", fontsize=9)
     for n, nodes in zip(n_values, shapes, strict=True):
         ax2.plot(nodes[:, 0], nodes[:, 1], label=f"N = {n}")
     ax2.axhline(0.0, color="0.3", lw=2)
     ax2.set_aspect("equal")
     ax2.set_xlabel("x / l")
     ax2.set_ylabel("z / l")
-    ax2.set_title(f"{name}: shape at phase 0", fontsize=9)
+    ax2.set_title(f"{label}: shape at phase 0", fontsize=9)
     ax2.legend(fontsize=7)
     fig.tight_layout()
-    figure = save_figure(fig, ctx.figure_dir, "convergence_N_convergent.png")
+    figure = save_figure(fig, ctx.figure_dir, f"{check}.png")
     details = (
-        f"Preset {name}, N = {n_values}, M_b = 1, ros34pw2 rtol {rtol:g}, T = {t_end:g}, "
-        f"omega over [{t_from:g}, T], shape at the last left switch. " + "; ".join(verdicts)
+        f"Preset {name}, hydrodynamics {hydrodynamics}, N = {n_values}, M_b = 1, ros34pw2 "
+        f"rtol {rtol:g}, T = {t_end:g}, omega over [{t_from:g}, T], shape at the last left "
+        "switch. " + "; ".join(verdicts)
         + f". Time-integration error of omega at N = {n_values[-1]} (rtol {rtol:g} vs "
         f"{control_rtol:g}): {time_error:.1e}. The verdict holds for these N only: "
-        "reports/converge_N_convergent runs N = 10..80.")
+        f"{report}.")
     return StudyResult(
-        "convergence_N_convergent", status, float(min(omega["orders"], default=math.nan)),
+        check, status, float(min(omega["orders"], default=math.nan)),
         f"every local order of omega and of the shape at phase 0 > {min_order:g} - "
         f"{tolerance:g} (PASS; else FINDING), time error < {time_fraction:g} x smallest "
         "N-difference (else FAIL)", details,
