@@ -235,3 +235,26 @@ def test_rft_converges_in_n_at_second_order():
     d1, d2 = abs(omegas[0] - omegas[1]), abs(omegas[1] - omegas[2])
     order = math.log2(d1 / d2)
     assert 1.5 < order < 2.5, (omegas, order)
+
+
+def test_run_records_the_model_in_summary(tmp_path, capsys):
+    import json
+
+    code = main(["run", "--hydrodynamics", "sbt", "--radius", "0.04", "--N", "10", "--T",
+                 "0.3", "--quiet", "--out", str(tmp_path)])
+    capsys.readouterr()
+    assert code == 0
+    scene = json.loads((tmp_path / "summary.json").read_text())["scene"]
+    assert scene["hydrodynamics"] == "sbt" and scene["radius"] == 0.04
+
+
+def test_scene_file_keys(tmp_path):
+    from stokesfil.model.scene import load_scene_file
+
+    path = tmp_path / "s.toml"
+    path.write_text('[scene]\nN = 12\nhydrodynamics = "rft"\na = 0.03\n[[filament]]\nMb = 2\n')
+    scene, _ = load_scene_file(path)
+    assert (scene.hydrodynamics, scene.radius, scene.n_segments) == ("rft", 0.03, 12)
+    path.write_text('[scene]\nhydrodynamics = "sbt"\na = 1.0\n')
+    with pytest.raises(ParameterError, match=r"^a \(filament radius\)"):
+        load_scene_file(path)
