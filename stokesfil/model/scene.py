@@ -339,7 +339,8 @@ def pair_scene(
 
 
 def scene_label(scene: Scene) -> str:
-    """The parameters of a scene in one line: filaments, M_b, d, N, K, eps, wall."""
+    """The parameters of a scene in one line: filaments, M_b, d, N, K, eps (or the slender
+    model and its radius), wall."""
     fils = scene.filaments
     mbs = sorted({f.base_moment for f in fils})
     parts = [f"{len(fils)} filament{'s' if len(fils) > 1 else ''}",
@@ -347,9 +348,12 @@ def scene_label(scene: Scene) -> str:
     if len(fils) > 1:
         parts.append("d = " + "/".join(f"{b.base_x - a.base_x:g}"
                                        for a, b in zip(fils, fils[1:], strict=False)))
-    parts += [f"N = {scene.n_segments}", f"K = {scene.stiffness:g}",
-              f"eps = {scene.regularization:.4g}"
-              + (" (= ds)" if math.isclose(scene.regularization, scene.ds) else "")]
+    parts += [f"N = {scene.n_segments}", f"K = {scene.stiffness:g}"]
+    if scene.hydrodynamics in HYDRODYNAMIC_MODELS:
+        parts.append(f"{scene.hydrodynamics}, a = {scene.radius:g}")
+    else:
+        parts.append(f"eps = {scene.regularization:.4g}"
+                     + (" (= ds)" if math.isclose(scene.regularization, scene.ds) else ""))
     if not scene.wall:
         parts.append("no wall")
     return ", ".join(parts)
