@@ -6,10 +6,12 @@ verify`` (read through :mod:`importlib.resources`), while the checkout keeps one
 suite at its top level. An editable install maps the same name onto that directory.
 """
 
-from setuptools import find_packages, setup
+from setuptools import find_namespace_packages, setup
 
 setup(
-    packages=find_packages(include=["stokesfil", "stokesfil.*"])
+    # namespace packages too: a directory without __init__.py still ships
+    packages=find_namespace_packages(include=["stokesfil", "stokesfil.*"],
+                                     exclude=["*.__pycache__"])
     + ["stokesfil.verification_suite"],
     package_dir={"stokesfil.verification_suite": "verification"},
 )

@@ -27,12 +27,14 @@ def readme_example() -> str:
 
 
 def test_import_is_lazy():
-    """``import stokesfil`` loads no model or integrator module (nothing is compiled)."""
+    """``import stokesfil`` loads no model or integrator module (nothing is compiled) and
+    not numba either (the compiled modules install its cache locator themselves)."""
     code = ("import sys, stokesfil; "
-            "print(sorted(m for m in sys.modules if m.startswith('stokesfil.')))")
+            "print(sorted(m for m in sys.modules if m.startswith('stokesfil.') "
+            "or m.split('.')[0] == 'numba'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=README.parent).stdout
-    assert out.strip() == "['stokesfil._numba_cache']"
+    assert out.strip() == "[]"
 
 
 def test_public_names():

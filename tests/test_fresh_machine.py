@@ -332,8 +332,13 @@ def wheel(tmp_path_factory) -> Path:
     return path
 
 
-def test_wheel_carries_the_verification_suite_and_the_scenes(wheel):
+def test_wheel_carries_every_module_the_suite_and_the_scenes(wheel):
+    """Every module of the checkout is in the wheel (a subpackage left out would still
+    import in a test run through an editable install of the same checkout, so the file list
+    is what decides), and so are the verification suite and the shipped scenes."""
     names = set(zipfile.ZipFile(wheel).namelist())
+    modules = {p.relative_to(REPO).as_posix() for p in (REPO / "stokesfil").rglob("*.py")}
+    assert modules <= names, sorted(modules - names)
     for data in ("suite.toml", "paper.toml", "README.md"):
         assert f"stokesfil/verification_suite/{data}" in names
     for scene in ("single", "pair-Mb2", "pair-Mb3"):
@@ -364,6 +369,16 @@ def test_installed_wheel_verifies_outside_the_checkout(wheel, tmp_path):
         cwd=work, env=env, capture_output=True, text=True, timeout=120)
     assert probe.returncode == 0, probe.stderr
     assert all(line.startswith(str(target)) for line in probe.stdout.split()), probe.stdout
+    # every module the CLI loads comes from the wheel, not from an editable install
+    where = subprocess.run(
+        [sys.executable, "-c", "import sys; from stokesfil.cli import main\n"
+         "try: main(['presets'])\nexcept SystemExit: pass\n"
+         "print([m.__file__ for n, m in sys.modules.items() if n.startswith('stokesfil') "
+         "and getattr(m, '__file__', None) and not m.__file__.startswith("
+         f"{str(target)!r})])"], cwd=work, env=env, capture_output=True, text=True,
+        timeout=120)
+    assert where.returncode == 0 and where.stdout.strip().splitlines()[-1] == "[]", (
+        where.stdout + where.stderr)
     proc = subprocess.run(
         [sys.executable, "-m", "stokesfil", "verify", "--quick", "--only", "kernel_no_slip",
          "--out", str(work / "reports")],

@@ -44,7 +44,7 @@ from stokesfil.studies.verification.suite import find_suite_dir
 REQUIRED = [
     "kernel_no_slip", "kernel_reciprocity", "kernel_divergence", "kernel_blake_limit",
     "mobility_positive_definite", "convergence_dt", "convergence_N",
-    "convergence_N_convergent", "length_vs_K",
+    "convergence_N_convergent", "convergence_N_rft", "convergence_N_sbt", "length_vs_K",
     "frequency_vs_paper", "limit_cycle_independent_of_ic", "asymmetric_switch",
     "integrator_agreement",
 ]
@@ -233,6 +233,7 @@ def test_an_installation_without_its_suite_says_where_it_looked(monkeypatch, tmp
     """The suite ships in the package (stokesfil.verification_suite; the wheel test of
     test_fresh_machine.py runs it from an installed wheel); an installation that lost it, or
     a --suite directory without suite.toml, is one line naming where it looked."""
+    monkeypatch.setattr(suite_module, "checkout_root", lambda: None)  # as from a wheel
     monkeypatch.setattr(suite_module, "SUITE_PACKAGE", "stokesfil.no_such_suite")
     code = cli_main(["verify", "--only", "kernel_no_slip", "--out", str(tmp_path)])
     err = capsys.readouterr().err.strip()

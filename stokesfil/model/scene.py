@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import ParameterError, check_int, check_range
 from ..jsonio import canonical_float
-from . import presets
+from . import presets, rft, sbt
 from .parameters import BASE_MOMENT, MIN_SEPARATION, SEGMENTS, STIFFNESS, TARGET_ANGLE
 from .system import PlanarSystem
 
@@ -36,6 +36,14 @@ STOKESLET_PLACEMENTS = ("nodes", "midpoints")
 TENSION_MODELS = ("penalty", "constraint")
 #: the mobility near the wall (Scene.wall_mobility)
 WALL_MOBILITIES = ("images", "damped")
+#: the hydrodynamic models besides today's node Stokeslets (Scene.hydrodynamics): each is
+#: one module with ``check(scene)`` (ParameterError for what it cannot represent) and
+#: ``build_system(scene)`` (its compiled system); docs/methods.md "Adding a hydrodynamic model"
+HYDRODYNAMIC_MODELS = {"rft": rft, "sbt": sbt}
+HYDRODYNAMICS = ("stokeslets", *HYDRODYNAMIC_MODELS)
+#: the filament radius a of [Guo 2018] (l), and the range a scene may set
+PAPER_RADIUS = 0.05
+MAX_RADIUS = 0.2
 
 
 @dataclass(frozen=True)
@@ -137,6 +145,11 @@ class Scene:
         interpolated between nodes (model/chord_switch.py)
     tension : "penalty" (docs/model.md §3: the K e_n forces) or "constraint" (tensions as
         Lagrange multipliers that hold every segment at ds, model/constrained.py; K unused)
+    hydrodynamics : "stokeslets" (docs/model.md §4, regularized Stokeslets at the nodes),
+        "rft" (local resistive-force theory) or "sbt" (nonlocal slender-body theory above
+        the wall), docs/model.md §9
+    radius : the filament radius a (l), a physical parameter independent of N, read by
+        rft and sbt only (stokeslets' thickness is eps)
     """
 
     filaments: tuple[Filament, ...] = (Filament(),)
@@ -152,6 +165,8 @@ class Scene:
     tension: str = "penalty"
     wall_mobility: str = "images"
     motor_length: float = 0.0
+    hydrodynamics: str = "stokeslets"
+    radius: float = PAPER_RADIUS
 
     @property
     def ds(self) -> float:
@@ -160,6 +175,13 @@ class Scene:
     @property
     def regularization(self) -> float:
         return self.ds if self.eps is None else float(self.eps)
+
+    @property
+    def drag_radius(self) -> float:
+        """The radius a (l) of the Sperm number's xi_perp = 4 pi mu / ln(2 l / a): the
+        filament's radius under a slender model (docs/model.md §9), else the paper's reading
+        a = eps = ds (docs/model.md §6)."""
+        return float(self.radius) if self.hydrodynamics in HYDRODYNAMIC_MODELS else self.ds
 
     @property
     def n_filaments(self) -> int:
@@ -202,6 +224,12 @@ class Scene:
             raise ParameterError(f"wall mobility must be one of {', '.join(WALL_MOBILITIES)}"
                                  f", got {self.wall_mobility!r}")
         check_range("motor length", self.motor_length, 0.0, 1.0, low_open=False)
+        if self.hydrodynamics not in HYDRODYNAMICS:
+            raise ParameterError(f"hydrodynamics must be one of {', '.join(HYDRODYNAMICS)}, "
+                                 f"got {self.hydrodynamics!r}")
+        check_range("a (filament radius)", self.radius, 0.0, MAX_RADIUS, high_open=False)
+        if self.hydrodynamics in HYDRODYNAMIC_MODELS:
+            HYDRODYNAMIC_MODELS[self.hydrodynamics].check(self)
         if self.motor_length > 0 and self.tension != "constraint":
             raise ParameterError("motor length > 0 works with tension = constraint only")
         if self.wall_mobility == "damped" and self.tension != "constraint":
@@ -223,10 +251,31 @@ class Scene:
                 )
         return self
 
-    def system(self) -> PlanarSystem:
-        """The compiled-system parameters for this scene (validated)."""
-        self.validate()
+    def planar_fields(self) -> dict[str, Any]:
+        """The fields of :class:`~.system.PlanarSystem` for this scene (the literal model's;
+        a model changes what it reads differently)."""
         fs = self.filaments
+        return dict(
+            n_filaments=len(fs),
+            n_segments=int(self.n_segments),
+            base=np.array([[f.base_x, self.base_height] for f in fs], dtype=float),
+            base_moment=np.array([f.base_moment for f in fs], dtype=float),
+            theta_left=np.array([f.theta_left for f in fs], dtype=float),
+            theta_right=np.array([f.theta_right for f in fs], dtype=float),
+            stiffness=float(self.stiffness),
+            ds=self.ds,
+            eps=self.regularization,
+            wall=bool(self.wall),
+            coupled=self.needs_coupling,
+        )
+
+    def system(self) -> Any:
+        """The compiled-system parameters for this scene (validated): a
+        :class:`~.system.PlanarSystem` or one of its variants, or the system of the
+        hydrodynamic model (:data:`HYDRODYNAMIC_MODELS`)."""
+        self.validate()
+        if self.hydrodynamics in HYDRODYNAMIC_MODELS:
+            return HYDRODYNAMIC_MODELS[self.hydrodynamics].build_system(self)
         kind, extra = PlanarSystem, {}
         stiffness = float(self.stiffness)
         if self.stokeslets == "midpoints":
@@ -245,19 +294,7 @@ class Scene:
             extra = {"switch_position": switch_position, "relaxation_time": RELAXATION_TIME,
                      "wall_damping": self.wall_mobility == "damped",
                      "motor_length": float(self.motor_length)}
-        return kind(
-            n_filaments=len(fs),
-            n_segments=int(self.n_segments),
-            base=np.array([[f.base_x, self.base_height] for f in fs], dtype=float),
-            base_moment=np.array([f.base_moment for f in fs], dtype=float),
-            theta_left=np.array([f.theta_left for f in fs], dtype=float),
-            theta_right=np.array([f.theta_right for f in fs], dtype=float),
-            stiffness=stiffness,
-            ds=self.ds,
-            eps=self.regularization,
-            wall=bool(self.wall),
-            coupled=self.needs_coupling, **extra,
-        )
+        return kind(**{**self.planar_fields(), "stiffness": stiffness}, **extra)
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(y0, alpha0): nodes on an arc (straight by default) leaving the base at its tilt."""
@@ -307,7 +344,8 @@ def pair_scene(
 
 
 def scene_label(scene: Scene) -> str:
-    """The parameters of a scene in one line: filaments, M_b, d, N, K, eps, wall."""
+    """The parameters of a scene in one line: filaments, M_b, d, N, K, eps (or the slender
+    model and its radius), wall."""
     fils = scene.filaments
     mbs = sorted({f.base_moment for f in fils})
     parts = [f"{len(fils)} filament{'s' if len(fils) > 1 else ''}",
@@ -315,9 +353,12 @@ def scene_label(scene: Scene) -> str:
     if len(fils) > 1:
         parts.append("d = " + "/".join(f"{b.base_x - a.base_x:g}"
                                        for a, b in zip(fils, fils[1:], strict=False)))
-    parts += [f"N = {scene.n_segments}", f"K = {scene.stiffness:g}",
-              f"eps = {scene.regularization:.4g}"
-              + (" (= ds)" if math.isclose(scene.regularization, scene.ds) else "")]
+    parts += [f"N = {scene.n_segments}", f"K = {scene.stiffness:g}"]
+    if scene.hydrodynamics in HYDRODYNAMIC_MODELS:
+        parts.append(f"{scene.hydrodynamics}, a = {scene.radius:g}")
+    else:
+        parts.append(f"eps = {scene.regularization:.4g}"
+                     + (" (= ds)" if math.isclose(scene.regularization, scene.ds) else ""))
     if not scene.wall:
         parts.append("no wall")
     return ", ".join(parts)
@@ -325,7 +366,13 @@ def scene_label(scene: Scene) -> str:
 
 def scene_to_json(scene: Scene) -> str:
     """Canonical JSON of a Scene (sorted keys, floats at 12 significant digits): how the
-    ``scene`` run kind keys a scene, and what :func:`scene_from_json` reads back."""
+    ``scene`` run kind keys a scene, and what :func:`scene_from_json` reads back. Under the
+    default hydrodynamics (stokeslets, which does not read the radius) the two fields of
+    docs/model.md §9 are left out, so that the keys of stores written before them hold."""
+    data = asdict(scene)
+    if data.get("hydrodynamics") == "stokeslets":
+        data.pop("hydrodynamics")
+        data.pop("radius")
 
     def canon(value):
         if isinstance(value, float):
@@ -336,7 +383,7 @@ def scene_to_json(scene: Scene) -> str:
             return [canon(v) for v in value]
         return value
 
-    return json.dumps(canon(asdict(scene)), sort_keys=True, separators=(",", ":"))
+    return json.dumps(canon(data), sort_keys=True, separators=(",", ":"))
 
 
 #: what summary.json records about a scene beyond its fields (derived, not input)
@@ -396,7 +443,8 @@ def load_json_scene(path: Path, preset: str | None) -> tuple[Scene, dict[str, An
 
 #: the tables of a scene file, and the keys and value types each takes (float: any number)
 SCENE_KEYS: dict[str, type] = {"N": int, "K": float, "eps": float, "wall": bool,
-                               "coupled": bool, "base_height": float, "preset": str}
+                               "coupled": bool, "base_height": float, "preset": str,
+                               "hydrodynamics": str, "a": float}
 FILAMENT_KEYS: dict[str, type] = {"x": float, "Mb": float, "theta": float,
                                   "theta_left": float, "theta_right": float, "tilt": float,
                                   "alpha": int, "phase": float, "curvature": float}
@@ -547,5 +595,6 @@ def load_scene_file(
         stokeslets=sc.get("stokeslets", "nodes"), switch_arclength=sc.get("switch_arclength"),
         tension=sc.get("tension", "penalty"), wall_mobility=sc.get("wall_mobility", "images"),
         motor_length=sc.get("motor_length", 0.0),
+        hydrodynamics=sc.get("hydrodynamics", "stokeslets"), radius=sc.get("a", PAPER_RADIUS),
     )
     return scene.validate(), {**reading.run, **data["run"]}

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import ParameterError
+from ..engine.provenance import checkout_root
 
 SUITE_FILE = "suite.toml"
 PAPER_FILE = "paper.toml"
@@ -25,15 +26,19 @@ SUITE_PACKAGE = "stokesfil.verification_suite"
 
 
 def find_suite_dir(explicit: str | Path | None = None) -> Path:
-    """``explicit`` (``--suite DIR``) if given, else the suite shipped with the package
-    (:data:`SUITE_PACKAGE`, read through :mod:`importlib.resources`: the installed copy in a
-    wheel, the checkout's ``verification/`` in an editable install); ParameterError (one
-    line, saying where it looked) if there is no ``suite.toml`` there."""
+    """``explicit`` (``--suite DIR``) if given; else, for code imported from a checkout,
+    that checkout's ``verification/`` (the suite that goes with the code, whatever is
+    installed); else the suite shipped with the package (:data:`SUITE_PACKAGE`, read through
+    :mod:`importlib.resources`: the copy in an installed wheel). ParameterError (one line,
+    saying where it looked) if there is no ``suite.toml`` there."""
     if explicit is not None:
         where = Path(explicit)
         if not (where / SUITE_FILE).is_file():
             raise ParameterError(f"--suite {where}: no {SUITE_FILE} in that directory")
         return where
+    root = checkout_root()  # code run from a checkout reads that checkout's suite
+    if root is not None and (root / "verification" / SUITE_FILE).is_file():
+        return root / "verification"
     try:
         shipped = importlib.resources.files(SUITE_PACKAGE)
     except ModuleNotFoundError:
