@@ -75,3 +75,18 @@ def switch_free_reference() -> np.ndarray:
     sol = solve_ivp(rhs, (0.0, SWITCH_FREE_T), y0, method="DOP853", rtol=1e-13, atol=1e-13)
     assert sol.success
     return sol.y[:, -1]
+
+
+#: test files that compile the problem types the quick verification suite compiles anyway
+#: (the constrained tension system, the slender-body one): pytest-xdist runs them on the
+#: suite's worker, where they load those kernels from the cache instead of compiling them a
+#: second time on the other worker (each problem type costs a minute or more of compile)
+QUICK_SUITE_GROUP = ("test_verification.py", "test_hydrodynamics.py", "test_constrained.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    import pytest
+
+    for item in items:
+        if item.path.name in QUICK_SUITE_GROUP:
+            item.add_marker(pytest.mark.xdist_group("quick-suite"))
