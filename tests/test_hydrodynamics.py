@@ -258,3 +258,22 @@ def test_scene_file_keys(tmp_path):
     path.write_text('[scene]\nhydrodynamics = "sbt"\na = 1.0\n[[filament]]\n')
     with pytest.raises(ParameterError, match=r"^a \(filament radius\)"):
         load_scene_file(path)
+
+
+def test_sweep_kinds_take_the_model_and_keep_the_stokeslet_keys():
+    """``stokesfil sweep --hydrodynamics sbt`` keys its rows by the model and radius; under
+    stokeslets neither appears, so the keys of stores made before the slender models hold;
+    rft refuses a coupled pair at the grid check, before a store exists."""
+    from stokesfil.sweep import Grid
+
+    plain = Grid("filament-pair", {"N": (10,)}).points()[0]
+    default = Grid("filament-pair", {"N": (10,), "hydrodynamics": ("stokeslets",)}).points()[0]
+    assert plain.key == default.key and "hydrodynamics" not in plain.params
+    sbt_point = Grid("filament-pair", {"N": (10,), "hydrodynamics": ("sbt",),
+                                       "a": (0.04,)}).points()[0]
+    assert sbt_point.params["hydrodynamics"] == "sbt" and sbt_point.params["a"] == 0.04
+    assert sbt_point.key != plain.key
+    with pytest.raises(ParameterError, match="rft"):
+        Grid("filament-pair", {"hydrodynamics": ("rft",)}).points()
+    lone = Grid("filament-pair", {"hydrodynamics": ("rft",), "no_coupling": (True,)}).points()
+    assert lone[0].params["coupled"] is False

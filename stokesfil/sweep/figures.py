@@ -69,7 +69,8 @@ def main_setting(rows: list[dict[str, Any]], kind: str = "filament-pair") -> dic
 
 def setting_text(s: dict[str, Any]) -> str:
     tol = f", rtol {s['rtol']:g}" if s.get("rtol") is not None else f", dt {s['dt']:g}"
-    return (f"N = {s['N']}, K = {s['K']:g}, eps = {s['eps']:g}, "
+    model = f", {s['hydrodynamics']} a = {s['a']:g}" if "hydrodynamics" in s else ""
+    return (f"N = {s['N']}, K = {s['K']:g}, eps = {s['eps']:g}{model}, "
             f"{'wall' if s.get('wall', True) else 'free space'}, T = {s['T']:g}, "
             f"T* = {s['Tstar']:g}, {s['integrator']}{tol}")
 

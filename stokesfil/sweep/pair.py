@@ -31,7 +31,7 @@ from ..model.parameters import (
     STIFFNESS,
     TARGET_ANGLE,
 )
-from ..model.scene import MAX_EPS, MIN_EPS_PER_DS
+from ..model.scene import HYDRODYNAMICS, MAX_EPS, MAX_RADIUS, MIN_EPS_PER_DS, PAPER_RADIUS
 from .kinds import Column, MonteCarlo, Param, RunKind, canonical_float, register_kind
 
 #: sampling interval of a sweep run: Q and omega come from the exact switch events, the
@@ -61,6 +61,10 @@ SCENE_PARAMS = (
     Param("theta_right", float, None, "signed right target theta_R (rad; default +theta)",
           **TARGET_ANGLE.kwargs()),
     Param("no_wall", bool, False, "free space instead of the wall", sweepable=False),
+    Param("hydrodynamics", str, "stokeslets", "hydrodynamic model (docs/model.md §4, §9)",
+          choices=HYDRODYNAMICS),
+    Param("a", float, PAPER_RADIUS, "filament radius a (l) of the slender models rft / sbt",
+          low=0.0, high=MAX_RADIUS, high_open=False),
     Param("preset", str, presets.DEFAULT_PRESET, "named reading (stokesfil presets); it sets "
           "the parameters left at their defaults", choices=tuple(presets.PRESETS)),
 )
@@ -121,6 +125,11 @@ def resolve_common(params: dict[str, Any]) -> dict[str, Any]:
                              f"{p['theta_left']:g} and {p['theta_right']:g}")
     p["eps"] = canonical_float(1.0 / p["N"]) if p.get("eps") is None else p["eps"]
     p["wall"] = not p.pop("no_wall")
+    if p.get("hydrodynamics", "stokeslets") == "stokeslets":
+        # today's model does not read the radius: its runs keep the keys they had before
+        # the slender models existed, so the committed stores are still reused
+        p.pop("hydrodynamics", None)
+        p.pop("a", None)
     if "no_coupling" in p:
         p["coupled"] = not p.pop("no_coupling")
     # the checks of `stokesfil run` and of a scene file, before any run
@@ -180,6 +189,8 @@ def _scene(p: dict[str, Any], start: bool = True):
              .scene_overrides(p["N"]).items() if k in own}
     options = dict(n_segments=p["N"], stiffness=p["K"], eps=p["eps"], wall=p["wall"],
                    theta_left=p["theta_left"], theta_right=p["theta_right"], **extra)
+    if "hydrodynamics" in p:
+        options.update(hydrodynamics=p["hydrodynamics"], radius=p["a"])
     if "d" in p:
         scene = pair_scene(separation=p["d"], phase_difference=p["dphi0"],
                            base_moment=p["Mb"], coupled=p["coupled"], **options)
