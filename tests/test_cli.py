@@ -9,8 +9,8 @@ import re
 
 import numpy as np
 import pytest
+from clihelpers import run_cli
 
-from stokesfil.cli import main
 from stokesfil.integrators.registry import METHODS
 from stokesfil.integrators.result import DEFAULTS
 
@@ -18,12 +18,6 @@ SUMMARY_KEYS = {"omega", "sperm_number", "Q", "length_error_max", "steps", "rhs_
                 "wall_seconds", "integrator", "dt"}
 
 
-def run_cli(argv: list[str]) -> int:
-    """Exit code of ``stokesfil ARGV`` whether main returns it or argparse exits."""
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return int(exc.code)
 
 
 def test_short_single_run_writes_outputs(tmp_path, capsys):

@@ -18,8 +18,8 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from clihelpers import one_error_line, run_cli
 
-from stokesfil.cli import main
 from stokesfil.errors import ParameterError
 from stokesfil.model.scene import Filament, load_scene_file, scene_from_json, scene_to_json
 from stokesfil.sweep import Grid, Store, StoreError
@@ -34,20 +34,8 @@ UNWRITABLE = Path("/sys/stokesfil-test")
 TINY = ["--N", "6", "--T", "0.05", "--Tstar", "0.01"]
 
 
-def run_cli(argv: list[str]) -> int:
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return int(exc.code)
 
 
-def one_error_line(capsys) -> str:
-    """The single stderr line of a refused command (fails on a traceback or more lines)."""
-    err = capsys.readouterr().err
-    lines = err.splitlines()
-    assert len(lines) == 1 and "Traceback" not in err, err
-    assert lines[0].startswith(("stokesfil: error: ", "stokesfil sweep: error: ")), lines[0]
-    return lines[0]
 
 
 def refused(argv: list[str], pattern: str, capsys) -> str:

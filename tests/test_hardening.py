@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from clihelpers import one_error_line, run_cli
 
 from stokesfil.cli import join_negative_values, main
 from stokesfil.errors import IntegrationError, ParameterError
@@ -40,20 +41,8 @@ REPO = Path(__file__).resolve().parents[1]
 UNWRITABLE = Path("/sys/stokesfil-test")
 
 
-def run_cli(argv: list[str]) -> int:
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return int(exc.code)
 
 
-def one_error_line(capsys) -> str:
-    """The single stderr line of a refused command (fails on a traceback or more lines)."""
-    err = capsys.readouterr().err
-    lines = err.splitlines()
-    assert len(lines) == 1 and "Traceback" not in err, err
-    assert lines[0].startswith("stokesfil: error: "), lines[0]
-    return lines[0]
 
 
 def subprocess_env(**extra: str) -> dict[str, str]:

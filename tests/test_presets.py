@@ -8,8 +8,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from clihelpers import run_cli
 
-from stokesfil.cli import main
 from stokesfil.kernels.mobility import mobility_matrix
 from stokesfil.model import presets
 from stokesfil.model.midpoint import (
@@ -21,13 +21,6 @@ from stokesfil.model.midpoint import (
 from stokesfil.model.scene import load_scene_file, pair_scene, single_scene
 from stokesfil.model.starts import prepare
 from stokesfil.model.system import make_system_work, system_forces
-
-
-def run_cli(argv: list[str]) -> int:
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return int(exc.code)
 
 
 def test_every_preset_names_its_source_and_changes():

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from clihelpers import run_cli
 
 from stokesfil import observables as obs
-from stokesfil.cli import main
 from stokesfil.integrators import integrate
 from stokesfil.model.scene import pair_scene, single_scene
 from stokesfil.sweep import Grid, Store, StoreError, get_kind, parse_values, run_sweep
@@ -29,11 +29,6 @@ TINY = {"N": (10,), "T": (0.6,), "Tstar": (0.3,)}
 RESULT_KEYS = ("Q", "omega_1", "omega_2", "dphi_end", "steps", "rhs_evals")
 
 
-def run_cli(argv: list[str]) -> int:
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return int(exc.code)
 
 
 def by_key(rows):

@@ -39,6 +39,7 @@ from .. import (
 from ..kernels.mobility import planar_mobility_matrix, planar_mobility_product
 from .system import (
     PlanarSystem,
+    blocks_are_per_filament,
     failure_reason,
     filament_blocks,
     force_jacobians,
@@ -217,12 +218,7 @@ def slender_rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_ou
     nf = system.n_filaments
     n = system.n_segments
     m = 2 * n
-    per_filament = blocks.shape[0] == nf + 1 and nf > 1
-    if per_filament:
-        for k in range(nf + 1):
-            if blocks[k] != k * m:
-                per_filament = False
-    if not per_filament:
+    if not blocks_are_per_filament(blocks, nf, m):
         slender_rhs_and_jacobian(system, work, alpha, y, f_out, jac_out)
         return
     force_jacobians(system, work, alpha, y)

@@ -193,6 +193,19 @@ def system_rhs_and_jacobian(system, work, alpha, y, f_out, jac_out):
 
 
 @njit(cache=True)
+def blocks_are_per_filament(blocks, n_filaments, block_size):
+    """Whether ``blocks`` (start offsets, (B + 1,)) are the filaments' own, one block of
+    ``block_size`` = 2N unknowns each, for two or more filaments: the case the block
+    Jacobians of the filament problems form directly (any other blocks take the dense A)."""
+    if blocks.shape[0] != n_filaments + 1 or n_filaments < 2:
+        return False
+    for k in range(n_filaments + 1):
+        if blocks[k] != k * block_size:
+            return False
+    return True
+
+
+@njit(cache=True)
 def system_rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out):
     """f_out = M f and, in jac_out, the filament blocks M_kk J_k of A (the rest untouched)
     when ``blocks`` are the filaments' (:func:`filament_blocks`); any other blocks get the
@@ -203,12 +216,7 @@ def system_rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out
     """
     nf = system.n_filaments
     m = 2 * system.n_segments
-    per_filament = blocks.shape[0] == nf + 1 and nf > 1
-    if per_filament:
-        for k in range(nf + 1):
-            if blocks[k] != k * m:
-                per_filament = False
-    if not per_filament:
+    if not blocks_are_per_filament(blocks, nf, m):
         system_rhs_and_jacobian(system, work, alpha, y, f_out, jac_out)
         return
     force_jacobians(system, work, alpha, y)
