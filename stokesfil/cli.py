@@ -389,6 +389,10 @@ SUBCOMMANDS: dict[str, tuple[str | None, str]] = {
 }
 
 
+#: subcommands that only list things (no integration: BLAS threads are left alone)
+LISTING_SUBCOMMANDS = ("integrators", "presets")
+
+
 def add_subcommand(sub, name: str) -> None:
     """Build the full parser of one subcommand (importing its module)."""
     module, help_text = SUBCOMMANDS[name]
@@ -450,6 +454,10 @@ def _os_error_line(exc: OSError) -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
     args = make_parser(argv).parse_args(argv)
+    if args.command not in LISTING_SUBCOMMANDS:
+        from .blas import limit_blas_threads
+
+        limit_blas_threads(1)  # stokesfil's matrices are small: threads only contend
     try:
         return args.handler(args)
     except BrokenPipeError:

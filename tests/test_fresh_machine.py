@@ -565,3 +565,30 @@ def test_every_compiled_module_installs_the_cache_locator_first():
         text = path.read_text()
         if path.name != "_numba_cache.py" and re.search(r"@njit\(.*cache=True", text):
             assert "_numba_cache" in text, path
+
+
+def test_commands_that_integrate_run_blas_on_one_thread(tmp_path, capsys):
+    """``stokesfil run`` (like every command that integrates) sets OpenBLAS to one thread:
+    threaded, the LU of a 160 x 160 iteration matrix took 73 ms instead of 0.31 ms on the
+    shared 2-core machine (N >= 80 runs 20-30x slower)."""
+    import ctypes
+    import re
+
+    from stokesfil.blas import limit_blas_threads
+
+    limit_blas_threads(2)
+    assert run_cli(["run", "--N", "6", "--T", "0.01", "--quiet", "--out",
+                    str(tmp_path / "r")]) == 0
+    capsys.readouterr()
+    libs = sorted({line.split()[-1] for line in Path("/proc/self/maps").read_text()
+                   .splitlines() if re.search(r"openblas[^/]*\.so", line.split()[-1])})
+    counts = []
+    for path in libs:
+        lib = ctypes.CDLL(path)
+        for symbol in ("openblas_get_num_threads", "scipy_openblas_get_num_threads",
+                       "scipy_openblas_get_num_threads64_", "openblas_get_num_threads64_"):
+            getter = getattr(lib, symbol, None)
+            if getter is not None:
+                counts.append(getter())
+                break
+    assert counts and all(c == 1 for c in counts), (libs, counts)

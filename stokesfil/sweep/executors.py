@@ -74,7 +74,7 @@ def _die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watchdog, name="stokesfil-parent-watchdog", daemon=True).start()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     try:
-        from ..studies.verification.common import limit_blas_threads
+        from ..blas import limit_blas_threads
 
         limit_blas_threads(1)  # one run per core: BLAS threads would only contend
     except Exception:

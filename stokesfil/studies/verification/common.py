@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import ctypes
 import functools
 import math
-import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -19,41 +17,6 @@ import numpy as np  # noqa: E402
 from ... import observables as obs  # noqa: E402
 from ...integrators import integrate  # noqa: E402
 from ...model.scene import Scene  # noqa: E402
-
-_OPENBLAS_SETTERS = ("openblas_set_num_threads", "scipy_openblas_set_num_threads",
-                     "scipy_openblas_set_num_threads64_", "openblas_set_num_threads64_")
-
-
-def limit_blas_threads(threads: int = 1) -> list[str]:
-    """Set the thread count of every OpenBLAS loaded in this process; returns their names.
-
-    The studies factor and multiply dense matrices of size 40-320. At those sizes OpenBLAS's
-    threads only add synchronisation, and on a shared 2-core machine they spin against
-    other processes: a (160, 160) product measured 45 ms threaded against 1 ms on one
-    thread. Linux only (reads /proc/self/maps); elsewhere it does nothing.
-    """
-    import scipy.linalg.cython_blas  # noqa: F401  (loads scipy's OpenBLAS, which numba uses)
-
-    try:
-        maps = Path("/proc/self/maps").read_text()
-    except OSError:
-        return []
-    libs = sorted({line.split()[-1] for line in maps.splitlines()
-                   if re.search(r"openblas[^/]*\.so", line.split()[-1])})
-    done = []
-    for path in libs:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for symbol in _OPENBLAS_SETTERS:
-            setter = getattr(lib, symbol, None)
-            if setter is not None:
-                setter.argtypes = [ctypes.c_int]
-                setter(int(threads))
-                done.append(Path(path).name)
-                break
-    return done
 
 
 @functools.lru_cache(maxsize=64)

@@ -20,6 +20,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ...blas import limit_blas_threads
 from ...cli import scene_dict
 from ...errors import ParameterError
 from ...model.scene import scene_label
@@ -34,7 +35,6 @@ from ..engine import (
 from ..engine.junit import write_junit
 from ..engine.markdown import status_counts
 from . import MODES, SUITE, load_definitions, select
-from .common import limit_blas_threads
 
 FIGURE_SUBDIR = "figures"
 TITLE = "stokesfil verification report"
