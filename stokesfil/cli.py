@@ -454,10 +454,6 @@ def _os_error_line(exc: OSError) -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
     args = make_parser(argv).parse_args(argv)
-    if args.command not in LISTING_SUBCOMMANDS:
-        from .blas import limit_blas_threads
-
-        limit_blas_threads(1)  # stokesfil's matrices are small: threads only contend
     try:
         return args.handler(args)
     except BrokenPipeError:
@@ -505,6 +501,13 @@ def entry() -> None:
     import os
 
     try:
+        command = next((a for a in sys.argv[1:] if a in SUBCOMMANDS), None)
+        if command is not None and command not in LISTING_SUBCOMMANDS:
+            from .blas import limit_blas_threads
+
+            # the process is this command's: stokesfil's matrices are small, and BLAS
+            # threads only contend (main() called from Python leaves the caller's setting)
+            limit_blas_threads(1)
         code = main()
     except KeyboardInterrupt:  # during start-up (imports, the parser), before main's own
         print("stokesfil: interrupted", file=sys.stderr)

@@ -567,28 +567,35 @@ def test_every_compiled_module_installs_the_cache_locator_first():
             assert "_numba_cache" in text, path
 
 
-def test_commands_that_integrate_run_blas_on_one_thread(tmp_path, capsys):
-    """``stokesfil run`` (like every command that integrates) sets OpenBLAS to one thread:
-    threaded, the LU of a 160 x 160 iteration matrix took 73 ms instead of 0.31 ms on the
-    shared 2-core machine (N >= 80 runs 20-30x slower)."""
-    import ctypes
-    import re
-
-    from stokesfil.blas import limit_blas_threads
-
-    limit_blas_threads(2)
-    assert run_cli(["run", "--N", "6", "--T", "0.01", "--quiet", "--out",
-                    str(tmp_path / "r")]) == 0
-    capsys.readouterr()
-    libs = sorted({line.split()[-1] for line in Path("/proc/self/maps").read_text()
-                   .splitlines() if re.search(r"openblas[^/]*\.so", line.split()[-1])})
-    counts = []
-    for path in libs:
-        lib = ctypes.CDLL(path)
-        for symbol in ("openblas_get_num_threads", "scipy_openblas_get_num_threads",
-                       "scipy_openblas_get_num_threads64_", "openblas_get_num_threads64_"):
-            getter = getattr(lib, symbol, None)
-            if getter is not None:
-                counts.append(getter())
-                break
-    assert counts and all(c == 1 for c in counts), (libs, counts)
+def test_commands_that_integrate_run_blas_on_one_thread(tmp_path):
+    """``stokesfil run`` (like every command that integrates) sets OpenBLAS to one thread
+    in its process: threaded, the LU of a 160 x 160 iteration matrix took 73 ms instead of
+    0.31 ms on the shared 2-core machine (N >= 80 runs 20-30x slower). The count is read
+    in that process at exit; ``main()`` called from Python leaves the caller's setting."""
+    code = (
+        "import atexit, ctypes, re, sys\n"
+        "from stokesfil.blas import limit_blas_threads\n"
+        "limit_blas_threads(2)\n"
+        "def report():\n"
+        "    maps = open('/proc/self/maps').read().splitlines()\n"
+        "    libs = sorted({l.split()[-1] for l in maps if re.search(r'openblas[^/]*\\.so', "
+        "l.split()[-1])})\n"
+        "    counts = []\n"
+        "    for path in libs:\n"
+        "        lib = ctypes.CDLL(path)\n"
+        "        for name in ('openblas_get_num_threads', 'scipy_openblas_get_num_threads',"
+        " 'scipy_openblas_get_num_threads64_', 'openblas_get_num_threads64_'):\n"
+        "            if getattr(lib, name, None) is not None:\n"
+        "                counts.append(getattr(lib, name)()); break\n"
+        "    print('threads', counts, file=sys.__stdout__, flush=True)\n"
+        "atexit.register(report)\n"
+        f"sys.argv = ['stokesfil', 'run', '--N', '6', '--T', '0.01', '--quiet', '--out', "
+        f"{str(tmp_path / 'r')!r}]\n"
+        "from stokesfil.cli import entry\n"
+        "entry()\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert proc.returncode == 0, proc.stderr
+    line = [x for x in proc.stdout.splitlines() if x.startswith("threads")][-1]
+    counts = json.loads(line.split(" ", 1)[1])
+    assert counts and all(c == 1 for c in counts), line
