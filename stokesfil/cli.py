@@ -393,6 +393,12 @@ SUBCOMMANDS: dict[str, tuple[str | None, str]] = {
 LISTING_SUBCOMMANDS = ("integrators", "presets")
 
 
+def subcommand_of(argv: list[str]) -> str | None:
+    """The subcommand ``argv`` names (the top level takes no option with a value, so it is
+    the first token that is one), or None."""
+    return next((a for a in argv if a in SUBCOMMANDS), None)
+
+
 def add_subcommand(sub, name: str) -> None:
     """Build the full parser of one subcommand (importing its module)."""
     module, help_text = SUBCOMMANDS[name]
@@ -414,7 +420,7 @@ def make_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    chosen = None if argv is None else next((a for a in argv if a in SUBCOMMANDS), None)
+    chosen = None if argv is None else subcommand_of(argv)
     for name, (_, help_text) in SUBCOMMANDS.items():
         if argv is None or name == chosen:
             add_subcommand(sub, name)
@@ -501,7 +507,7 @@ def entry() -> None:
     import os
 
     try:
-        command = next((a for a in sys.argv[1:] if a in SUBCOMMANDS), None)
+        command = subcommand_of(sys.argv[1:])
         if command is not None and command not in LISTING_SUBCOMMANDS:
             from .blas import limit_blas_threads
 

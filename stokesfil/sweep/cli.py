@@ -101,18 +101,28 @@ def add_executor_flags(p: argparse.ArgumentParser) -> None:
                    "parallelism)")
 
 
-def executor_from_args(args: argparse.Namespace):
-    """(workers, client) from ``--workers`` / ``--scheduler``, checked (one-line
-    ParameterError): a dask client connected to the scheduler, or None and the local pool's
-    worker count. Call it after every other input check: it connects."""
+def check_executor_args(args: argparse.Namespace) -> None:
+    """One-line ParameterError for a bad ``--workers``, a malformed ``--scheduler`` address
+    or both given; checks only (call it before any work)."""
     from .engine import check_workers
+    from .executors import check_scheduler_address
 
     check_workers(args.workers)
     if args.scheduler is None:
-        return args.workers, None
+        return
+    check_scheduler_address(args.scheduler)
     if args.workers is not None:
         raise ParameterError("--workers sets the local pool; with --scheduler the cluster's "
                              "workers run the sweep: give one of them")
+
+
+def executor_from_args(args: argparse.Namespace):
+    """(workers, client) from ``--workers`` / ``--scheduler`` (:func:`check_executor_args`
+    first): a dask client connected to the scheduler, or None and the local pool's worker
+    count. Call it after every other input check: it connects."""
+    check_executor_args(args)
+    if args.scheduler is None:
+        return args.workers, None
     from .executors import connect
 
     return None, connect(args.scheduler)
@@ -178,15 +188,12 @@ def grid_from_args(args: argparse.Namespace):
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .engine import check_workers, run_sweep
-    from .executors import check_scheduler_address
+    from .engine import run_sweep
     from .store import Store, check_writable
 
     grid = grid_from_args(args)
     path = _store_path(args.store)
-    check_workers(args.workers)
-    if args.scheduler is not None:
-        check_scheduler_address(args.scheduler)
+    check_executor_args(args)
     if args.max_runs < 1:
         raise ParameterError(f"--max-runs must be an integer >= 1, got {args.max_runs}")
     points = grid.points(args.max_runs)

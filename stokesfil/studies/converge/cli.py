@@ -76,9 +76,7 @@ def _base_value(param: str, scene, opts: dict) -> float:
 def _converge(args: argparse.Namespace) -> int:
     from ...cli import _merged_run_options, build_scene
     from ...errors import ParameterError
-    from ...sweep.cli import executor_from_args
-    from ...sweep.engine import check_workers
-    from ...sweep.executors import check_scheduler_address
+    from ...sweep.cli import check_executor_args, executor_from_args
     from ...sweep.grid import parse_values
     from ...sweep.store import check_writable
     from ..engine import ensure_writable_dir
@@ -99,9 +97,7 @@ def _converge(args: argparse.Namespace) -> int:
         values = refinement_levels(args.param, _base_value(args.param, scene, opts),
                                    args.ratio, args.levels)
     values = check_levels(args.param, values, info.adaptive and not args.fixed_step)
-    check_workers(args.workers)
-    if args.scheduler is not None:
-        check_scheduler_address(args.scheduler)
+    check_executor_args(args)
     out = ensure_writable_dir(args.out)
     store = Path(args.store) if args.store else out / "converge.sqlite"
     check_writable(store)
