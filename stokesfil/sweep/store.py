@@ -298,8 +298,8 @@ def _take_writer_lock(path: Path):
 
 def _create(path: Path) -> None:
     """A new empty store, built under a temporary name and renamed into place, so a kill
-    during creation never leaves a half-made file at ``path``."""
-    check_writable(path)
+    during creation never leaves a half-made file at ``path`` (the caller, Store, has
+    checked that it can be written: :func:`check_writable`)."""
     tmp = path.with_name(f".{path.name}.creating-{os.getpid()}")
     conn = sqlite3.connect(tmp, isolation_level=None)
     try:
