@@ -23,7 +23,7 @@ def reference_step(p, h: float, substeps: int = 64) -> np.ndarray:
     y_next = np.empty_like(y)
     tols = np.zeros(2)
     for _ in range(substeps):
-        repeat_native_step(rk4.step_id, p.system, p.work, method_work, p.alpha, y,
+        repeat_native_step(p.system, p.work, method_work, p.alpha, y,
                            h / substeps, tols, y_next, stats, 1)
         y[:] = y_next
     return y
@@ -41,11 +41,11 @@ def test_native_step(benchmark, request, method, scene_name):
     tols = np.array([info.default_rtol or 0.0, info.default_rtol or 0.0])
     stats = np.zeros(N_STATS, dtype=np.int64)
     y_out = np.empty_like(p.y)
-    benchmark(repeat_native_step, get(method).step_id, p.system, p.work, method_work, p.alpha, p.y,
+    benchmark(repeat_native_step, p.system, p.work, method_work, p.alpha, p.y,
               h, tols, y_out, stats, STEPS)
     # per-step work counts from one more single step
     one = np.zeros(N_STATS, dtype=np.int64)
-    repeat_native_step(get(method).step_id, p.system, p.work, method_work, p.alpha, p.y, h, tols,
+    repeat_native_step(p.system, p.work, method_work, p.alpha, p.y, h, tols,
                        y_out, one, 1)
     local_error = float(np.max(np.abs(y_out - reference_step(p, h))))
     benchmark.extra_info.update(

@@ -100,15 +100,19 @@ def install() -> None:
         classes.insert(0, PackageCacheLocator)
 
 
-def cache_is_cold(dispatcher) -> bool:
-    """True when a cached numba function has nothing on disk yet, so its first call
-    compiles (tens of seconds for the time loop). Looks for the function's index file only:
-    a cheap check that is right for the first run of a checkout."""
+def cache_is_cold(dispatcher, args: tuple) -> bool:
+    """True when calling a cached numba function with ``args`` compiles: no version for
+    their types is in memory, nor in the function's disk index (each compiled time loop,
+    one per problem and method, is a separate entry: tens of seconds the first time)."""
+    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+    if sig in dispatcher.overloads:
+        return False
     try:
-        index = Path(dispatcher._cache._cache_file._index_path)
-    except AttributeError:  # no disk cache for it (uncacheable, or the cache is unwritable)
-        return not dispatcher.signatures
-    return not dispatcher.signatures and not index.exists()
+        cache = dispatcher._cache
+        index = cache._cache_file._load_index()
+    except (AttributeError, OSError):  # no disk cache for it (uncacheable, or unwritable)
+        return True
+    return cache._index_key(sig, dispatcher.targetctx.codegen()) not in index
 
 
 # on import: every module of this package that defines a cached kernel imports this module

@@ -244,9 +244,7 @@ def _save_trajectory(path: Path, result) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from . import observables as obs
-    from ._numba_cache import cache_is_cold
     from .integrators import integrate
-    from .integrators.driver import run_segment
     from .integrators.registry import default_for
     from .integrators.result import DEFAULTS, MAX_T
     from .output import RunDirectory
@@ -264,9 +262,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         if rtol is None:
             rtol = default_rtol
     run_dir = RunDirectory(args.out).check()
-    if not args.quiet and cache_is_cold(run_segment):
-        print("stokesfil: compiling kernels (first run of this checkout, 1-2 min on 2 "
-              "cores; cached on disk after that)...", file=sys.stderr)
     start_info = {"integrator": method, "T": t_end, "Tstar": t_star,
                   "options": {k: v for k, v in opts.items() if k not in ("T", "Tstar")},
                   "scene": scene_dict(scene)}

@@ -149,7 +149,7 @@ def _rhs(system, work, alpha, y, out):
         return lambda system, work, alpha, y, out: fn(system, work, alpha, y, out)
 
 
-@overload(rhs_and_jacobian)
+@overload(rhs_and_jacobian, inline="always")
 def _rhs_and_jacobian(system, work, alpha, y, f_out, jac_out):
     fn = _impl(system, "rhs_and_jacobian")
     if fn is not None:
@@ -157,7 +157,7 @@ def _rhs_and_jacobian(system, work, alpha, y, f_out, jac_out):
                                                                  f_out, jac_out)
 
 
-@overload(rhs_and_block_jacobian)
+@overload(rhs_and_block_jacobian, inline="always")
 def _rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out):
     fn = _impl(system, "rhs_and_block_jacobian")
     if fn is not None:
@@ -169,14 +169,14 @@ def _rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out):
             system, work, alpha, y, f_out, jac_out)
 
 
-@overload(switch_functions)
+@overload(switch_functions, inline="always")
 def _switch_functions(system, alpha, y, g):
     fn = _impl(system, "switch_functions")
     if fn is not None:
         return lambda system, alpha, y, g: fn(system, alpha, y, g)
 
 
-@overload(admissible)
+@overload(admissible, inline="always")
 def _admissible(system, y, strain_bound):
     fn = _impl(system, "admissible")
     if fn is not None:

@@ -621,24 +621,29 @@ def test_beat_figure_labels(tmp_path):
 def test_cold_compile_cache_is_announced(tmp_path, monkeypatch, capsys):
     import stokesfil._numba_cache as cache
 
-    monkeypatch.setattr(cache, "cache_is_cold", lambda dispatcher: True)
+    monkeypatch.setattr(cache, "cache_is_cold", lambda dispatcher, args: True)
     assert run_cli(["run", "--T", "0.2", "--out", str(tmp_path)]) == 0
-    assert "compiling kernels (first run of this checkout, 1-2 min" in capsys.readouterr().err
+    assert "compiling bdf for PlanarSystem (first run of this method" in capsys.readouterr().err
 
 
 def test_cold_cache_detection(tmp_path):
-    """A fresh cache directory is cold for the time loop; this checkout's warm one is not
-    (these tests have run it)."""
-    code = ("from stokesfil._numba_cache import cache_is_cold\n"
-            "from stokesfil.integrators.driver import run_segment\n"
-            "print(cache_is_cold(run_segment))")
+    """A fresh cache directory is cold for a cached kernel and these arguments' types; this
+    checkout's is warm once the kernel ran with them, and still cold for other types."""
+    code = ("import numpy as np\n"
+            "from stokesfil._numba_cache import cache_is_cold\n"
+            "from stokesfil.integrators.base import scaled_error_norm as f\n"
+            "x = np.ones(3)\n"
+            "print(cache_is_cold(f, (x, x, x, x)), cache_is_cold(f, (x, x, x, x[::2])))")
     cold = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           env=subprocess_env(XDG_CACHE_HOME=str(tmp_path)), timeout=300)
-    assert cold.stdout.strip() == "True", cold.stderr
-    integrate(single_scene(), "ros34pw2", 0.01)  # the loop is compiled and cached here
+    assert cold.stdout.split() == ["True", "True"], cold.stderr
+    from stokesfil.integrators.base import scaled_error_norm
+
+    x = np.ones(3)
+    scaled_error_norm(x, x, x, x)  # compiled and cached here for C-contiguous arrays
     warm = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           env=subprocess_env(), timeout=300)
-    assert warm.stdout.strip() == "False", warm.stderr
+    assert warm.stdout.split() == ["False", "True"], warm.stderr
 
 
 def test_read_only_home_warns_once_about_the_compile_cache():

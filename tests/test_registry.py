@@ -14,7 +14,7 @@ import pytest
 
 from stokesfil.integrators import integrate
 from stokesfil.integrators.base import STAT_NAMES, MethodInfo, NativeMethod
-from stokesfil.integrators.native import STEP_FUNCTIONS
+from stokesfil.integrators.native import STEPS
 from stokesfil.integrators.registry import DEFAULT_INTEGRATOR, METHODS, get, names
 from stokesfil.integrators.result import DEFAULTS, RunResult
 from stokesfil.model.scene import single_scene
@@ -52,17 +52,18 @@ def test_method_info_is_complete(name):
 def test_native_method_maps_to_its_compiled_step(name):
     method = get(name)
     assert isinstance(method, NativeMethod)
-    assert method.step_id in STEP_FUNCTIONS, f"{name}: step_id {method.step_id} has no branch"
-    assert STEP_FUNCTIONS[method.step_id] is method.step
+    assert method.work_class in STEPS, f"{name}: {method.work_class.__name__} has no step"
+    assert STEPS[method.work_class].step is method.step
     work = method.make_workspace(12)
+    assert type(work) is method.work_class
     assert work.stages.shape == (method.n_stages, 12)
     if method.needs_jacobian:
         assert work.jac.shape == (12, 12) and work.piv.shape == (12,)
 
 
 def test_every_step_function_is_used_by_a_method():
-    used = {get(n).step_id for n in names() if get(n).info.kind == "native"}
-    assert used == set(STEP_FUNCTIONS)
+    used = {get(n).work_class for n in names() if get(n).info.kind == "native"}
+    assert used == set(STEPS)
 
 
 def test_defaults_name_registered_methods():

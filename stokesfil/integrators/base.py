@@ -26,11 +26,10 @@ one-step methods (:mod:`stokesfil.integrators.native`):
 - ``step`` is a pure function of the *committed* history in ``method_work`` (it may change
   the kept A and its LU, never the history), so that the driver's trial steps from y_prev
   for event location reproduce the crossing step;
-- ``after_accept(method_id, method_work, tols, factor) -> factor``: called after an
-  accepted step that crossed no switch; the method commits the step to its history and may
-  replace the controller's factor for the next step (BDF chooses its order and step here);
-  ``after_reject(method_id, method_work, state_ok, factor) -> factor`` likewise after a
-  rejected step;
+- ``after_accept(method_work, tols, factor) -> factor``: called after an accepted step
+  that crossed no switch; the method commits the step to its history and may replace the
+  controller's factor for the next step (BDF chooses its order and step here);
+  ``after_reject(method_work, state_ok, factor) -> factor`` likewise after a rejected step;
 - :func:`restart_history`: the driver drops the history after a switch event (the RHS is
   discontinuous there), so the next step restarts from the event state (BDF at order 1).
 """
@@ -73,9 +72,12 @@ class MethodInfo:
 
 
 class MethodWork(NamedTuple):
-    """Scratch of a native method. One type for every method, so that the compiled driver
-    can dispatch on a method id and be cached on disk (numba gives a function passed as an
-    argument a new cache entry in every process).
+    """Scratch of a native method: the fields every method has. Each kind of step
+    subclasses it (``EulerWork``, ``BDFWork``, ...), and the class is the method's identity
+    in compiled code: the driver's loop is compiled for the class it is given and contains
+    that one step (:mod:`.native`), so a run compiles only its own method, and the loop is
+    cached on disk per method (numba would give a step function passed as an argument a new
+    cache entry in every process).
 
     stages : (n_stages, n) stage vectors; jac : (n, n) or (0, 0); piv : (n,) or (0,) of
         :data:`.linalg.PIVOT_DTYPE` (LAPACK's integer)
@@ -103,9 +105,6 @@ class MethodWork(NamedTuple):
     blocks: np.ndarray
 
 
-#: ids of the compiled steps (branches of stokesfil.integrators.native.native_step)
-EULER_STEP, RK4_STEP, ROSENBROCK_W_STEP, BDF_STEP = 0, 1, 2, 3
-
 #: fields of MethodWork.jacobian_state
 JAC_VALID, JAC_AGE, LU_GAMMA_H, JAC_FROZEN, JAC_MAX_AGE = 0, 1, 2, 3, 4
 N_JACOBIAN_STATE = 5
@@ -121,12 +120,13 @@ N_HISTORY = 10
 
 
 def make_method_work(n_unknowns: int, n_stages: int, needs_jacobian: bool,
-                     blocks: np.ndarray | None = None) -> MethodWork:
-    """Scratch for a method on n_unknowns; blocks: offsets of W's diagonal blocks (None: one
-    dense block)."""
+                     blocks: np.ndarray | None = None,
+                     work_class: type[MethodWork] = MethodWork) -> MethodWork:
+    """Scratch (of class work_class) for a method on n_unknowns; blocks: offsets of W's
+    diagonal blocks (None: one dense block)."""
     n = int(n_unknowns)
     m = n if needs_jacobian else 0
-    return MethodWork(
+    return work_class(
         stages=np.zeros((n_stages, n)), jac=np.zeros((m, m)), piv=np.zeros(m, dtype=PIVOT_DTYPE),
         coefficients=np.zeros(0), amat=np.zeros((m, m)), jacobian_state=np.zeros(N_JACOBIAN_STATE),
         history=np.zeros(0), blocks=checked_blocks(blocks, m),
@@ -253,13 +253,14 @@ def jacobian_was_reused(method_work):
 class NativeMethod:
     """A compiled one-step method: ``info``, ``step`` (the contract) and its scratch size.
 
-    Registering one: a module with the step and this class, plus its entry in
-    :mod:`stokesfil.integrators.registry` (which gives it its compiled dispatch id).
+    Registering one: a module with the step, its ``MethodWork`` subclass and this class,
+    the pair (work class, step) in :data:`stokesfil.integrators.native.STEPS`, and its
+    entry in :mod:`stokesfil.integrators.registry`.
     """
 
     info: MethodInfo
     step: Any  # numba dispatcher
-    step_id: int  # its branch in stokesfil.integrators.native.native_step
+    work_class: type[MethodWork]  # its scratch type, which selects its step in compiled code
     n_stages: int = 1
     needs_jacobian: bool = False
     #: factors W block by block when the problem names blocks (a method that iterates)
@@ -269,7 +270,7 @@ class NativeMethod:
         """Scratch for n_unknowns; blocks: the problem's Jacobian blocks
         (:func:`stokesfil.problem.jacobian_blocks`), used only if ``uses_blocks``."""
         return make_method_work(n_unknowns, self.n_stages, self.needs_jacobian,
-                                blocks if self.uses_blocks else None)
+                                blocks if self.uses_blocks else None, self.work_class)
 
 
 @njit(cache=True)

@@ -41,7 +41,6 @@ from .. import (
     problem,
 )
 from .base import (
-    BDF_STEP,
     HIST_ERR,
     HIST_H,
     HIST_N_EQUAL,
@@ -271,6 +270,12 @@ def dense_output(method_work, tau, y_out):
         y_out[q] = acc
 
 
+class BDFWork(MethodWork):
+    """Scratch of BDF/NDF (its type selects :func:`bdf_step` and the BDF hooks)."""
+
+    __slots__ = ()
+
+
 @njit(cache=True)
 def bdf_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats):
     """One BDF step of size h from y (the contract of :mod:`.base`); returns the scaled error
@@ -392,9 +397,10 @@ def _factor(err, order):
 
 
 @njit(cache=True)
-def bdf_after_accept(method_work, tols):
+def bdf_after_accept(method_work, tols, factor=1.0):
     """Commit the accepted step's differences; returns the factor of the next step (1: keep
-    h, as scipy does until order + 1 equal steps have been taken) and sets the order."""
+    h, as scipy does until order + 1 equal steps have been taken) and sets the order (the
+    controller's factor is not used: BDF chooses its step with its order)."""
     hist = method_work.history
     tab = method_work.coefficients
     st = method_work.stages
@@ -456,7 +462,7 @@ class BDF(NativeMethod):
     """Variable-order BDF/NDF (orders 1..max_order), scipy's algorithm compiled."""
 
     step = staticmethod(bdf_step)
-    step_id = BDF_STEP
+    work_class = BDFWork
     n_stages = N_ROWS
     needs_jacobian = True
 

@@ -38,9 +38,12 @@ import time
 import numpy as np
 from numba import njit
 
-from .. import problem
-from .._numba_cache import cache_is_cold  # also installs the cache locator before the njit
+from .. import (
+    _numba_cache,  # installs the cache locator before the njit below
+    problem,
+)
 from ..errors import IntegrationError, ParameterError
+from ..kernels.arrays import copy_row
 from .base import (
     EVENT_STEPS,
     N_STATS,
@@ -130,7 +133,7 @@ def next_step_size(h, h_try, factor, last):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def trial_switch(method_id, system, work, method_work, alpha, t, y, h, tols, y_out, stats, g):
+def trial_switch(system, work, method_work, alpha, t, y, h, tols, y_out, stats, g):
     """One step of size h from y, then the switch functions at its end (event location).
 
     Every trial from y uses the A of the crossing step (frozen, not re-formed: for a method
@@ -138,14 +141,14 @@ def trial_switch(method_id, system, work, method_work, alpha, t, y, h, tols, y_o
     of tau and the root search converges to round-off; only the LU is redone per trial.
     """
     freeze_jacobian(method_work, True)
-    native_step(method_id, system, work, method_work, alpha, t, y, h, tols, y_out, stats)
+    native_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats)
     freeze_jacobian(method_work, False)
     stats[EVENT_STEPS] += 1
     problem.switch_functions(system, alpha, y_out, g)
 
 
 @njit(cache=True, nogil=True, inline="always")
-def illinois_root(method_id, system, work, method_work, alpha, t_prev, y_prev, tols, stats,
+def illinois_root(system, work, method_work, alpha, t_prev, y_prev, tols, stats,
                   k, g_lo, g_hi, h, t_scale, y_trial, g_trial):
     """Root of tau -> g_k(step(y_prev, tau)) on (0, h], with g(0) = g_lo < 0 <= g_hi = g(h),
     by the Illinois variant of regula falsi.
@@ -163,7 +166,7 @@ def illinois_root(method_id, system, work, method_work, alpha, t_prev, y_prev, t
         tau = hi - g_hi * (hi - lo) / (g_hi - g_lo)
         if not (lo < tau < hi):
             tau = 0.5 * (lo + hi)
-        trial_switch(method_id, system, work, method_work, alpha, t_prev, y_prev, tau, tols,
+        trial_switch(system, work, method_work, alpha, t_prev, y_prev, tau, tols,
                      y_trial, stats, g_trial)
         g = g_trial[k]
         if abs(g) < abs(best_g) or (abs(g) == abs(best_g) and g >= 0):
@@ -182,7 +185,7 @@ def illinois_root(method_id, system, work, method_work, alpha, t_prev, y_prev, t
 
 
 @njit(cache=True, nogil=True, inline="always")
-def locate_event(method_id, system, work, method_work, alpha, t_prev, y_prev, h_taken, tols,
+def locate_event(system, work, method_work, alpha, t_prev, y_prev, h_taken, tols,
                  stats, y, g_new, g_prev, g_trial, y_trial, flips):
     """The earliest switch crossing in the step from (t_prev, y_prev) of size h_taken that
     ended in y with switch functions g_new (some >= 0). Leaves the event state in y and
@@ -209,10 +212,10 @@ def locate_event(method_id, system, work, method_work, alpha, t_prev, y_prev, h_
     hi_tau, g_hi = h_taken, g_new[best_k]
     t_scale = abs(t_prev + h_taken)
     while True:
-        best_tau = illinois_root(method_id, system, work, method_work, alpha, t_prev, y_prev,
+        best_tau = illinois_root(system, work, method_work, alpha, t_prev, y_prev,
                                  tols, stats, best_k, g_prev[best_k], g_hi, hi_tau, t_scale,
                                  y_trial, g_trial)
-        trial_switch(method_id, system, work, method_work, alpha, t_prev, y_prev, best_tau,
+        trial_switch(system, work, method_work, alpha, t_prev, y_prev, best_tau,
                      tols, y, stats, g_trial)
         earlier = -1
         for k in range(nsw):
@@ -237,13 +240,13 @@ def _record_sample(samples_t, samples_y, samples_alpha, n_samples, t, y, alpha):
     """Append (t, y, alpha) to the sample buffers (the caller checked there is room)."""
     ns = n_samples[0]
     samples_t[ns] = t
-    samples_y[ns, :] = y
-    samples_alpha[ns, :] = alpha
+    copy_row(samples_y, ns, y)
+    copy_row(samples_alpha, ns, alpha)
     n_samples[0] = ns + 1
 
 
 @njit(cache=True, nogil=True)
-def run_segment(method_id, system, work, method_work, alpha, t, y, t_end, h, adaptive, tols,
+def run_segment(system, work, method_work, alpha, t, y, t_end, h, adaptive, tols,
                 error_order, chunk_steps, stats, y_prev, y_new, g_new, sample_dt, samples_t,
                 samples_y, samples_alpha, n_samples, h_min, strain_bound, step_end_events,
                 events_t, events_switch, events_alpha, n_events, max_events, scratch,
@@ -299,7 +302,7 @@ def run_segment(method_id, system, work, method_work, alpha, t, y, t_end, h, ada
             last = True
         if not adaptive and uses_jacobian:
             drop_jacobian(method_work)  # no error estimate to catch a stale A: form it anew
-        err = native_step(method_id, system, work, method_work, alpha, t, y, h_try, tols, y_new,
+        err = native_step(system, work, method_work, alpha, t, y, h_try, tols, y_new,
                           stats)
         ok = problem.admissible(system, y_new, strain_bound)
         fac = 1.0
@@ -307,7 +310,7 @@ def run_segment(method_id, system, work, method_work, alpha, t, y, t_end, h, ada
             if not ok or not (err <= 1.0):
                 stats[REJECTED] += 1
                 # (a one-step method that reused A drops it: a stale A may be why)
-                h = h_try * after_reject(method_id, method_work, ok,
+                h = h_try * after_reject(method_work, ok,
                                          factor_after_reject(err, expo, ok))
                 if h < h_min:
                     return STEP_UNDERFLOW, t, h, h_try
@@ -341,7 +344,7 @@ def run_segment(method_id, system, work, method_work, alpha, t, y, t_end, h, ada
                 for k in range(nsw):
                     flips[k] = 1 if g_new[k] >= 0.0 else 0
             else:
-                tau = locate_event(method_id, system, work, method_work, alpha, t_prev,
+                tau = locate_event(system, work, method_work, alpha, t_prev,
                                    y_prev, h_taken, tols, stats, y, g_new, g_prev, g_trial,
                                    y_trial, flips)
                 stats[STEPS] += 1
@@ -368,7 +371,7 @@ def run_segment(method_id, system, work, method_work, alpha, t, y, t_end, h, ada
             continue
         if adaptive:
             h = next_step_size(h_before, h_try,
-                               after_accept(method_id, method_work, tols, fac), last)
+                               after_accept(method_work, tols, fac), last)
         # sampling
         if t >= n_samples[1] * sample_dt - tiny:
             _record_sample(samples_t, samples_y, samples_alpha, n_samples, t, y, alpha)
@@ -403,7 +406,6 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
     rec.add(0.0, y, alpha)
     rec.count[1] = 1
     events = EventLog()
-    method_id = method.step_id
     step_estimate = step_seconds_estimate(n, method.n_stages, method.needs_jacobian)
     cost_warnings = check_step_count(info, system, alpha, y, settings, step_estimate)
     if progress:
@@ -421,24 +423,28 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
     t = 0.0
     if on_start is not None:
         on_start()
-    # the first run of a checkout compiles the loop (tens of seconds): the bar says so, and
-    # restarts its clock afterwards so that its ETA does not count the compilation
-    compiling = progress and cache_is_cold(run_segment)
-    bar = progress_bar(progress, t_end, info.name + (
-        " (compiling kernels, first run only, 1-2 min)" if compiling else ""))
+
+    def segment_args():
+        return (system, work, method_work, alpha, t, y, t_end, h, adaptive, tols,
+                float(info.error_order or info.order), chunk, stats, y_prev, y_new, g_new,
+                settings["sample_dt"], rec.t, rec.y, rec.alpha, rec.count, h_min,
+                strain_bound, policy == "step-end", events.t_buf, events.switch_buf,
+                events.alpha_buf, events.count, max_events, scratch, flips, event_state)
+
+    # the first run of a method on a kind of problem compiles its loop (tens of seconds):
+    # say so, and restart the bar's clock afterwards so that its ETA does not count it
+    compiling = progress and _numba_cache.cache_is_cold(run_segment, segment_args())
+    if compiling:
+        print(f"stokesfil: compiling {info.name} for {type(system).__name__} (first run "
+              f"of this method on this kind of problem; cached on disk after that)...",
+              file=sys.stderr)
+    bar = progress_bar(progress, t_end, info.name + (" (compiling)" if compiling else ""))
     wall0 = time.perf_counter()
     try:
         while True:
             steps_before = stats[STEPS]
             chunk_start = time.perf_counter()
-            status, t, h_next, h_taken = call(
-                run_segment, method_id, system, work, method_work, alpha, t, y, t_end, h,
-                adaptive, tols, float(info.error_order or info.order), chunk, stats,
-                y_prev, y_new, g_new, settings["sample_dt"], rec.t, rec.y, rec.alpha,
-                rec.count, h_min, strain_bound, policy == "step-end", events.t_buf,
-                events.switch_buf, events.alpha_buf, events.count, max_events, scratch,
-                flips, event_state,
-            )
+            status, t, h_next, h_taken = call(run_segment, *segment_args())
             if adaptive:
                 h = h_next
             if compiling:

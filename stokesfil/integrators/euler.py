@@ -8,7 +8,13 @@ from .. import (
     _numba_cache,  # noqa: F401 - installs the cache locator before the njit below
     problem,
 )
-from .base import EULER_STEP, RHS_EVALS, MethodInfo, NativeMethod
+from .base import RHS_EVALS, MethodInfo, MethodWork, NativeMethod
+
+
+class EulerWork(MethodWork):
+    """Scratch of forward Euler (its type selects :func:`euler_step`)."""
+
+    __slots__ = ()
 
 
 @njit(cache=True)
@@ -28,5 +34,5 @@ class Euler(NativeMethod):
         default_dt=1e-5, stability_radius=2.0,
     )
     step = staticmethod(euler_step)
-    step_id = EULER_STEP
+    work_class = EulerWork
     n_stages = 1

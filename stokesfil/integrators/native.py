@@ -1,11 +1,13 @@
-"""Compiled dispatch from a method id to its step (the contract of :mod:`.base`).
+"""Compiled dispatch from a method's scratch type to its step (the contract of :mod:`.base`).
 
-The driver's compiled loop calls ``native_step(method_id, ...)``; the branch is the same for
-every step of a run, so it is free, and the loop is cached on disk for every method at once
-(numba would give a step function passed as an argument a new cache entry in every process).
-Each native method class names its ``step_id``. Rosenbrock-W methods share one step (their
-tables travel in ``method_work.coefficients``), so a new table needs no line here; a new
-kind of step adds one id and one branch (``tests/test_registry.py`` checks every method).
+The driver's compiled loop calls ``native_step(system, work, method_work, ...)``; numba
+picks the step from the class of ``method_work`` (a :class:`~.base.MethodWork` subclass,
+one per kind of step) when it compiles the loop, so a loop compiled for BDF contains BDF's
+step and nothing else: a run compiles only its own method (a run-time branch over every
+method compiled all of them, about half the first run's compile time), and each compiled
+loop is cached on disk under its types. Rosenbrock-W methods share one step (their tables
+travel in ``method_work.coefficients``), so a new table needs no line here; a new kind of
+step adds one entry to :data:`STEPS` (``tests/test_registry.py`` checks every method).
 
 The driver also calls two hooks after each step (:func:`after_accept`, :func:`after_reject`):
 they are how a multistep method (BDF) commits its history and chooses its next step and
@@ -14,55 +16,93 @@ order; for the one-step methods they return the controller's factor unchanged.
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
+
 from numba import njit
+from numba.extending import overload
 
 from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
-from .base import (
-    BDF_STEP,
-    EULER_STEP,
-    RK4_STEP,
-    ROSENBROCK_W_STEP,
-    drop_jacobian,
-    jacobian_was_reused,
-)
-from .bdf import bdf_after_accept, bdf_after_reject, bdf_step
-from .euler import euler_step
-from .rk4 import rk4_step
-from .rosenbrock import rosenbrock_w_step
-
-#: step id -> the step function behind it
-STEP_FUNCTIONS = {EULER_STEP: euler_step, RK4_STEP: rk4_step,
-                  ROSENBROCK_W_STEP: rosenbrock_w_step, BDF_STEP: bdf_step}
-
-
-@njit(cache=True, inline="always")
-def native_step(method_id, system, work, method_work, alpha, t, y, h, tols, y_out, stats):
-    if method_id == EULER_STEP:
-        return euler_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats)
-    if method_id == RK4_STEP:
-        return rk4_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats)
-    if method_id == BDF_STEP:
-        return bdf_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats)
-    return rosenbrock_w_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats)
+from .base import drop_jacobian, jacobian_was_reused
+from .bdf import BDFWork, bdf_after_accept, bdf_after_reject, bdf_step
+from .euler import EulerWork, euler_step
+from .rk4 import RK4Work, rk4_step
+from .rosenbrock import RosenbrockWWork, rosenbrock_w_step
 
 
 @njit(cache=True)
-def after_accept(method_id, method_work, tols, factor):
-    """Step factor for the step after an accepted one without a switch event; factor is the
-    controller's (:func:`.controller.factor_after_accept`). BDF commits its history here."""
-    if method_id == BDF_STEP:
-        return bdf_after_accept(method_work, tols)
+def one_step_after_accept(method_work, tols, factor):
+    """A one-step method keeps the controller's factor."""
     return factor
 
 
 @njit(cache=True)
-def after_reject(method_id, method_work, state_ok, factor):
-    """Step factor for the retry of a rejected step; factor is the controller's
-    (:func:`.controller.factor_after_reject`). A one-step method that reused A drops it (a
-    stale A may be why the step failed); BDF keeps A (its Newton iteration re-forms A when
-    it converges slowly) and uses its own factor at its current order."""
-    if method_id == BDF_STEP:
-        return bdf_after_reject(method_work, state_ok, factor)
+def one_step_after_reject(method_work, state_ok, factor):
+    """A one-step method that reused A drops it (a stale A may be why the step failed)."""
     if method_work.amat.shape[0] > 0 and jacobian_was_reused(method_work):
         drop_jacobian(method_work)
     return factor
+
+
+class StepFunctions(NamedTuple):
+    """The compiled functions of one kind of step."""
+
+    step: Any
+    after_accept: Any = one_step_after_accept
+    after_reject: Any = one_step_after_reject
+
+
+#: scratch class -> its compiled step and hooks
+STEPS: dict[type, StepFunctions] = {
+    EulerWork: StepFunctions(euler_step),
+    RK4Work: StepFunctions(rk4_step),
+    RosenbrockWWork: StepFunctions(rosenbrock_w_step),
+    # BDF keeps A after a reject (its Newton iteration re-forms A when it converges
+    # slowly) and uses its own factor at its current order
+    BDFWork: StepFunctions(bdf_step, bdf_after_accept, bdf_after_reject),
+}
+
+
+def _functions(method_work_type) -> StepFunctions | None:
+    return STEPS.get(getattr(method_work_type, "instance_class", None))
+
+
+def native_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats):
+    """err = the step of method_work's method (the contract of :mod:`.base`)."""
+    raise NotImplementedError("stokesfil.integrators.native.native_step is compiled only")
+
+
+def after_accept(method_work, tols, factor):
+    """Step factor for the step after an accepted one without a switch event; factor is the
+    controller's (:func:`.controller.factor_after_accept`). BDF commits its history here."""
+    raise NotImplementedError("compiled only")
+
+
+def after_reject(method_work, state_ok, factor):
+    """Step factor for the retry of a rejected step; factor is the controller's
+    (:func:`.controller.factor_after_reject`)."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(native_step, inline="always")
+def _native_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats):
+    fns = _functions(method_work)
+    if fns is not None:
+        step = fns.step
+        return lambda system, work, method_work, alpha, t, y, h, tols, y_out, stats: step(
+            system, work, method_work, alpha, t, y, h, tols, y_out, stats)
+
+
+@overload(after_accept, inline="always")
+def _after_accept(method_work, tols, factor):
+    fns = _functions(method_work)
+    if fns is not None:
+        hook = fns.after_accept
+        return lambda method_work, tols, factor: hook(method_work, tols, factor)
+
+
+@overload(after_reject, inline="always")
+def _after_reject(method_work, state_ok, factor):
+    fns = _functions(method_work)
+    if fns is not None:
+        hook = fns.after_reject
+        return lambda method_work, state_ok, factor: hook(method_work, state_ok, factor)

@@ -8,7 +8,13 @@ from .. import (
     _numba_cache,  # noqa: F401 - installs the cache locator before the njit below
     problem,
 )
-from .base import RHS_EVALS, RK4_STEP, MethodInfo, NativeMethod
+from .base import RHS_EVALS, MethodInfo, MethodWork, NativeMethod
+
+
+class RK4Work(MethodWork):
+    """Scratch of classical Runge-Kutta (its type selects :func:`rk4_step`)."""
+
+    __slots__ = ()
 
 
 @njit(cache=True)
@@ -39,5 +45,5 @@ class RK4(NativeMethod):
         default_dt=2e-5, stability_radius=2.785,
     )
     step = staticmethod(rk4_step)
-    step_id = RK4_STEP
+    work_class = RK4Work
     n_stages = 5

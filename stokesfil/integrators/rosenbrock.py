@@ -45,7 +45,6 @@ from .base import (
     JAC_VALID,
     LU_GAMMA_H,
     RHS_EVALS,
-    ROSENBROCK_W_STEP,
     MethodInfo,
     MethodWork,
     NativeMethod,
@@ -131,6 +130,13 @@ def factor_w(system, work, method_work, alpha, y, gamma_h, max_age, f_out, stats
     return True
 
 
+class RosenbrockWWork(MethodWork):
+    """Scratch of a Rosenbrock-W method (its type selects :func:`rosenbrock_w_step`; the
+    method's table is in ``coefficients``)."""
+
+    __slots__ = ()
+
+
 @njit(cache=True)
 def rosenbrock_w_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats):
     """One step of the Rosenbrock-W method whose table is method_work.coefficients.
@@ -189,7 +195,7 @@ class RosenbrockW(NativeMethod):
     """A Rosenbrock-W method given by its table in :data:`TABLES`."""
 
     step = staticmethod(rosenbrock_w_step)
-    step_id = ROSENBROCK_W_STEP
+    work_class = RosenbrockWWork
     needs_jacobian = True
 
     def __init__(self, info: MethodInfo):

@@ -135,7 +135,8 @@ def constrained_mobility(system, work, y):
         work.lifted[i, 0] = y[2 * i]
         work.lifted[i, 1] = y[2 * i + 1] + eps * decay
         work.damping[i] = 1.0 - decay
-    planar_mobility_matrix(True, work.lifted, eps, system.n_segments, system.coupled,
+    # system.wall (True here), not a constant: a literal True would compile a second copy
+    planar_mobility_matrix(system.wall, work.lifted, eps, system.n_segments, system.coupled,
                            work.mobility)
     for i in range(2 * m):
         bi = work.damping[i // 2]

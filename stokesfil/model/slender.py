@@ -36,6 +36,7 @@ from .. import (
     _numba_cache,  # noqa: F401 - installs the cache locator before the njit below
     problem,
 )
+from ..kernels.arrays import copy_block
 from ..kernels.mobility import planar_mobility_matrix, planar_mobility_product
 from .system import (
     PlanarSystem,
@@ -229,11 +230,13 @@ def slender_rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_ou
             for j in range(n):
                 nodes[j, 0] = y[2 * (k * n + j)]
                 nodes[j, 1] = y[2 * (k * n + j) + 1]
-            planar_mobility_matrix(system.wall, nodes, system.eps, n, True,
+            # one group: all pairs interact whatever coupled says (a bool, not a constant
+            # True, so that one compiled copy of the kernel serves every caller)
+            planar_mobility_matrix(system.wall, nodes, system.eps, n, system.coupled,
                                    work.filament_mobility)
             _add_local_blocks(system, work, k, 1, work.filament_mobility)
-            jac_out[k * m:(k + 1) * m, k * m:(k + 1) * m] = np.dot(work.filament_mobility,
-                                                                   work.jac_forces[k])
+            copy_block(jac_out, k * m, k * m, np.dot(work.filament_mobility,
+                                                     work.jac_forces[k]))
         else:
             _local_times_jacobian(system, work, k, jac_out, k * m, k * m)
     _velocities(system, work, y, f_out)

@@ -25,6 +25,7 @@ from .. import (
     _numba_cache,  # noqa: F401 - installs the cache locator before the njit below
     problem,
 )
+from ..kernels.arrays import copy_block
 from ..kernels.mobility import planar_mobility_matrix, planar_mobility_product
 from .forces import base_angle, planar_forces, planar_forces_jacobian
 
@@ -152,9 +153,8 @@ def jacobian_from_mobility(system, work, out):
     work.jac_forces (J_f is block diagonal: one filament's forces depend on its nodes)."""
     m = 2 * system.n_segments
     for k in range(system.n_filaments):
-        out[:, k * m:(k + 1) * m] = np.dot(
-            np.ascontiguousarray(work.mobility[:, k * m:(k + 1) * m]), work.jac_forces[k]
-        )
+        copy_block(out, 0, k * m, np.dot(
+            np.ascontiguousarray(work.mobility[:, k * m:(k + 1) * m]), work.jac_forces[k]))
 
 
 @njit(cache=True)
@@ -226,9 +226,11 @@ def system_rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out
         for j in range(n):
             nodes[j, 0] = y[2 * (k * n + j)]
             nodes[j, 1] = y[2 * (k * n + j) + 1]
-        planar_mobility_matrix(system.wall, nodes, system.eps, n, True, work.filament_mobility)
-        jac_out[k * m:(k + 1) * m, k * m:(k + 1) * m] = np.dot(work.filament_mobility,
-                                                               work.jac_forces[k])
+        # one group: every pair of nodes interacts whatever system.coupled says; passing the
+        # bool field, not a constant True, keeps one compiled copy of the matrix kernel
+        planar_mobility_matrix(system.wall, nodes, system.eps, n, system.coupled,
+                               work.filament_mobility)
+        copy_block(jac_out, k * m, k * m, np.dot(work.filament_mobility, work.jac_forces[k]))
     _velocities(system, work, y, f_out)
 
 

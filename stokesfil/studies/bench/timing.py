@@ -53,14 +53,12 @@ def repeat_mobility_product(wall, pos, force, eps, nodes_per_group, coupled, out
 
 
 @njit(cache=True)
-def repeat_native_step(method_id, system, work, method_work, alpha, y, h, tols, y_out, stats,
-                       n_calls):
+def repeat_native_step(system, work, method_work, alpha, y, h, tols, y_out, stats, n_calls):
     """Take n_calls steps of size h from the same state y with a native method's step
     (the compiled dispatch of :mod:`stokesfil.integrators.native`); y is not modified."""
     acc = 0.0
     for _ in range(n_calls):
-        acc += native_step(method_id, system, work, method_work, alpha, 0.0, y, h, tols, y_out,
-                           stats)
+        acc += native_step(system, work, method_work, alpha, 0.0, y, h, tols, y_out, stats)
         acc += y_out[0]
     return acc
 
