@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from benchhelpers import CALLS, record_per_call
 
-from stokesfil.kernels.mobility import mobility_matrix
+from stokesfil.kernels.mobility import AllPairs, Blakelet, mobility_matrix
 from stokesfil.studies.bench.timing import repeat_mobility_product
 
 
@@ -20,7 +20,7 @@ def test_planar_mobility_product(benchmark, nodes):
     pos = np.column_stack([0.1 * np.sin(s), s])
     force = rng.standard_normal((nodes, 2))
     out = np.empty_like(pos)
-    args = (True, pos, force, ds, nodes, True, out)
+    args = (Blakelet(), AllPairs(), pos, force, ds, nodes, out)
     benchmark(repeat_mobility_product, *args, CALLS)
     # correctness next to the time: the product equals the dense matrix times f
     dense = mobility_matrix(pos, ds, wall=True, nodes_per_group=nodes)

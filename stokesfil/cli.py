@@ -71,6 +71,8 @@ def _add_run_parser(sub, help_text: str) -> None:
                    "(default ./stokesfil-run); the outputs of an earlier run there are "
                    "replaced")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="write trajectory.npz and "
+                   "summary.json only (scripts and loops: the figures cost about a second)")
     p.set_defaults(handler=cmd_run)
 
 
@@ -248,7 +250,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .integrators.registry import default_for
     from .integrators.result import DEFAULTS, MAX_T
     from .output import RunDirectory
-    from .plotting import beat_figure
 
     scene = build_scene(args)
     opts = _merged_run_options(args)
@@ -284,11 +285,13 @@ def cmd_run(args: argparse.Namespace) -> int:
             T=t_end, Tstar=t_star,
         )
         run_dir.write("trajectory.npz", lambda path: _save_trajectory(path, result))
-        run_dir.write("beat.png", lambda path: beat_figure(result, path, t_star))
-        if scene.n_filaments == 2:
+        if not args.no_figures:  # matplotlib is imported only to draw
+            from .plotting import beat_figure
             from .plotting.pair import pair_figure
 
-            run_dir.write("pair.png", lambda path: pair_figure(result, path, t_star))
+            run_dir.write("beat.png", lambda path: beat_figure(result, path, t_star))
+            if scene.n_filaments == 2:
+                run_dir.write("pair.png", lambda path: pair_figure(result, path, t_star))
         run_dir.finish(summary)
     except BaseException as exc:
         run_dir.fail(exc)

@@ -96,6 +96,27 @@ def test_report_has_a_row_per_preset_and_the_paper_last():
     assert "No reading in this table reproduces the paper's in-phase pair" in text
 
 
+def test_a_model_row_is_labelled_with_its_model_and_n():
+    """--hydrodynamics sbt adds the literal mechanics under sbt at MODEL_N: its own row,
+    label and preset note, and its runs are built with that model and N."""
+    from stokesfil.studies.fidelity.study import MODEL_N, _row_tasks, model_scene, row_name
+
+    assert _row_tasks(["literal"], ("sbt", "stokeslets")) == [
+        ("literal", ("stokeslets", 0)), ("literal", ("sbt", MODEL_N))]
+    scene = model_scene("literal", 3.0, ("sbt", MODEL_N), (0.7, 0.49))
+    assert (scene.hydrodynamics, scene.n_segments, scene.n_filaments) == ("sbt", MODEL_N, 2)
+    assert model_scene("literal", 1.0, ("stokeslets", 0)).hydrodynamics == "stokeslets"
+    pair = {"Q": 1.0, "omega1": 27.2, "omega2": 27.2, "in-phase from t": None}
+    rows = [{"preset": "literal", **extra, "Sp(0.5)": 1.5, "Sp(3)": 5.1, "Sp ratio": 3.4,
+             "waviness onset": 1.9, "euler dt limit": 1e-5, "pairs": [pair] * len(PAIRS)}
+            for extra in ({}, {"hydrodynamics": "sbt", "N": MODEL_N})]
+    assert [row_name(r) for r in rows] == ["literal", "literal + sbt"]
+    text = markdown({"rows": rows, "paper": paper_row(), "grid": [0.5, 3.0],
+                     "wall_seconds": 1.0, "load": "1.0"}, "stokesfil fidelity")
+    assert f"| `literal + sbt` (N = {MODEL_N}) | 1.5 | 5.1 |" in text
+    assert "the `literal` mechanics with the `sbt` hydrodynamic model" in text
+
+
 @pytest.mark.slow
 def test_chord_switch_removes_the_drift_of_omega_between_n_20_and_40():
     """At eps = 0.05 fixed, M_b = 1: literal omega moves by 3.2e-2 from N = 20 to 40, the

@@ -280,6 +280,19 @@ def test_failed_run_marks_the_directory_and_removes_the_earlier_outputs(tmp_path
     assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
 
 
+def test_no_figures_writes_the_data_only_and_removes_earlier_figures(tmp_path):
+    out = tmp_path / "out"
+    assert run_cli(["run", "--filaments", "2", "--T", "0.2", "--quiet", "--out",
+                    str(out)]) == 0
+    assert (out / "pair.png").is_file()
+    assert run_cli(["run", "--filaments", "2", "--T", "0.2", "--quiet", "--no-figures",
+                    "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json", "trajectory.npz"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["files"] == ["summary.json",
+                                                              "trajectory.npz"]
+
+
 def test_rerun_replaces_every_output_and_refused_input_touches_nothing(tmp_path, capsys):
     out = tmp_path / "out"
     assert run_cli(["run", "--filaments", "2", "--T", "0.3", "--quiet", "--out",

@@ -17,6 +17,7 @@ import pytest
 from stokesfil import observables as obs
 from stokesfil.cli import main
 from stokesfil.errors import ParameterError
+from stokesfil.kernels.mobility import AllPairs, Blakelet
 from stokesfil.model import rft, sbt, slender
 from stokesfil.model.scene import pair_scene, single_scene
 from stokesfil.model.system import PlanarSystem, make_system_work, system_rhs
@@ -205,7 +206,8 @@ def test_stokeslets_path_unchanged():
         base_moment=np.array([f.base_moment for f in fs]),
         theta_left=np.array([f.theta_left for f in fs]),
         theta_right=np.array([f.theta_right for f in fs]),
-        stiffness=5000.0, ds=1 / 16, eps=1 / 16, wall=True, coupled=True)
+        stiffness=5000.0, ds=1 / 16, eps=1 / 16, wall=True, coupled=True,
+        kernel=Blakelet(), coupling=AllPairs())
     for name in PlanarSystem._fields:
         assert np.array_equal(getattr(system, name), getattr(before, name)), name
     y, alpha = scene.initial_state()

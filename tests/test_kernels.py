@@ -39,6 +39,7 @@ from stokesfil.kernels import (
     regularized_stokeslet,
 )
 from stokesfil.kernels.blakelet import blakelet_pair_planar, stokeslet_pair_planar
+from stokesfil.kernels.mobility import pair_coupling, pair_kernel
 from stokesfil.studies.convergence import observed_order
 
 # --- strategies ---------------------------------------------------------------------------
@@ -326,8 +327,9 @@ def test_planar_mobility_matrix_is_xz_block_of_3d_matrix(wall, cloud):
 
 def _product(wall, pos, force, eps, group, coupled):
     out = np.empty_like(force)
-    planar_mobility_product(wall, np.ascontiguousarray(pos), np.ascontiguousarray(force), eps,
-                            group, coupled, out)
+    planar_mobility_product(pair_kernel(wall), pair_coupling(coupled),
+                            np.ascontiguousarray(pos), np.ascontiguousarray(force), eps,
+                            group, out)
     return out
 
 

@@ -135,8 +135,7 @@ def constrained_mobility(system, work, y):
         work.lifted[i, 0] = y[2 * i]
         work.lifted[i, 1] = y[2 * i + 1] + eps * decay
         work.damping[i] = 1.0 - decay
-    # system.wall (True here), not a constant: a literal True would compile a second copy
-    planar_mobility_matrix(system.wall, work.lifted, eps, system.n_segments, system.coupled,
+    planar_mobility_matrix(system.kernel, system.coupling, work.lifted, eps, system.n_segments,
                            work.mobility)
     for i in range(2 * m):
         bi = work.damping[i // 2]

@@ -88,8 +88,8 @@ def midpoint_rhs(system, work, alpha, y, out):
     """out = dy/dt = M(c(y)) f(y; alpha), shapes (F * N * 2,)."""
     system_forces(system, work, alpha, y)  # also fills work.nodes
     fill_midpoints(system, work.nodes, work.midpoints)
-    planar_mobility_product(system.wall, work.midpoints, work.forces, system.eps,
-                            system.n_segments, system.coupled, out.reshape((-1, 2)))
+    planar_mobility_product(system.kernel, system.coupling, work.midpoints, work.forces,
+                            system.eps, system.n_segments, out.reshape((-1, 2)))
 
 
 @njit(cache=True)
@@ -98,8 +98,8 @@ def midpoint_rhs_and_jacobian(system, work, alpha, y, f_out, jac_out):
     literal system: the neglected (dM/dy) f is not stiff)."""
     force_jacobians(system, work, alpha, y)
     fill_midpoints(system, work.nodes, work.midpoints)
-    planar_mobility_matrix(system.wall, work.midpoints, system.eps, system.n_segments,
-                           system.coupled, work.mobility)
+    planar_mobility_matrix(system.kernel, system.coupling, work.midpoints, system.eps,
+                           system.n_segments, work.mobility)
     jacobian_from_mobility(system, work, jac_out)
     rhs_from_mobility(work, f_out)
 

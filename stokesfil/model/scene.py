@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import ParameterError, check_int, check_range
 from ..jsonio import canonical_float
+from ..kernels.mobility import pair_coupling, pair_kernel
 from . import presets, rft, sbt
 from .parameters import BASE_MOMENT, MIN_SEPARATION, SEGMENTS, STIFFNESS, TARGET_ANGLE
 from .system import PlanarSystem
@@ -267,6 +268,9 @@ class Scene:
             eps=self.regularization,
             wall=bool(self.wall),
             coupled=self.needs_coupling,
+            kernel=pair_kernel(bool(self.wall)),
+            # one filament: its nodes are one group, all of whose pairs interact
+            coupling=pair_coupling(self.needs_coupling or len(fs) == 1),
         )
 
     def system(self) -> Any:

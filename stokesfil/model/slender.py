@@ -133,8 +133,9 @@ def _velocities(system, work, y, out):
     """out = M f with work.nodes and work.forces filled; y, out shape (F N 2,)."""
     fill_local_blocks(system, work.nodes, work.local)
     if system.nonlocal_part:
-        planar_mobility_product(system.wall, y.reshape((-1, 2)), work.forces, system.eps,
-                                system.n_segments, system.coupled, out.reshape((-1, 2)))
+        planar_mobility_product(system.kernel, system.coupling, y.reshape((-1, 2)),
+                                work.forces, system.eps, system.n_segments,
+                                out.reshape((-1, 2)))
     else:
         out[:] = 0.0
     loc = work.local
@@ -186,8 +187,8 @@ def slender_mobility(system, work, y):
     """work.mobility = M(y) (2FN, 2FN), with work.nodes filled."""
     fill_local_blocks(system, work.nodes, work.local)
     if system.nonlocal_part:
-        planar_mobility_matrix(system.wall, y.reshape((-1, 2)), system.eps,
-                               system.n_segments, system.coupled, work.mobility)
+        planar_mobility_matrix(system.kernel, system.coupling, y.reshape((-1, 2)),
+                               system.eps, system.n_segments, work.mobility)
     else:
         work.mobility[:, :] = 0.0
     _add_local_blocks(system, work, 0, system.n_filaments, work.mobility)
@@ -230,9 +231,8 @@ def slender_rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_ou
             for j in range(n):
                 nodes[j, 0] = y[2 * (k * n + j)]
                 nodes[j, 1] = y[2 * (k * n + j) + 1]
-            # one group: all pairs interact whatever coupled says (a bool, not a constant
-            # True, so that one compiled copy of the kernel serves every caller)
-            planar_mobility_matrix(system.wall, nodes, system.eps, n, system.coupled,
+            # one group of n nodes: all pairs interact under either coupling
+            planar_mobility_matrix(system.kernel, system.coupling, nodes, system.eps, n,
                                    work.filament_mobility)
             _add_local_blocks(system, work, k, 1, work.filament_mobility)
             copy_block(jac_out, k * m, k * m, np.dot(work.filament_mobility,

@@ -56,6 +56,11 @@ class PlanarSystem(NamedTuple):
     eps: float  # Stokeslet regularization
     wall: bool
     coupled: bool
+    #: the same two choices as types, which select the compiled mobility loop
+    #: (:mod:`stokesfil.kernels.mobility`): Blakelet() or Stokeslet(), AllPairs() or
+    #: WithinGroups()
+    kernel: tuple
+    coupling: tuple
 
 
 class SystemWork(NamedTuple):
@@ -114,8 +119,8 @@ def system_forces(system, work, alpha, y):
 @njit(cache=True, inline="always")
 def _velocities(system, work, y, out):
     """out = M(y) f with the f already in work.forces; y and out shape (F * N * 2,)."""
-    planar_mobility_product(system.wall, y.reshape((-1, 2)), work.forces, system.eps,
-                            system.n_segments, system.coupled, out.reshape((-1, 2)))
+    planar_mobility_product(system.kernel, system.coupling, y.reshape((-1, 2)), work.forces,
+                            system.eps, system.n_segments, out.reshape((-1, 2)))
 
 
 @njit(cache=True, inline="always")
@@ -129,9 +134,8 @@ def system_rhs(system, work, alpha, y, out):
 def system_mobility(system, work, y):
     """Fill work.mobility (2FN, 2FN) with M(y)."""
     pos = y.reshape((-1, 2))
-    planar_mobility_matrix(
-        system.wall, pos, system.eps, system.n_segments, system.coupled, work.mobility
-    )
+    planar_mobility_matrix(system.kernel, system.coupling, pos, system.eps, system.n_segments,
+                           work.mobility)
 
 
 @njit(cache=True)
@@ -226,9 +230,9 @@ def system_rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out
         for j in range(n):
             nodes[j, 0] = y[2 * (k * n + j)]
             nodes[j, 1] = y[2 * (k * n + j) + 1]
-        # one group: every pair of nodes interacts whatever system.coupled says; passing the
-        # bool field, not a constant True, keeps one compiled copy of the matrix kernel
-        planar_mobility_matrix(system.wall, nodes, system.eps, n, system.coupled,
+        # one group of n nodes: every pair interacts under either coupling (passing the
+        # system's, not a constant, keeps one compiled copy of the matrix loop)
+        planar_mobility_matrix(system.kernel, system.coupling, nodes, system.eps, n,
                                work.filament_mobility)
         copy_block(jac_out, k * m, k * m, np.dot(work.filament_mobility, work.jac_forces[k]))
     _velocities(system, work, y, f_out)

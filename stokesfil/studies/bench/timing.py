@@ -43,11 +43,11 @@ def repeat_rhs(system, work, alpha, y, out, n_calls):
 
 
 @njit(cache=True)
-def repeat_mobility_product(wall, pos, force, eps, nodes_per_group, coupled, out, n_calls):
+def repeat_mobility_product(kernel, coupling, pos, force, eps, nodes_per_group, out, n_calls):
     """Call planar_mobility_product n_calls times; pos, force, out shape (P, 2)."""
     acc = 0.0
     for _ in range(n_calls):
-        planar_mobility_product(wall, pos, force, eps, nodes_per_group, coupled, out)
+        planar_mobility_product(kernel, coupling, pos, force, eps, nodes_per_group, out)
         acc += out[0, 0]
     return acc
 

@@ -8,7 +8,7 @@ from typing import Any
 
 from ...model import presets
 from . import n_cause
-from .study import PAIRS
+from .study import PAIRS, row_name
 
 
 def _f(x: Any, fmt: str = ".3g") -> str:
@@ -32,7 +32,8 @@ def table(report: dict[str, Any]) -> list[str]:
     head += [f"pair ({_pair_key(p)}): Q; omega1 / omega2" for p in PAIRS]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in report["rows"]:
-        cells = [f"`{r['preset']}`", _f(r["Sp(0.5)"]), _f(r["Sp(3)"]), _f(r["Sp ratio"]),
+        label = f"`{row_name(r)}`" + (f" (N = {r['N']})" if "N" in r else "")
+        cells = [label, _f(r["Sp(0.5)"]), _f(r["Sp(3)"]), _f(r["Sp ratio"]),
                  _f(r["waviness onset"]), _f(r["euler dt limit"])]
         cells += [_pair_cell(p) for p in r["pairs"]]
         lines.append("| " + " | ".join(cells) + " |")
@@ -45,7 +46,7 @@ def table(report: dict[str, Any]) -> list[str]:
 
 
 def _by_name(report: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    return {r["preset"]: r for r in report["rows"]}
+    return {row_name(r): r for r in report["rows"]}
 
 
 def _shift_paragraph(report, key: str, paper: float, what: str) -> str:
@@ -174,9 +175,15 @@ def markdown(report: dict[str, Any], command: str) -> str:
                   f"{r['R damped wall']:.4f} |" for r in rows], "",
                 "Command: `stokesfil.studies.fidelity.n_cause.resistance_table()`.", ""]
     out += STATIC_NOTES + [_default_paragraph(report), "", "## The presets", ""]
-    for name in (r["preset"] for r in report["rows"]):
+    for r in report["rows"]:
+        name = r["preset"]
         p = presets.get(name)
-        out += [f"- `{name}`: {p.changes}. Reads: {p.source}."]
+        if "hydrodynamics" in r:
+            out += [f"- `{row_name(r)}`: the `{name}` mechanics with the `{r['hydrodynamics']}` "
+                    f"hydrodynamic model at N = {r['N']} (docs/model.md §9); its pairs run "
+                    "with the package's default method for a pair."]
+        else:
+            out += [f"- `{name}`: {p.changes}. Reads: {p.source}."]
     out.append("")
     return "\n".join(out)
 

@@ -14,6 +14,13 @@ For every preset of :mod:`stokesfil.model.presets` (a row of reports/fidelity.md
 * the pairs (M_b, d, dphi0) of PAIRS at T = 20 (Q over [15, 20], the paper's T* = 15) and
   both omegas.
 
+``--hydrodynamics rft sbt`` adds one row per model: the literal reading's mechanics with
+that hydrodynamic operator (docs/model.md §9) at N = MODEL_N, where the convergence study
+puts omega within GCI < 1 %; its pairs run with the package's default method for a pair
+(bdf), since ros34pw2's dense LU of the 4N x 4N matrix at every step makes a pair at
+N = 80 several times dearer, and Q and omega at the default's accuracy settle the question
+the row asks (does the model bring back the in-phase pair).
+
 Runs use the preset's integrator when it names one (``euler-paper-step``: forward Euler,
 dt = 2e-5, step-end switching), otherwise :data:`ADAPTIVE_METHOD` (ros34pw2, not the
 package's default method: see there) at SINGLE_RTOL for one filament and PAIR_RTOL for the
@@ -43,7 +50,11 @@ from . import n_cause
 
 MB_GRID = {"full": [0.5, 1.0, 1.5, 1.75, 2.0, 2.5, 3.0], "quick": [0.5, 1.5, 2.0, 3.0]}
 #: (M_b, d, dphi0) of the pair runs
-PAIRS = ((1.0, 0.7, 0.49), (3.0, 0.7, 0.49), (3.0, 0.7, 0.01))
+PAIRS = ((1.0, 0.7, 0.49), (3.0, 0.7, 0.49), (3.0, 0.7, 0.01), (2.0, 1.1, 0.01))
+#: N of the rows of the other hydrodynamic models: omega's GCI(fine) of N = 20, 40, 80 is
+#: 0.5 % at M_b = 3 and below 0.1 % at M_b = 1 for sbt (reports/converge_N_sbt*), while
+#: N = 40 leaves 1.9 % at M_b = 3
+MODEL_N = 80
 PAIR_T, PAIR_TSTAR = 20.0, 15.0
 EULER_STATES = 12
 #: tolerance of the single-filament runs: the waviness count (curvature sign changes above
@@ -70,7 +81,8 @@ def paper_row() -> dict[str, Any]:
             "waviness onset": paper["wavy_onset"]["values"]["Mb"],
             "euler dt limit": ">= 2e-5 (used)",
             "pairs": {"1,0.7,0.49": "not stated", "3,0.7,0.49": "in-phase (Q ~ -1) within "
-                      "~2 T", "3,0.7,0.01": "in-phase (anti-phase unstable at large M_b)"}}
+                      "~2 T", "3,0.7,0.01": "in-phase (anti-phase unstable at large M_b)",
+                      "2,1.1,0.01": "not tabulated (figure 6c-d)"}}
 
 
 def _integrator_options(reading: presets.Preset) -> dict[str, Any]:
@@ -132,11 +144,14 @@ def waviness_method_check(base_moments: tuple[float, ...] = (1.5, 1.75, 2.0)
 
 
 def preset_scene(name: str, base_moment: float, pair: tuple[float, float] | None = None,
-                 n_segments: int = presets.PAPER_N) -> Scene:
-    """The paper's single filament (pair=None) or pair (d, dphi0) under a preset."""
+                 n_segments: int = presets.PAPER_N, hydrodynamics: str = "stokeslets") -> Scene:
+    """The paper's single filament (pair=None) or pair (d, dphi0) under a preset, with the
+    given hydrodynamic model (docs/model.md §9)."""
     reading = presets.get(name)
     opts = reading.scene_overrides(n_segments)
     opts["n_segments"] = n_segments
+    if hydrodynamics != "stokeslets":
+        opts["hydrodynamics"] = hydrodynamics
     if pair is None:
         return single_scene(base_moment, **opts).validate()
     d, dphi0 = pair
@@ -162,12 +177,14 @@ def euler_dt_limit(scene: Scene, states: list[tuple[np.ndarray, np.ndarray]]) ->
     return float(best)
 
 
-def single_rows(name: str, grid: list[float]) -> tuple[list[dict[str, Any]], float]:
-    """Beat statistics over the M_b grid and the Euler step limit of a preset."""
+def single_rows(name: str, grid: list[float], model: tuple[str, int] = ("stokeslets", 0)
+                ) -> tuple[list[dict[str, Any]], float]:
+    """Beat statistics over the M_b grid and the Euler step limit of a preset; model:
+    (hydrodynamics, N) of a model row (N 0: the paper's)."""
     reading = presets.get(name)
     rows, limit = [], math.nan
     for mb in grid:
-        scene = preset_scene(name, mb)
+        scene = model_scene(name, mb, model)
         t_end, t_from = run_length(mb)
         try:
             result = _run(scene, reading, t_end, SINGLE_RTOL)
@@ -183,12 +200,23 @@ def single_rows(name: str, grid: list[float]) -> tuple[list[dict[str, Any]], flo
     return rows, limit
 
 
-def pair_row(name: str, mb: float, d: float, dphi0: float) -> dict[str, Any]:
+def model_scene(name: str, base_moment: float, model: tuple[str, int],
+                pair: tuple[float, float] | None = None) -> Scene:
+    """preset_scene under model = (hydrodynamics, N); N 0: the paper's N."""
+    hydrodynamics, n = model
+    return preset_scene(name, base_moment, pair, n or presets.PAPER_N, hydrodynamics)
+
+
+def pair_row(name: str, mb: float, d: float, dphi0: float,
+             model: tuple[str, int] = ("stokeslets", 0)) -> dict[str, Any]:
     reading = presets.get(name)
-    scene = preset_scene(name, mb, (d, dphi0))
+    scene = model_scene(name, mb, model, (d, dphi0))
     t0 = time.perf_counter()
     try:
-        result = _run(scene, reading, PAIR_T, PAIR_RTOL)
+        if model[0] == "stokeslets":
+            result = _run(scene, reading, PAIR_T, PAIR_RTOL)
+        else:  # the default method for a pair (module docstring)
+            result = integrate(scene, None, PAIR_T, sample_dt=PAIR_T / SAMPLES_PER_RUN)
     except IntegrationError as exc:
         return {"M_b": mb, "d": d, "dphi0": dphi0, "error": str(exc)}
     q_time = _q_settling_time(result)
@@ -220,21 +248,28 @@ def _q_settling_time(result) -> float | None:
     return float(grid[bad[-1] + 1])
 
 
-def _single_key(name: str) -> str:
+def _single_key(name: str, model: tuple[str, int]) -> str:
     """Presets with the same key have the same single-filament runs (``limit-cycle-start``
     changes only the start of filament 2)."""
     reading = presets.get(name)
     opts = {k: v for k, v in reading.scene_overrides(presets.PAPER_N).items() if k != "preset"}
-    return repr((sorted(opts.items()), sorted(reading.run.items())))
+    return repr((sorted(opts.items()), sorted(reading.run.items()), model))
 
 
-def preset_row(name: str, grid: list[float], log=print, cache: dict | None = None
-               ) -> dict[str, Any]:
+def row_name(row: dict[str, Any]) -> str:
+    """The label of a table row: the preset, and the model of a model row."""
+    model = row.get("hydrodynamics", "stokeslets")
+    return row["preset"] if model == "stokeslets" else f"{row['preset']} + {model}"
+
+
+def preset_row(name: str, grid: list[float], log=print, cache: dict | None = None,
+               model: tuple[str, int] = ("stokeslets", 0)) -> dict[str, Any]:
+    """The table row of a preset (model: (hydrodynamics, N) of a model row)."""
     t0 = time.perf_counter()
     cache = {} if cache is None else cache
-    key = _single_key(name)
+    key = _single_key(name, model)
     if key not in cache:
-        cache[key] = single_rows(name, grid)
+        cache[key] = single_rows(name, grid, model)
     singles, limit = cache[key]
     by_mb = {r["M_b"]: r for r in singles}
     sp_low = by_mb.get(0.5, {}).get("Sp (radians)", math.nan)
@@ -242,25 +277,31 @@ def preset_row(name: str, grid: list[float], log=print, cache: dict | None = Non
     ok = [r for r in singles if "error" not in r]
     onset = _crossing([r["M_b"] for r in ok],
                       [r["fraction of beat with >= 1 sign change"] for r in ok], 0.5)
-    log(f"  {name}: singles done ({time.perf_counter() - t0:.0f} s)")
-    pairs = [pair_row(name, *p) for p in PAIRS]
-    log(f"  {name}: pairs done ({time.perf_counter() - t0:.0f} s)")
-    return {"preset": name, "Sp(0.5)": sp_low, "Sp(3)": sp_high, "Sp ratio": sp_high / sp_low,
+    label = row_name({"preset": name, "hydrodynamics": model[0]})
+    log(f"  {label}: singles done ({time.perf_counter() - t0:.0f} s)")
+    pairs = [pair_row(name, *p, model=model) for p in PAIRS]
+    log(f"  {label}: pairs done ({time.perf_counter() - t0:.0f} s)")
+    extra = {} if model[0] == "stokeslets" else {"hydrodynamics": model[0], "N": model[1]}
+    return {"preset": name, **extra, "Sp(0.5)": sp_low, "Sp(3)": sp_high,
+            "Sp ratio": sp_high / sp_low,
             "waviness onset": onset, "euler dt limit": limit, "singles": singles,
             "pairs": pairs, "integrator": _integrator_options(presets.get(name)),
             "wall_seconds": time.perf_counter() - t0}
 
 
 def run_study(names: list[str], quick: bool, log=print, n_study: bool = True,
-              jobs: int = 1) -> dict[str, Any]:
+              jobs: int = 1, models: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Rows of the presets ``names``, then one row of the literal reading per hydrodynamic
+    model in ``models`` (at N = MODEL_N)."""
     grid = MB_GRID["quick" if quick else "full"]
+    tasks = _row_tasks(names, models)
     if jobs > 1:
-        return _run_parallel(names, quick, grid, jobs, n_study)
+        return _run_parallel(tasks, quick, grid, jobs, n_study)
     rows: list[dict[str, Any]] = []
     cache: dict[str, Any] = {}
-    for name in names:
-        log(f"preset {name}")
-        rows.append(preset_row(name, grid, log, cache))
+    for name, model in tasks:
+        log(f"preset {row_name({'preset': name, 'hydrodynamics': model[0]})}")
+        rows.append(preset_row(name, grid, log, cache, model))
     report = {"grid": grid, "pairs": PAIRS, "pair_T": PAIR_T, "pair_Tstar": PAIR_TSTAR,
               "rows": rows, "paper": paper_row(), "quick": quick}
     if n_study:
@@ -271,8 +312,13 @@ def run_study(names: list[str], quick: bool, log=print, n_study: bool = True,
     return report
 
 
-def _row_task(name: str, grid: list[float]) -> dict[str, Any]:
-    return preset_row(name, grid, log=lambda s: None)
+def _row_tasks(names: list[str], models: tuple[str, ...]) -> list[tuple[str, tuple[str, int]]]:
+    return ([(n, ("stokeslets", 0)) for n in names]
+            + [("literal", (m, MODEL_N)) for m in models if m != "stokeslets"])
+
+
+def _row_task(name: str, grid: list[float], model: tuple[str, int]) -> dict[str, Any]:
+    return preset_row(name, grid, log=lambda s: None, model=model)
 
 
 def _n_task(quick: bool) -> dict[str, Any]:
@@ -283,7 +329,7 @@ def _n_task(quick: bool) -> dict[str, Any]:
     return out
 
 
-def _run_parallel(names, quick, grid, jobs, n_study) -> dict[str, Any]:
+def _run_parallel(tasks, quick, grid, jobs, n_study) -> dict[str, Any]:
     """The same report with presets (and the N study) in separate processes: rows are
     independent runs, so only the wall time changes."""
     import multiprocessing as mp
@@ -291,7 +337,7 @@ def _run_parallel(names, quick, grid, jobs, n_study) -> dict[str, Any]:
 
     with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
         n_future = pool.submit(_n_task, quick) if n_study else None
-        futures = [pool.submit(_row_task, n, grid) for n in names]
+        futures = [pool.submit(_row_task, n, grid, model) for n, model in tasks]
         rows = [f.result() for f in futures]
         extra = n_future.result() if n_future is not None else {}
     return {"grid": grid, "pairs": PAIRS, "pair_T": PAIR_T, "pair_Tstar": PAIR_TSTAR,
