@@ -43,7 +43,7 @@ from stokesfil.studies.verification.suite import find_suite_dir
 
 REQUIRED = [
     "kernel_no_slip", "kernel_reciprocity", "kernel_divergence", "kernel_blake_limit",
-    "mobility_positive_definite", "convergence_dt", "convergence_N",
+    "mobility_positive_definite", "convergence_dt", "mms_time", "convergence_N",
     "convergence_N_convergent", "convergence_N_rft", "convergence_N_sbt", "length_vs_K",
     "frequency_vs_paper", "limit_cycle_independent_of_ic", "asymmetric_switch",
     "integrator_agreement",
@@ -166,6 +166,13 @@ def test_quick_suite_numbers(quick_report):
     assert located[("ros2", "across switches")] >= 2 - 0.3  # adaptive: no loss of order
     step_end = {r["method"]: r["observed order"] for r in rows if r["events"] == "step-end"}
     assert abs(step_end["rk4"] - 1) <= 0.4  # located 4 drops to 1 with step-end switching
+    # against the exact (manufactured) solution: RK4's state and switch times at order 4,
+    # step-end switches at most one step after the located ones, bdf's errors in proportion to rtol
+    mms = {(r["method"], r["graded as"]): r for r in checks["mms_time"]["data"]["rows"]}
+    assert abs(mms[("rk4", "located")]["state order"] - 4) <= 0.6
+    assert abs(mms[("rk4", "located")]["event order"] - 4) <= 0.6
+    assert all(0 < run["delay over step"] <= 1 for run in mms[("rk4", "step-end")]["runs"])
+    assert 0.7 <= mms[("bdf", "adaptive")]["state order"] <= 1.3
     freq = checks["frequency_vs_paper"]["data"]
     omegas = [r["omega (cycles/T)"] for r in freq["sweep"]]
     assert all(b > a for a, b in zip(omegas, omegas[1:], strict=False))
@@ -226,6 +233,23 @@ def test_a_tolerance_edit_in_suite_toml_is_what_the_check_uses(tmp_path, capsys)
     failing = [c.get("name") for c in root.iter("testcase") if c.find("failure") is not None]
     assert failing == ["kernel_no_slip"]
     assert "<= 1e-30" in root.find("testcase/failure").get("message")
+
+
+def test_the_manufactured_solution_check_fails_on_first_order_event_handling(tmp_path):
+    """The broken variant: runs whose switches are flipped at the step end (first-order
+    event handling, a bias self-convergence cannot see when every method shares it) graded
+    as located ones. The switch times are then wrong at order 1 and mms_time must FAIL."""
+    suite = tmp_path / "suite"
+    shutil.copytree(find_suite_dir(), suite)
+    text = (suite / "suite.toml").read_text()
+    edited = text.replace('located_policy = "located"', 'located_policy = "step-end"')
+    edited = edited.replace('methods = ["rk4", "bdf"]', 'methods = ["rk4"]')
+    assert edited.count("step-end") == text.count("step-end") + 1 and 'methods = ["rk4"]' in edited
+    (suite / "suite.toml").write_text(edited)
+    result = run_check("mms_time", "quick", tmp_path / "figures", suite_dir=suite)
+    row = next(r for r in result.data["rows"] if r["graded as"] == "located")
+    assert result.status == "FAIL" and not row["passed"]
+    assert row["event order"] < 2.0 and "FAILING: rk4 located" in result.details
 
 
 def test_an_installation_without_its_suite_says_where_it_looked(monkeypatch, tmp_path,
@@ -329,6 +353,8 @@ def test_provenance_records_machine_load_versions_commit_and_time():
     facts = record.as_dict()
     assert facts["command"] == "stokesfil verify --quick" and facts["notes"] == {"note": 1}
     assert facts["cpu"] and facts["cores"] >= 1 and facts["wall_seconds"] >= 0
+    # the compile target and its vector features (why one source runs at different speeds)
+    assert facts["cpu_target"].split(":")[0] and "avx512f" in facts["cpu_target"]
     for load in (facts["load_start"], facts["load_end"]):
         assert load is None or len(load) == 3
     assert {"python", "numpy", "scipy", "numba"} <= set(facts["versions"])
@@ -336,3 +362,4 @@ def test_provenance_records_machine_load_versions_commit_and_time():
     assert facts["dirty"] in (None, True, False)
     line = record.markdown()
     assert "\n" not in line and "`stokesfil verify --quick`" in line and "load average" in line
+    assert f"(compiled for {facts['cpu_target']})" in line

@@ -16,6 +16,7 @@ Groups (one module each):
 - :mod:`.space_convergence`: convergence_N, length_vs_K
 - :mod:`.paper_checks`: frequency_vs_paper, limit_cycle_independent_of_ic, asymmetric_switch
 - :mod:`.agreement`: integrator_agreement
+- :mod:`.manufactured`: mms_time
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ from ...errors import ParameterError
 from ..engine import MODES, StudyContext, StudyResult, Suite
 
 STUDY_MODULES = tuple(f"{__name__}.{m}" for m in (
-    "kernel_checks", "time_convergence", "space_convergence", "paper_checks", "agreement"))
+    "kernel_checks", "time_convergence", "manufactured", "space_convergence", "paper_checks",
+    "agreement"))
 SUITE = Suite("verification", STUDY_MODULES)
 register = SUITE.register
 

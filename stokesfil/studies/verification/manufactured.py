@@ -1,0 +1,224 @@
+"""``mms_time``: code verification in time by a manufactured solution.
+
+The filament scene (the suite's own: one filament of N segments, paper parameters; or a
+user's scene with ``verify --scene``) is given the exact solution of
+:mod:`stokesfil.model.manufactured`: an inextensible wave whose base angle swings through
+both switch targets, with period ``period_over_limit`` times forward Euler's spectral step
+limit on that scene (so that the steps every method can take stably make errors well above
+round-off) over ``periods`` periods, which hold three switches. Every run is compared with
+the exact answer, not with another run:
+
+- the end state against y*(T) (max norm, l), and
+- each located switch time against the exact one of y* (max over the switches).
+
+Fixed-step runs (every native method with a constant-step mode, at h = limit / 2^k, k = 1 ..
+``levels``): observed order of both errors, least squares over the ladder, against the
+nominal order (|p - p_nom| <= ``order_tolerance_fraction`` p_nom) with located events. With
+step-end events (the paper's policy) the state keeps its order here, because the source
+follows the run's own mode (:mod:`stokesfil.model.manufactured`), and each switch time's
+error may exceed the located one by at most ``step_end_event_within_steps`` steps (the
+step-end flip waits for the first step end after the crossing); how much a late switch
+costs the state in the real problem is convergence_dt's step-end row.
+Adaptive runs (BDF, the scipy and SUNDIALS peers) have no single order: they are graded by
+tolerance proportionality, the slope of log error on log rtol over the rtol ladder, in
+``proportionality``.
+
+Unlike convergence_dt (self-convergence against a reference run), a bias every method shares
+(an event time off by a fixed fraction of the step, a restart that loses order) shows here.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ...integrators import get, integrate, names
+from ...integrators.spectral import spectral_dt_limit
+from ...model.manufactured import ManufacturedScene
+from ...model.scene import Scene, scene_label, single_scene
+from ..convergence import observed_order
+from ..engine import StudyContext, StudyResult, pass_or_fail
+from . import register
+from .common import loglog_with_slopes, save_figure, scene_record, user_scene
+
+
+def euler_limit(scene: Scene) -> float:
+    """Forward Euler's spectral step limit at the scene's start (T)."""
+    _, alpha = scene.initial_state()
+    return float(spectral_dt_limit(scene.system(), alpha, method="euler"))
+
+
+def run_errors(mms: ManufacturedScene, t_end: float, exact_t: np.ndarray,
+               exact_k: np.ndarray, method: str, **settings: Any) -> dict[str, Any]:
+    """One run of the manufactured scene: its state and event-time errors against the exact
+    solution (inf when the run switches a different number of times), and its steps."""
+    r = integrate(mms, method, t_end, max_strain=1.0, **settings)
+    y_exact = mms.exact_state(t_end)[0]
+    state = float(np.max(np.abs(r.y_end[:-1] - y_exact)))
+    event = math.inf
+    if r.event_t.size == exact_t.size:
+        event = 0.0
+        for k in np.unique(exact_k):
+            got = np.sort(r.event_t[r.event_filament == k])
+            want = exact_t[exact_k == k]
+            if got.size != want.size:
+                event = math.inf
+                break
+            event = max(event, float(np.max(np.abs(got - want))))
+    return {"state": state, "event": event, "steps": int(r.stats["steps"]),
+            "events": int(r.event_t.size)}
+
+
+def _slope(x, y, floor: float = 0.0) -> float:
+    """Least-squares order over the points above ``floor`` (round-off is not an order)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(y) & (y > floor)
+    if ok.sum() < 2:
+        return math.nan
+    return float(observed_order(x[ok], y[ok])["slope"])
+
+
+def _grade(p: float, target: float, allowed: float) -> float:
+    return abs(p - target) / allowed if math.isfinite(p) else math.inf
+
+
+@register("mms_time")
+def mms_time(ctx: StudyContext) -> StudyResult:
+    levels = int(ctx.size("levels"))
+    methods = ctx.size("methods")
+    rtols = [float(r) for r in ctx.size("rtols")]
+    periods = float(ctx.size("periods"))
+    fraction = float(ctx.criterion("order_tolerance_fraction"))
+    step_end_bound = float(ctx.criterion("step_end_event_within_steps"))
+    low, high = (float(v) for v in ctx.criterion("proportionality"))
+    floor = float(ctx.criterion("error_floor"))
+    located = ctx.size("located_policy")  # "located"; a test swaps in "step-end" (must fail)
+    scene = user_scene(ctx) or single_scene(1.0, n_segments=int(ctx.size("N")))
+    limit = euler_limit(scene)
+    period = float(ctx.size("period_over_limit")) * limit
+    t_end = float(f"{periods * period:.6g}")
+    mms = ManufacturedScene(scene, period=period, horizon=t_end)
+    exact_t, exact_k = mms.exact_events()
+    steps = [limit * 2.0 ** -k for k in range(1, levels + 1)]
+    available = [m for m in methods if m == "all" or m in names()]
+    if "all" in available:
+        available = [m for m in names() if _runnable(m)]
+    rows: list[dict[str, Any]] = []
+    curves: dict[str, Any] = {}
+    for name in available:
+        info = get(name).info
+        if info.kind == "native" and info.constant_step:
+            target, allowed = float(info.order), fraction * info.order
+            located_runs: list[dict[str, Any]] = []
+            for policy, label in ((located, "located"), ("step-end", "step-end")):
+                runs = [run_errors(mms, t_end, exact_t, exact_k, name, dt=h, events=policy,
+                                   **({"adaptive": False} if info.adaptive else {}))
+                        for h in steps]
+                p_state = _slope(steps, [r["state"] for r in runs], floor)
+                p_event = _slope(steps, [r["event"] for r in runs], floor)
+                dev = _grade(p_state, target, allowed)
+                if label == "located":
+                    dev = max(dev, _grade(p_event, target, allowed))
+                    located_runs = runs
+                else:  # flipped at the first step end after the crossing: at most one
+                    # step later than the located switch of the same run settings
+                    for r, r_loc, h in zip(runs, located_runs, steps, strict=True):
+                        r["delay over step"] = (r["event"] - r_loc["event"]) / h
+                    dev = max(dev, max(r["delay over step"] for r in runs) / step_end_bound)
+                curves[f"{name} {label}"] = (steps, runs, target)
+                rows.append({"method": name, "events": policy, "graded as": label,
+                             "x": "h", "target order": target, "tolerance": allowed,
+                             "state order": p_state, "event order": p_event,
+                             "steps": steps, "runs": runs, "deviation / tolerance": dev,
+                             "passed": bool(dev <= 1.0)})
+        else:
+            runs = [run_errors(mms, t_end, exact_t, exact_k, name, rtol=rtol) for rtol in rtols]
+            p_state = _slope(rtols, [r["state"] for r in runs], floor)
+            p_event = _slope(rtols, [r["event"] for r in runs], floor)
+            centre, half = 0.5 * (low + high), 0.5 * (high - low)
+            dev = max(_grade(p_state, centre, half), _grade(p_event, centre, half))
+            curves[f"{name} adaptive"] = (rtols, runs, 1.0)
+            rows.append({"method": name, "events": "located", "graded as": "adaptive",
+                         "x": "rtol", "target order": centre, "tolerance": half,
+                         "state order": p_state, "event order": p_event, "steps": rtols,
+                         "runs": runs, "deviation / tolerance": dev,
+                         "passed": bool(dev <= 1.0)})
+    passed = bool(rows) and all(r["passed"] for r in rows) and exact_t.size >= 2
+    worst = max((r["deviation / tolerance"] for r in rows), default=math.inf)
+    figure = _figure(curves, ctx.figure_dir, scene, t_end)
+    summary = "; ".join(f"{r['method']} {r['graded as']} p={r['state order']:.2f}/"
+                        f"{r['event order']:.2f}" for r in rows)
+    failing = [f"{r['method']} {r['graded as']}" for r in rows if not r["passed"]]
+    details = (
+        f"Scene: {scene_label(scene)}; exact solution: the manufactured wave (period "
+        f"{period:.4g} T = {ctx.size('period_over_limit'):g} x forward Euler's limit "
+        f"{limit:.3g}), T = {t_end:g} with {exact_t.size} exact switches at t = "
+        f"{', '.join(f'{t:.6g}' for t in exact_t)}. Fixed steps h = limit / 2^k, k = 1.."
+        f"{levels}; rtol = atol ladder {', '.join(f'{r:g}' for r in rtols)}. Orders: state "
+        "error max |y(T) - y*(T)| / switch-time error max |t_event - t_exact| (least-squares "
+        f"slopes). Criteria: located: both |p - p_nom| <= {fraction:g} p_nom; step-end: "
+        f"the state order as located (the source follows the run's own mode, so the state "
+        f"does not see when it switched) and every switch at most {step_end_bound:g} step "
+        f"later than the located one (its error is quantized by the grid, so its slope is "
+        f"not an order); adaptive: both slopes on rtol in [{low:g}, {high:g}]. Results: "
+        f"{summary}. "
+        + (f"FAILING: {', '.join(failing)}." if failing else
+           "Every graded method converges to the exact solution at its order, its switch "
+           "times too."))
+    return StudyResult(
+        "mms_time", pass_or_fail(passed), float(worst),
+        "max over rows of |p - target| / tolerance <= 1 (state and switch-time orders)",
+        details,
+        {**({} if user_scene(ctx) is None else {"scene": scene_record(scene)}),
+         "period": period, "euler_limit": limit, "T": t_end,
+         "exact_switch_times": exact_t.tolist(), "rows": rows},
+        [figure], summary=f"max |p - target|/tol = {worst:.2f}")
+
+
+def _runnable(name: str) -> bool:
+    """A peer whose library is missing is left out of "all"."""
+    info = get(name).info
+    if info.requires is None:
+        return True
+    try:
+        import sksundae  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _figure(curves, figure_dir, scene: Scene, t_end: float) -> str:
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (label, (xs, runs, order)) in enumerate(curves.items()):
+        color = colors[k % len(colors)]
+        adaptive = label.endswith("adaptive")
+        ax_state = axes[2] if adaptive else axes[0]
+        marker, ls = ("x", ":") if "step-end" in label else ("o", "-")
+        loglog_with_slopes(ax_state, xs, [r["state"] for r in runs], f"{label} state",
+                           slopes=(order,), color=color, marker=marker, ls=ls)
+        ax_event = axes[2] if adaptive else axes[1]
+        loglog_with_slopes(ax_event, xs, [r["event"] for r in runs],
+                           f"{label} switch times" if adaptive else label,
+                           slopes=(1,) if "step-end" in label else (order,),
+                           color=color, marker="s" if adaptive else marker,
+                           ls="--" if adaptive else ls)
+    axes[0].set_xlabel("step h (fixed)")
+    axes[0].set_ylabel("max |y(T) - y*(T)|")
+    axes[0].set_title("state error against the exact solution", fontsize=9)
+    axes[1].set_xlabel("step h (fixed)")
+    axes[1].set_ylabel("max |t_event - t_exact|")
+    axes[1].set_title("switch-time error (dashed: nominal slope, slope 1 for step-end x)",
+                      fontsize=9)
+    axes[2].set_xlabel("rtol = atol")
+    axes[2].set_ylabel("error")
+    axes[2].set_title("adaptive methods: state (o) and switch times (s); slope 1", fontsize=9)
+    for ax in axes:
+        if ax.lines:
+            ax.legend(fontsize=6)
+    fig.suptitle(f"Manufactured solution, {scene_label(scene)}, T = {t_end:.4g}", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, figure_dir, "mms_time.png")
