@@ -19,8 +19,14 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from .errors import ParameterError, StokesfilError, check_range
-from .model.parameters import BASE_MOMENT, HALF_WIDTH, PHASE_DIFFERENCE, SEPARATION
+from .errors import ParameterError, StokesfilError, check_int, check_range
+from .model.parameters import (
+    BASE_MOMENT,
+    HALF_WIDTH,
+    MAX_FILAMENTS,
+    PHASE_DIFFERENCE,
+    SEPARATION,
+)
 from .output import remove_unused_directories
 
 PAPER_THETA = 0.15 * math.pi
@@ -90,7 +96,9 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--scene", metavar="FILE", help="TOML scene file ([scene], [[filament]], "
                    "[run] tables; see README)")
-    p.add_argument("--filaments", type=int, choices=(1, 2), help="1 or 2 filaments (default 1)")
+    p.add_argument("--filaments", type=int, metavar="N_F", help="filaments: 1 (default), 2 (the "
+                   f"paper's pair) or a row of up to {MAX_FILAMENTS} along x, --d apart, "
+                   "each --dphi0 ahead of the one before")
     p.add_argument("--preset", metavar="NAME", help="a named reading of the paper (see "
                    "stokesfil presets; default literal); flags and scene-file keys override it")
     p.add_argument("--Mb", type=float, help="base moment magnitude M_b in B / l, "
@@ -176,7 +184,7 @@ def build_scene(args: argparse.Namespace):
 
 def _build_scene(args: argparse.Namespace):
     from .model import presets
-    from .model.scene import Filament, Scene, load_scene_file, pair_scene, single_scene
+    from .model.scene import Filament, Scene, load_scene_file, row_scene, single_scene
 
     preset_name = getattr(args, "preset", None)
     options: dict[str, Any] = {}
@@ -219,16 +227,17 @@ def _build_scene(args: argparse.Namespace):
                 f"{scene.n_filaments} filament(s)"
             )
         return scene.validate()
-    n_fil = args.filaments or 1
+    n_fil = 1 if args.filaments is None else int(
+        check_int("filaments", args.filaments, 1, MAX_FILAMENTS))
     if n_fil == 1:
         if args.d is not None or args.dphi0 is not None:
-            raise ParameterError("--d and --dphi0 need --filaments 2")
+            raise ParameterError("--d and --dphi0 need --filaments 2 or more")
         scene = single_scene(**{**options, **fil})
     else:
         d = 0.7 if args.d is None else args.d
         SEPARATION.check("d", d)
         dphi = 0.49 if args.dphi0 is None else PHASE_DIFFERENCE.check("dphi0", args.dphi0)
-        scene = pair_scene(separation=d, phase_difference=dphi, **{**options, **fil})
+        scene = row_scene(n_fil, separation=d, phase_difference=dphi, **{**options, **fil})
     assert isinstance(scene, Scene) and isinstance(scene.filaments[0], Filament)
     return scene.validate()
 

@@ -41,6 +41,8 @@ class Bounds:
                 f"{')' if self.high_open else ']'}")
 
 
+#: the most filaments a scene may have (a row of 64 is 2 x 64 x N unknowns: 2560 at N = 20)
+MAX_FILAMENTS = 64
 #: bases closer than this can touch during a beat (docs/model.md §1: "d > 0.4")
 MIN_SEPARATION = 0.4
 

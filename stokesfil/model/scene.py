@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,14 @@ from ..errors import ParameterError, check_int, check_range
 from ..jsonio import canonical_float
 from ..kernels.mobility import pair_coupling, pair_kernel
 from . import presets, rft, sbt
-from .parameters import BASE_MOMENT, MIN_SEPARATION, SEGMENTS, STIFFNESS, TARGET_ANGLE
+from .parameters import (
+    BASE_MOMENT,
+    MAX_FILAMENTS,
+    MIN_SEPARATION,
+    SEGMENTS,
+    STIFFNESS,
+    TARGET_ANGLE,
+)
 from .system import PlanarSystem
 
 PAPER_THETA = 0.15 * math.pi  # Theta of docs/model.md §1
@@ -338,13 +346,31 @@ def pair_scene(
 ) -> Scene:
     """The paper's pair (docs/model.md §6): filament 1 at x = 0 straight with alpha = +1,
     filament 2 at x = d placed so that phi_2(0) - phi_1(0) = dphi(0)."""
+    return row_scene(2, separation, phase_difference, base_moment, **options)
+
+
+def row_scene(
+    n_filaments: int, separation: float = 0.7, phase_difference: float = 0.0,
+    base_moment: float = 1.0, phases: Sequence[float] | None = None, **options: Any,
+) -> Scene:
+    """A row of n filaments along x, all beating in the x-z plane: filament k (0-based) at
+    x = k d, filament 1 straight at the mean angle with alpha = +1 (phase 0.25), and
+    phi_k(0) = 0.25 + k dphi0 (mod 1), or 0.25 + phases[k] when ``phases`` (n,) are given
+    (random starts). Two filaments are the paper's pair."""
+    n = int(check_int("filaments", n_filaments, 1, MAX_FILAMENTS))
     fil = {k: options.pop(k) for k in list(options) if k in Filament.__dataclass_fields__}
-    # filament 1 starts straight at the mean angle with alpha = +1, which is phase 0.25
     phi1 = 0.25
+    offsets = (np.arange(n) * float(phase_difference) if phases is None
+               else np.asarray(phases, dtype=float))
+    if offsets.shape != (n,):
+        raise ParameterError(f"phases must have {n} entries, one per filament, got "
+                             f"{offsets.size}")
     first = Filament(base_x=0.0, base_moment=base_moment, **fil)
-    second = replace(first, base_x=float(separation), phase=(phi1 + phase_difference) % 1.0)
-    first = replace(first, phase=phi1)
-    return Scene(filaments=(first, second), **options)
+    row = [replace(first, phase=phi1)]
+    row += [replace(first, base_x=float(k * separation),
+                    phase=float((phi1 + float(offsets[k])) % 1.0))
+            for k in range(1, n)]
+    return Scene(filaments=tuple(row), **options)
 
 
 def scene_label(scene: Scene) -> str:

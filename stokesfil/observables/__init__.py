@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..model.scene import phase_of
+from .row import row_observables
 
 
 def node_positions(result, filament: int) -> np.ndarray:
@@ -289,4 +290,7 @@ def summarize(result, t_from: float) -> dict[str, Any]:
         "length_error_max": length_error_max(result),
         "n_switches": int(result.event_t.size),
     }
+    if sc.n_filaments >= 3:  # a row: its wave (a pair's relation is Q)
+        out["row"] = row_observables(result.t, phases(result),
+                                     np.array([f.base_x for f in sc.filaments]), t_from)
     return out

@@ -55,7 +55,8 @@ def run_sweep(grid: Grid | list[Point], store: Store | str | Path, client: Any =
     retry_failed : rerun points stored as failed (otherwise they are kept and skipped)
     progress : a tqdm bar (runs, rate, ETA) on stderr; log : where the summary lines go
         (True: stderr; None or False: nowhere)
-    warm : compile the kind's kernels in this process first, so workers load the cache
+    warm : load (or compile) the kind's kernels once in every worker as it starts, before
+        its first run (dask: on every worker of the cluster)
     """
     start = time.perf_counter()
     if log is True:
@@ -108,7 +109,6 @@ def _compute(todo: list[Point], db: Store, executor, counts: dict[str, int], pro
             if kind.warm is not None:
                 first = next(p for p in todo if p.kind == name)
                 try:
-                    kind.warm(dict(first.params))
                     executor.warm(kind.warm, dict(first.params))
                 except Exception:  # noqa: S110 - the runs themselves record what fails
                     pass

@@ -54,8 +54,20 @@ def execute_point(run: Callable[[dict], dict], params: dict[str, Any],
             "worker": f"{socket.gethostname()}:{os.getpid()}"}
 
 
+def _start_worker(parent_pid: int, warm_fn=None, warm_params=None) -> None:
+    """Worker initializer: exit when the parent dies, single-threaded BLAS, then load (or
+    compile) the kernels of the sweep's runs once, so the first run a worker takes is not
+    slowed by it and no warm-up runs in the parent (:meth:`LocalPool.warm`)."""
+    _die_with_parent(parent_pid)
+    if warm_fn is not None:
+        try:
+            warm_fn(warm_params)
+        except Exception:  # noqa: S110 - the runs themselves record what fails
+            pass
+
+
 def _die_with_parent(parent_pid: int) -> None:
-    """Worker initializer: exit when the parent dies, single-threaded BLAS."""
+    """Exit when the parent dies, single-threaded BLAS."""
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
@@ -89,12 +101,13 @@ class LocalPool:
     def __init__(self, workers: int | None = None):
         self.workers = int(workers or os.cpu_count() or 1)
         self._pool: cf.ProcessPoolExecutor | None = None
+        self._warm: tuple[Any, Any] = (None, None)
 
     def _executor(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
             self._pool = cf.ProcessPoolExecutor(
                 max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                initializer=_die_with_parent, initargs=(os.getpid(),))
+                initializer=_start_worker, initargs=(os.getpid(), *self._warm))
         return self._pool
 
     def submit(self, run, params, model_version):
@@ -115,7 +128,11 @@ class LocalPool:
                     "results": {}, "wall_seconds": None}
 
     def warm(self, warm_fn, params) -> None:
-        """Nothing to do: the parent has filled the on-disk cache the workers load."""
+        """Each worker warms itself when it starts (:func:`_start_worker`), all of them at
+        once: with the cache warm that is one load of the compiled code per worker, in
+        parallel, and nothing in the parent; with a cold cache the workers compile side by
+        side (no longer than one compile, on as many cores). Call before the first submit."""
+        self._warm = (warm_fn, params)
 
     def close(self, kill: bool = False) -> None:
         """Shut the pool down; ``kill`` first SIGKILLs its workers (Ctrl-C, a dead worker).
@@ -161,7 +178,7 @@ class InlineExecutor:
         return execute_point(future.run, future.params, future.model_version)
 
     def warm(self, warm_fn, params) -> None:
-        """The parent is the worker: already warm."""
+        """This process is the worker: its first run loads (or compiles) the kernels."""
 
     def close(self, kill: bool = False) -> None:
         """Nothing to release."""

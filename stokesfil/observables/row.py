@@ -1,0 +1,99 @@
+"""Observables of a row of filaments (many oscillators): phase lags, the metachronal wave,
+the Kuramoto order parameter and when the row locks.
+
+Pure functions of the sampled phases (phi in cycles, shape (S, F), from
+:func:`stokesfil.observables.phases`), the sample times (S,) and the base positions (F,),
+so this module imports nothing of the package. Conventions:
+
+- lag_k = phi_{k+1} - phi_k wrapped to [-0.5, 0.5) cycles (k = 1 .. F - 1, filaments in the
+  order of their bases along x), averaged over the window as a circular mean;
+- a metachronal wave phi(x, t) = omega t - kappa x has lag = -kappa d, so its wave number
+  is kappa = -mean lag / d (cycles per l) and its crests travel towards +x when kappa > 0;
+- the Kuramoto order parameter R(t) = |mean_k exp(2 pi i phi_k(t))| is 1 when all filaments
+  have one phase and 0 for phases spread evenly (a wave of a whole number of wavelengths);
+- the row has locked at the earliest sample after which every lag stays within
+  ``LOCK_TOLERANCE`` cycles of its circular mean over the window.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+#: a lag that stays within this many cycles of its window mean counts as locked
+LOCK_TOLERANCE = 0.02
+
+
+def wrap(x: np.ndarray) -> np.ndarray:
+    """Phase differences wrapped to [-0.5, 0.5) cycles."""
+    return (np.asarray(x, dtype=float) + 0.5) % 1.0 - 0.5
+
+
+def circular_mean(x: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Circular mean of phases x (cycles) along axis, in [-0.5, 0.5)."""
+    z = np.exp(2j * np.pi * np.asarray(x, dtype=float)).mean(axis=axis)
+    return wrap(np.angle(z) / (2 * np.pi))
+
+
+def neighbour_lags(phases: np.ndarray) -> np.ndarray:
+    """lag_k(t) = phi_{k+1} - phi_k, wrapped, shape (S, F - 1)."""
+    return wrap(np.diff(phases, axis=1))
+
+
+def kuramoto(phases: np.ndarray) -> np.ndarray:
+    """R(t) = |mean_k exp(2 pi i phi_k)|, shape (S,)."""
+    return np.abs(np.exp(2j * np.pi * phases).mean(axis=1))
+
+
+def lock_time(t: np.ndarray, lags: np.ndarray, window: np.ndarray,
+              tolerance: float = LOCK_TOLERANCE) -> float | None:
+    """Earliest sample time after which every lag stays within ``tolerance`` of its circular
+    mean over the ``window`` samples (bool (S,)); None if the lags still wander at the end."""
+    if lags.shape[1] == 0 or not window.any():
+        return None
+    mean = circular_mean(lags[window], axis=0)
+    off = np.abs(wrap(lags - mean)).max(axis=1) > tolerance
+    bad = np.flatnonzero(off)
+    if bad.size == 0:
+        return float(t[0])
+    if bad[-1] == t.size - 1:
+        return None
+    return float(t[bad[-1] + 1])
+
+
+def row_observables(t: np.ndarray, phases: np.ndarray, bases: np.ndarray,
+                    t_from: float) -> dict[str, Any]:
+    """What summary.json reports for a row over the window [t_from, T] (module docstring):
+    per-neighbour mean lags and their spread over time, the wave number and its spread
+    over the neighbours, the wave's direction, mean and final Kuramoto R, the lock time."""
+    order = np.argsort(bases)
+    ph = np.asarray(phases, dtype=float)[:, order]
+    x = np.asarray(bases, dtype=float)[order]
+    window = np.asarray(t) >= t_from
+    if ph.shape[1] < 2 or window.sum() < 2:
+        return {"note": "a row needs two filaments and two samples in [T*, T]"}
+    lags = neighbour_lags(ph)
+    mean_lags = circular_mean(lags[window], axis=0)
+    lag_drift = np.abs(wrap(lags[window] - mean_lags)).max(axis=0)
+    spacing = np.diff(x)
+    kappa = -mean_lags / spacing
+    mean_kappa = float(np.mean(kappa))
+    r = kuramoto(ph)
+    direction = ("none (in phase)" if abs(mean_kappa) < 1e-3 else
+                 "+x" if mean_kappa > 0 else "-x")
+    return {
+        "filament_order": [int(k) for k in order],
+        "neighbour_lags": [float(v) for v in mean_lags],
+        "neighbour_lag_drift": [float(v) for v in lag_drift],
+        "wave_number": mean_kappa,
+        "wave_number_spread": float(np.std(kappa)),
+        "wave_number_units": "cycles per l (kappa = -lag / d)",
+        "wavelength": (math.inf if mean_kappa == 0 else float(1.0 / abs(mean_kappa))),
+        "wave_direction": direction,
+        "kuramoto_mean": float(np.mean(r[window])),
+        "kuramoto_end": float(r[-1]),
+        "locked_from_t": lock_time(np.asarray(t), lags, window),
+        "lock_tolerance": LOCK_TOLERANCE,
+    }
