@@ -301,6 +301,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             run_dir.write("beat.png", lambda path: beat_figure(result, path, t_star))
             if scene.n_filaments == 2:
                 run_dir.write("pair.png", lambda path: pair_figure(result, path, t_star))
+            if scene.n_filaments >= 3:
+                from .plotting.row import row_figure
+
+                run_dir.write("row.png", lambda path: row_figure(result, path, t_star))
         run_dir.finish(summary)
     except BaseException as exc:
         run_dir.fail(exc)
@@ -309,8 +313,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     line = (f"{result.integrator}: T={t_end:g} in {result.wall_seconds:.2f} s, "
             f"{result.stats['steps']} steps, omega = {omegas} cycles/T, "
             f"Sp = {', '.join(_measured(s, '.4g') for s in summary['sperm_number'])}")
-    if scene.n_filaments >= 2:
+    if scene.n_filaments == 2:
         line += f", Q = {_measured(summary['Q'], '.3f')}"
+    if "row" in summary and "wave_number" in summary["row"]:
+        row = summary["row"]
+        line += (f", wave number = {row['wave_number']:.3g} cycles/l "
+                 f"({row['wave_direction']}), Kuramoto R = {row['kuramoto_mean']:.3f}")
     print(line)
     print(f"wrote {', '.join(str(run_dir.path / n) for n in run_dir.files)}, "
           f"{run_dir.path / 'summary.json'}")

@@ -291,6 +291,7 @@ def summarize(result, t_from: float) -> dict[str, Any]:
         "n_switches": int(result.event_t.size),
     }
     if sc.n_filaments >= 3:  # a row: its wave (a pair's relation is Q)
-        out["row"] = row_observables(result.t, phases(result),
-                                     np.array([f.base_x for f in sc.filaments]), t_from)
+        out["row"] = row_observables(
+            [left_switch_times(result, k) for k in range(sc.n_filaments)],
+            np.array([f.base_x for f in sc.filaments]), t_from, result.t_end)
     return out

@@ -1,9 +1,11 @@
 """Observables of a row of filaments (many oscillators): phase lags, the metachronal wave,
 the Kuramoto order parameter and when the row locks.
 
-Pure functions of the sampled phases (phi in cycles, shape (S, F), from
-:func:`stokesfil.observables.phases`), the sample times (S,) and the base positions (F,),
-so this module imports nothing of the package. Conventions:
+Pure functions of each filament's left-switch times (one per beat) and the base positions
+(F,), so this module imports nothing of the package. The phase used is the *event phase*:
+phi_k rises by exactly 1 from one left switch of filament k to the next, linearly in time
+(the shape phase of :func:`stokesfil.observables.phases` is not uniform in time within a
+beat, so lags between it would oscillate within every beat). Conventions:
 
 - lag_k = phi_{k+1} - phi_k wrapped to [-0.5, 0.5) cycles (k = 1 .. F - 1, filaments in the
   order of their bases along x), averaged over the window as a circular mean;
@@ -63,17 +65,51 @@ def lock_time(t: np.ndarray, lags: np.ndarray, window: np.ndarray,
     return float(t[bad[-1] + 1])
 
 
-def row_observables(t: np.ndarray, phases: np.ndarray, bases: np.ndarray,
-                    t_from: float) -> dict[str, Any]:
+#: samples per mean beat of the event-phase grid
+SAMPLES_PER_BEAT = 40
+
+
+def event_phases(t: np.ndarray, switch_times: list[np.ndarray]) -> np.ndarray:
+    """phi_k(t) (S, F) in cycles, unwrapped: k's left switches at phi = 0, 1, 2, ... and
+    linear in between; NaN before the first and after the last switch of a filament."""
+    out = np.full((np.size(t), len(switch_times)), np.nan)
+    for k, times in enumerate(switch_times):
+        times = np.asarray(times, dtype=float)
+        if times.size >= 2:
+            inside = (t >= times[0]) & (t <= times[-1])
+            out[inside, k] = np.interp(t[inside], times, np.arange(times.size, dtype=float))
+    return out
+
+
+def phase_grid(switch_times: list[np.ndarray], t_from: float,
+               t_end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t (S,), event phases (S, F), window (S,) bool: t >= t_from) on a uniform grid over
+    the span where every filament has an event phase (between the latest first switch and
+    the earliest last one), SAMPLES_PER_BEAT per mean beat; empty when there is none."""
+    firsts = [np.asarray(s)[0] for s in switch_times if np.size(s) >= 2]
+    lasts = [np.asarray(s)[-1] for s in switch_times if np.size(s) >= 2]
+    if len(firsts) < len(switch_times):
+        return np.zeros(0), np.zeros((0, len(switch_times))), np.zeros(0, bool)
+    lo, hi = max(firsts), min(lasts, default=t_end)
+    beats = np.mean([np.diff(np.asarray(s)).mean() for s in switch_times])
+    if not hi > lo:
+        return np.zeros(0), np.zeros((0, len(switch_times))), np.zeros(0, bool)
+    t = np.linspace(lo, hi, max(3, int(SAMPLES_PER_BEAT * (hi - lo) / beats) + 1))
+    return t, event_phases(t, switch_times), t >= t_from
+
+
+def row_observables(switch_times: list[np.ndarray], bases: np.ndarray, t_from: float,
+                    t_end: float) -> dict[str, Any]:
     """What summary.json reports for a row over the window [t_from, T] (module docstring):
-    per-neighbour mean lags and their spread over time, the wave number and its spread
-    over the neighbours, the wave's direction, mean and final Kuramoto R, the lock time."""
+    per-neighbour mean lags and their drift over time, the wave number and its spread
+    over the neighbours, the wave's direction, mean and final Kuramoto R, the lock time.
+    switch_times: each filament's left-switch times; bases: their x (F,)."""
     order = np.argsort(bases)
-    ph = np.asarray(phases, dtype=float)[:, order]
     x = np.asarray(bases, dtype=float)[order]
-    window = np.asarray(t) >= t_from
+    t, ph, window = phase_grid([switch_times[k] for k in order], t_from, t_end)
     if ph.shape[1] < 2 or window.sum() < 2:
-        return {"note": "a row needs two filaments and two samples in [T*, T]"}
+        return {"note": "not measured: the row needs every filament to switch at least "
+                        "twice, with a common span of event phases inside [T*, T]"}
     lags = neighbour_lags(ph)
     mean_lags = circular_mean(lags[window], axis=0)
     lag_drift = np.abs(wrap(lags[window] - mean_lags)).max(axis=0)
@@ -94,6 +130,8 @@ def row_observables(t: np.ndarray, phases: np.ndarray, bases: np.ndarray,
         "wave_direction": direction,
         "kuramoto_mean": float(np.mean(r[window])),
         "kuramoto_end": float(r[-1]),
-        "locked_from_t": lock_time(np.asarray(t), lags, window),
+        "locked_from_t": lock_time(t, lags, window),
         "lock_tolerance": LOCK_TOLERANCE,
+        "phase": "event phase (linear between left switches)",
+        "window": [float(t[window][0]), float(t[window][-1])],
     }

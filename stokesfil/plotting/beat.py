@@ -129,11 +129,11 @@ def beat_figure(result, path: str | Path, t_from: float | None = None) -> Path:
         ax.set_xlim(w0, w1)
     for ax in axes[:-1]:
         ax.tick_params(labelbottom=False)
-    if sc.n_filaments > 1:
+    if 1 < sc.n_filaments <= 4:  # a longer row is told apart in row.png
         # outside the axes, above the top panel: it never covers a trace
         axes[0].legend(loc="lower right", bbox_to_anchor=(1.0, 1.25), ncol=sc.n_filaments,
                        fontsize=8, frameon=False)
-    mbs = ", ".join(f"{f.base_moment:g}" for f in sc.filaments)
+    mbs = ", ".join(f"{m:g}" for m in sorted({f.base_moment for f in sc.filaments}))
     switches = sorted({_switch_label(f) for f in sc.filaments})
     fig.suptitle(f"{sc.n_filaments} filament(s), M_b = {mbs} B/l, {'; '.join(switches)}, "
                  f"N = {sc.n_segments}, K = {sc.stiffness:g}, eps = {sc.regularization:g} l, "
