@@ -77,3 +77,23 @@ def test_a_row_run_writes_its_wave_and_its_figure(tmp_path):
     assert 0.0 <= row["kuramoto_mean"] <= 1.0 and row["wave_direction"] in ("+x", "-x",
                                                                            "none (in phase)")
     assert (out / "row.png").stat().st_size > 10_000 and "row.png" in summary["files"]
+
+
+def test_the_row_sweep_kind_stores_the_wave_of_each_start(tmp_path):
+    from stokesfil.sweep import Grid, Store, run_sweep
+    from stokesfil.sweep.pair import start_phases
+
+    grid = Grid("filament-row", {"filaments": (3,), "Mb": (3.0,), "d": (0.8,),
+                                 "start_seed": (0, 1), "T": (0.6,)})
+    store = tmp_path / "rows.sqlite"
+    summary = run_sweep(grid, store, workers=0, progress=False, log=None)
+    assert summary.ok == 2 and summary.failed == 0
+    rows = Store(store, readonly=True).rows("filament-row")
+    assert sorted(r["params"]["start_seed"] for r in rows) == [0, 1]
+    for r in rows:
+        assert r["params"]["dphi0"] == 0.0  # not read with a seed: one key per computation
+        assert -1.0 / 0.8 <= r["results"]["wave_number"] <= 1.0 / 0.8
+        assert 0.0 <= r["results"]["kuramoto"] <= 1.0 and len(r["results"]["neighbour_lags"]) == 2
+    first, second = start_phases(3, 0), start_phases(3, 1)
+    assert first[0] == second[0] == 0.0 and not np.allclose(first, second)
+    assert start_phases(3, None) is None

@@ -25,8 +25,8 @@ from ..jsonio import canonical_float
 __all__ = ["canonical_float"]  # re-exported: the kinds round their parameters with it
 
 #: modules whose import registers a run kind
-KIND_MODULES: list[str] = ["stokesfil.sweep.pair", "stokesfil.oscillator.sweep_kind",
-                            "stokesfil.studies.converge.kind"]
+KIND_MODULES: list[str] = ["stokesfil.sweep.pair", "stokesfil.sweep.row",
+                            "stokesfil.oscillator.sweep_kind", "stokesfil.studies.converge.kind"]
 
 _TYPES = {float: "float", int: "int", str: "str", bool: "bool"}
 
@@ -128,9 +128,8 @@ class RunKind:
         so two spellings of the same computation share one row
     model_version : a string changed whenever the same parameters would give different
         results (a fix in the model or in an observable); it is part of every row's key
-    warm : ``warm(params)`` compiles the kernels a run of these parameters needs (a tiny run);
-        the engine calls it in the parent before starting workers, so workers load the
-        on-disk cache instead of compiling concurrently
+    warm : ``warm(params)`` loads (or compiles) the kernels a run of these parameters needs
+        (a tiny run); every worker calls it once as it starts, before its first run
     figures : ``figures(rows, out_dir) -> list of paths`` draws this kind's figures for
         ``sweep plot`` from the rows of a store (all kinds' rows, so a figure may combine)
     """

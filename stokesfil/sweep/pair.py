@@ -134,7 +134,7 @@ def resolve_common(params: dict[str, Any]) -> dict[str, Any]:
         p["coupled"] = not p.pop("no_coupling")
     # the checks of `stokesfil run` and of a scene file, before any run
     _scene(p, start=False).validate()
-    return resolve_run(p, 2 if "d" in p else 1)
+    return resolve_run(p, p.get("filaments", 2 if "d" in p else 1))
 
 
 def resolve_run(p: dict[str, Any], n_filaments: int) -> dict[str, Any]:
@@ -178,7 +178,7 @@ def _with_preset(p: dict[str, Any]) -> dict[str, Any]:
 def _scene(p: dict[str, Any], start: bool = True):
     """The scene of resolved parameters; ``start`` False leaves out a preset's start state
     (the limit-cycle start integrates the filament alone: not for checking a point)."""
-    from ..model.scene import pair_scene, single_scene
+    from ..model.scene import pair_scene, row_scene, single_scene
     from ..model.starts import prepare
 
     # the preset's fields that are not sweep parameters (base height, Stokeslet placement,
@@ -191,11 +191,27 @@ def _scene(p: dict[str, Any], start: bool = True):
                    theta_left=p["theta_left"], theta_right=p["theta_right"], **extra)
     if "hydrodynamics" in p:
         options.update(hydrodynamics=p["hydrodynamics"], radius=p["a"])
+    if "filaments" in p:
+        return row_scene(p["filaments"], p["d"], p["dphi0"], base_moment=p["Mb"],
+                         phases=start_phases(p["filaments"], p.get("start_seed")),
+                         coupled=p["coupled"], **options)
     if "d" in p:
         scene = pair_scene(separation=p["d"], phase_difference=p["dphi0"],
                            base_moment=p["Mb"], coupled=p["coupled"], **options)
         return prepare(scene) if start else scene
     return single_scene(base_moment=p["Mb"], **options)
+
+
+def start_phases(n: int, seed: int | None):
+    """Random start phases of a row (filament 1 at 0, the others ~ U(-0.5, 0.5) from a
+    generator seeded with ``seed``), or None (then phi_k(0) = 0.25 + k dphi0)."""
+    if seed is None:
+        return None
+    import numpy as np
+
+    phases = np.random.default_rng(int(seed)).uniform(-0.5, 0.5, int(n))
+    phases[0] = 0.0
+    return phases
 
 
 def _integrate(p: dict[str, Any], t_end: float):
