@@ -77,8 +77,11 @@ def beat_figure(result, path: str | Path, t_from: float | None = None) -> Path:
     t0, t1 = last_cycle_window(result, 0, 1)
     w0, w1 = last_cycle_window(result, 0, TIME_PANEL_BEATS)
     w1 = float(t[-1])  # the time panels run to the end
-    fig = plt.figure(figsize=(11.5, 6.8), layout="constrained")
-    grid = fig.add_gridspec(4, 2, width_ratios=[1.0, 1.35])
+    # fixed margins: constrained layout measured every tick label and cost half the time
+    # of drawing the figure
+    fig = plt.figure(figsize=(11.5, 6.8))
+    grid = fig.add_gridspec(4, 2, width_ratios=[1.0, 1.35], left=0.07, right=0.985,
+                            top=0.86, bottom=0.08, wspace=0.22, hspace=0.14)
     ax_shape = fig.add_subplot(grid[:, 0])
     cmap = plt.get_cmap("twilight")
     for k in range(sc.n_filaments):

@@ -54,8 +54,11 @@ def pair_figure(result, path: str | Path, t_from: float | None = None) -> Path:
     q = obs.sync_order_parameter(result, t_star)
     t0, t1 = last_cycle_window(result, 0, 1)
     idx = snapshot_indices(t, phi[:, 0], t0, t1)
-    fig = plt.figure(figsize=(12, 7), layout="constrained")
-    grid = fig.add_gridspec(2, 4, height_ratios=[1.15, 1.0])
+    # fixed margins: constrained layout measured every tick label and cost half the time
+    # of drawing the figure
+    fig = plt.figure(figsize=(12, 7))
+    grid = fig.add_gridspec(2, 4, height_ratios=[1.15, 1.0], left=0.06, right=0.985,
+                            top=0.9, bottom=0.08, wspace=0.28, hspace=0.28)
     nodes = [obs.node_positions(result, k) for k in range(2)]
     colours = ("tab:blue", "tab:orange")
     lo = min(n[idx][..., 0].min() for n in nodes) - 0.05
