@@ -25,17 +25,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from stokesfil.studies.engine.provenance import cpu_model
+
 DEFAULT_COMMAND = "run --Mb 1 --quiet"
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
 
 
 def first_run_seconds(checkout: str, command: list[str]) -> float:

@@ -14,8 +14,8 @@ The public Python API (imported on first use, so ``import stokesfil`` compiles n
     omega = sf.observables.frequency(result, 0, t_from=2.0)   # left switches per unit time
     nodes = sf.observables.node_positions(result, 0)          # (samples, N + 1, 2): x, z
 
-- :class:`Scene`, :class:`Filament`, :func:`single_scene`, :func:`pair_scene`: what to
-  simulate (``stokesfil.model.scene``);
+- :class:`Scene`, :class:`Filament`, :func:`single_scene`, :func:`pair_scene`,
+  :func:`row_scene`: what to simulate (``stokesfil.model.scene``);
 - :func:`integrate`: run a scene with a registered integrator, returning a
   :class:`RunResult` (``stokesfil.integrators``);
 - :mod:`observables`: phase, frequency, Sperm number, waviness, synchronization order.
@@ -34,6 +34,7 @@ _PUBLIC = {
     "Filament": ("stokesfil.model.scene", "Filament"),
     "single_scene": ("stokesfil.model.scene", "single_scene"),
     "pair_scene": ("stokesfil.model.scene", "pair_scene"),
+    "row_scene": ("stokesfil.model.scene", "row_scene"),
     "integrate": ("stokesfil.integrators.solve", "integrate"),
     "RunResult": ("stokesfil.integrators.result", "RunResult"),
     "observables": ("stokesfil.observables", None),

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.system import make_system_work, system_jacobian
+from .. import problem
 
 #: stability polynomials R(z) of the explicit methods, by name
 STABILITY_POLYNOMIALS = {
@@ -16,11 +16,16 @@ STABILITY_POLYNOMIALS = {
 
 
 def rhs_eigenvalues(system, alpha, y) -> np.ndarray:
-    """Eigenvalues of M(y) J_f(y) (the RHS Jacobian with the mobility frozen)."""
-    work = make_system_work(system)
+    """Eigenvalues of the Jacobian A the registered problem hands the methods at y (for
+    the filament models the RHS Jacobian with the mobility frozen, M J_f; each hydrodynamic
+    model its own: this once called the Stokeslet model's Jacobian for every system, which
+    gave slender-body scenes the Stokeslet limit, 5.4e-5 instead of 4.6e-7 at N = 40)."""
+    fns = problem.functions_of(system)
+    work = fns.make_work(system)
+    y = np.ascontiguousarray(y, dtype=float)
     n = y.size
-    jac = np.empty((n, n))
-    system_jacobian(system, work, np.asarray(alpha, dtype=float), y, jac)
+    f, jac = np.empty(n), np.empty((n, n))
+    fns.rhs_and_jacobian(system, work, np.ascontiguousarray(alpha, dtype=float), y, f, jac)
     return np.linalg.eigvals(jac)
 
 

@@ -36,11 +36,10 @@ from typing import Any
 import numpy as np
 
 from ... import observables as obs
-from ... import problem
 from ...errors import IntegrationError
 from ...integrators import integrate
 from ...integrators.result import default_method
-from ...integrators.spectral import STABILITY_POLYNOMIALS, ray_limit
+from ...integrators.spectral import spectral_dt_limit
 from ...model import presets
 from ...model.scene import Scene, pair_scene, single_scene
 from ...model.starts import prepare
@@ -162,19 +161,8 @@ def euler_dt_limit(scene: Scene, states: list[tuple[np.ndarray, np.ndarray]]) ->
     """Spectral forward-Euler step limit, minimum over the given (y, alpha) states, from the
     registered RHS Jacobian of the scene's system (so it holds for every system kind)."""
     system = scene.system()
-    fns = problem.functions_of(system)
-    work = fns.make_work(system)
-    poly = STABILITY_POLYNOMIALS["euler"]
-    best = math.inf
-    for y, alpha in states:
-        y = np.ascontiguousarray(y, dtype=float)
-        f = np.empty(y.size)
-        jac = np.empty((y.size, y.size))
-        fns.rhs_and_jacobian(system, work, np.ascontiguousarray(alpha, dtype=float), y, f, jac)
-        lams = np.linalg.eigvals(jac)
-        decaying = lams[lams.real < -1e-9 * np.abs(lams).max()]
-        best = min(best, min(ray_limit(poly, lam) for lam in decaying))
-    return float(best)
+    return float(min(spectral_dt_limit(system, alpha, y, method="euler")
+                     for y, alpha in states))
 
 
 def single_rows(name: str, grid: list[float], model: tuple[str, int] = ("stokeslets", 0)
