@@ -94,6 +94,10 @@ def test_the_row_sweep_kind_stores_the_wave_of_each_start(tmp_path):
         assert r["params"]["dphi0"] == 0.0  # not read with a seed: one key per computation
         assert -1.0 / 0.8 <= r["results"]["wave_number"] <= 1.0 / 0.8
         assert 0.0 <= r["results"]["kuramoto"] <= 1.0 and len(r["results"]["neighbour_lags"]) == 2
+    from stokesfil.sweep.row import row_sweep_figure
+
+    (figure,) = row_sweep_figure(Store(store, readonly=True).rows(), tmp_path)
+    assert figure.name == "rows_wave.png" and figure.stat().st_size > 10_000
     first, second = start_phases(3, 0), start_phases(3, 1)
     assert first[0] == second[0] == 0.0 and not np.allclose(first, second)
     assert start_phases(3, None) is None

@@ -70,6 +70,55 @@ def run_row(p: dict[str, Any]) -> dict[str, Any]:
             "length_error_max": obs.length_error_max(result), **_work(result)}
 
 
+def row_sweep_figure(rows: list[dict[str, Any]], out_dir) -> list[Any]:
+    """``rows_wave.png``: wave number (bars: its spread over the neighbours) and Kuramoto R
+    of every ok row run against M_b, one colour per d, a filled marker where the row locked;
+    failed runs are counted in the title."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [r for r in rows if r["kind"] == "filament-row"]
+    ok = [r for r in runs if r["status"] == "ok"]
+    if not ok:
+        return []
+    ds = sorted({r["params"]["d"] for r in ok})
+    fig, (ax_k, ax_r) = plt.subplots(1, 2, figsize=(11, 4.3))
+    for j, d in enumerate(ds):
+        color = f"C{j}"
+        for i, r in enumerate(x for x in ok if x["params"]["d"] == d):
+            res, mb = r["results"], r["params"]["Mb"]
+            offset = 0.03 * (j - (len(ds) - 1) / 2)
+            locked = res["locked_from_t"] is not None
+            ax_k.errorbar(mb + offset, res["wave_number"], yerr=res["wave_number_spread"],
+                          fmt="o" if locked else "o", mfc=color if locked else "white",
+                          color=color, capsize=2, label=f"d = {d:g}" if i == 0 else None)
+            ax_r.plot(mb + offset, res["kuramoto"], "o", mfc=color if locked else "white",
+                      color=color, label=f"d = {d:g}" if i == 0 else None)
+    n_f = sorted({r["params"]["filaments"] for r in ok})
+    ax_k.axhline(0.0, color="0.6", lw=0.8)
+    ax_k.set_xlabel("M_b")
+    ax_k.set_ylabel("wave number kappa (cycles / l); bar: spread")
+    ax_k.set_title("metachronal wave (> 0 towards +x); filled: locked", fontsize=9)
+    ax_r.set_xlabel("M_b")
+    ax_r.set_ylabel("Kuramoto R over [T*, T]")
+    ax_r.set_ylim(0, 1)
+    ax_r.set_title("order parameter (1: one phase, 0: spread evenly)", fontsize=9)
+    for ax in (ax_k, ax_r):
+        ax.legend(fontsize=8)
+    failed = len(runs) - len(ok)
+    fig.suptitle(f"rows of {'/'.join(map(str, n_f))} filaments: {len(ok)} runs"
+                 + (f" ({failed} refused or failed)" if failed else ""), fontsize=10)
+    fig.tight_layout()
+    path = Path(out_dir) / "rows_wave.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return [path]
+
+
 ROW_KIND = register_kind(RunKind(
     name="filament-row",
     summary="a row of n filaments along x: the metachronal wave it settles into",
@@ -85,4 +134,5 @@ ROW_KIND = register_kind(RunKind(
     model_version=MODEL_VERSION,
     resolve=resolve_row,
     warm=warm,
+    figures=row_sweep_figure,
 ))
