@@ -6,8 +6,8 @@ empty directory, so every kernel the command needs is compiled, and times the wh
 process. Several checkouts are measured interleaved (a round of every checkout, then the
 next round), so load changes hit them alike::
 
-    git worktree add /tmp/before 45cecde
-    python benchmarks/compile_time.py --repeats 2 /tmp/before . --out reports/compile_time.md
+    git worktree add ../stokesfil-before 45cecde
+    python benchmarks/compile_time.py --repeats 2 ../stokesfil-before . --out reports/compile_time.md
 
 Prints and writes per checkout every repeat, the median and the spread (max - min), and
 the ratio of the medians to the first checkout's; with the CPU model and the load.
