@@ -7,7 +7,8 @@ process. Several checkouts are measured interleaved (a round of every checkout, 
 next round), so load changes hit them alike::
 
     git worktree add ../stokesfil-before 45cecde
-    python benchmarks/compile_time.py --repeats 2 ../stokesfil-before . --out reports/compile_time.md
+    python benchmarks/compile_time.py --repeats 2 ../stokesfil-before . \
+        --out reports/compile_time.md
 
 Prints and writes per checkout every repeat, the median and the spread (max - min), and
 the ratio of the medians to the first checkout's; with the CPU model and the load.

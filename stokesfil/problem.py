@@ -122,24 +122,31 @@ def _impl(system_type, name: str):
     return getattr(_PROBLEMS[cls], name)
 
 
-def rhs(system, work, alpha, y, out):  # noqa: D103 - compiled only
-    raise NotImplementedError("stokesfil.problem.rhs is called from compiled code only")
+# Compiled callers get the overloads below, which pick the system's function at compile
+# time; the Python bodies pick the same one at run time (NUMBA_DISABLE_JIT).
+
+def rhs(system, work, alpha, y, out):  # noqa: D103
+    _PROBLEMS[type(system)].rhs(system, work, alpha, y, out)
 
 
 def rhs_and_jacobian(system, work, alpha, y, f_out, jac_out):  # noqa: D103
-    raise NotImplementedError("compiled only")
+    _PROBLEMS[type(system)].rhs_and_jacobian(system, work, alpha, y, f_out, jac_out)
 
 
 def rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out):  # noqa: D103
-    raise NotImplementedError("compiled only")
+    functions = _PROBLEMS[type(system)]
+    if functions.rhs_and_block_jacobian is None:
+        functions.rhs_and_jacobian(system, work, alpha, y, f_out, jac_out)
+    else:
+        functions.rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out)
 
 
 def switch_functions(system, alpha, y, g):  # noqa: D103
-    raise NotImplementedError("compiled only")
+    _PROBLEMS[type(system)].switch_functions(system, alpha, y, g)
 
 
 def admissible(system, y, strain_bound):  # noqa: D103
-    raise NotImplementedError("compiled only")
+    return _PROBLEMS[type(system)].admissible(system, y, strain_bound)
 
 
 @overload(rhs, inline="always")

@@ -66,21 +66,26 @@ def _functions(method_work_type) -> StepFunctions | None:
     return STEPS.get(getattr(method_work_type, "instance_class", None))
 
 
+# Compiled callers get the overloads below, which pick the method's function by the
+# scratch type at compile time; the Python bodies pick the same one at run time
+# (NUMBA_DISABLE_JIT).
+
 def native_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats):
     """err = the step of method_work's method (the contract of :mod:`.base`)."""
-    raise NotImplementedError("stokesfil.integrators.native.native_step is compiled only")
+    return STEPS[type(method_work)].step(system, work, method_work, alpha, t, y, h, tols,
+                                         y_out, stats)
 
 
 def after_accept(method_work, tols, factor):
     """Step factor for the step after an accepted one without a switch event; factor is the
     controller's (:func:`.controller.factor_after_accept`). BDF commits its history here."""
-    raise NotImplementedError("compiled only")
+    return STEPS[type(method_work)].after_accept(method_work, tols, factor)
 
 
 def after_reject(method_work, state_ok, factor):
     """Step factor for the retry of a rejected step; factor is the controller's
     (:func:`.controller.factor_after_reject`)."""
-    raise NotImplementedError("compiled only")
+    return STEPS[type(method_work)].after_reject(method_work, state_ok, factor)
 
 
 @overload(native_step, inline="always")

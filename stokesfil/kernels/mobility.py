@@ -66,14 +66,29 @@ def pair_coupling(coupled: bool) -> AllPairs | WithinGroups:
 _PLANAR_PAIRS = {Blakelet: blakelet_pair_planar, Stokeslet: stokeslet_pair_planar}
 
 
+def _all_pairs(coupling, i, n, nodes_per_group):
+    return 0, n
+
+
+def _within_groups(coupling, i, n, nodes_per_group):
+    first = (i // nodes_per_group) * nodes_per_group
+    return first, first + nodes_per_group
+
+
+_PARTNERS = {AllPairs: _all_pairs, WithinGroups: _within_groups}
+
+
+# Compiled callers get the overloads below, which pick the function by the marker's type
+# at compile time; the Python bodies pick the same one at run time (NUMBA_DISABLE_JIT).
+
 def planar_pair(kernel, x1, x3, y1, y3, eps):
     """(S11, S13, S31, S33) of the kernel for a target (x1, x3) and source (y1, y3)."""
-    raise NotImplementedError("compiled only")
+    return _PLANAR_PAIRS[type(kernel)](x1, x3, y1, y3, eps)
 
 
 def partners(coupling, i, n, nodes_per_group):
     """(first, stop): the nodes j whose forces move node i of n."""
-    raise NotImplementedError("compiled only")
+    return _PARTNERS[type(coupling)](coupling, i, n, nodes_per_group)
 
 
 @overload(planar_pair, inline="always")
@@ -85,14 +100,7 @@ def _planar_pair(kernel, x1, x3, y1, y3, eps):
 
 @overload(partners, inline="always")
 def _partners(coupling, i, n, nodes_per_group):
-    cls = getattr(coupling, "instance_class", None)
-    if cls is AllPairs:
-        return lambda coupling, i, n, nodes_per_group: (0, n)
-    if cls is WithinGroups:
-        def within(coupling, i, n, nodes_per_group):
-            first = (i // nodes_per_group) * nodes_per_group
-            return first, first + nodes_per_group
-        return within
+    return _PARTNERS.get(getattr(coupling, "instance_class", None))
 
 
 # error_model="numpy": a float division raises no Python exception, so the loops over j have

@@ -108,8 +108,9 @@ SOLUTIONS: dict[type, Any] = {AngleWave: angle_wave_state}
 
 
 def manufactured_state(solution, t, y, dy):
-    """y = y*(t), dy = dy*/dt for the solution's type (:data:`SOLUTIONS`)."""
-    raise NotImplementedError("compiled only (call the function in SOLUTIONS from Python)")
+    """y = y*(t), dy = dy*/dt for the solution's type (:data:`SOLUTIONS`); compiled
+    callers get the overload below, which picks the function at compile time."""
+    SOLUTIONS[type(solution)](solution, t, y, dy)
 
 
 @overload(manufactured_state, inline="always")

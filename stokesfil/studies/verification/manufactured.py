@@ -12,7 +12,8 @@ the exact answer, not with another run:
 - each located switch time against the exact one of y* (max over the switches).
 
 Fixed-step runs (every native method with a constant-step mode, at h = limit / 2^k, k = 1 ..
-``levels``): observed order of both errors, least squares over the ladder, against the
+``levels``): observed order of both errors on the two finest steps whose errors are above
+round-off (``error_floor`` in l for the state, times T for switch times), against the
 nominal order (|p - p_nom| <= ``order_tolerance_fraction`` p_nom) with located events. With
 step-end events (the paper's policy) the state keeps its order here, because the source
 follows the run's own mode (:mod:`stokesfil.model.manufactured`), and each switch time's
@@ -73,12 +74,25 @@ def run_errors(mms: ManufacturedScene, t_end: float, exact_t: np.ndarray,
 
 
 def _slope(x, y, floor: float = 0.0) -> float:
-    """Least-squares order over the points above ``floor`` (round-off is not an order)."""
+    """Least-squares slope of log y on log x over the points above ``floor`` (round-off is
+    not an order): the adaptive methods' tolerance proportionality."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(y) & (y > floor)
     if ok.sum() < 2:
         return math.nan
     return float(observed_order(x[ok], y[ok])["slope"])
+
+
+def _finest_order(steps, errors, floor: float = 0.0) -> float:
+    """Observed order of the two finest steps whose errors are above ``floor``: the
+    asymptotic rate (a fit over the whole ladder also weighs its coarse, pre-asymptotic
+    end: RK4's switch times fall by 29x, 24x, 17x per halving here)."""
+    h, e = np.asarray(steps, float), np.asarray(errors, float)
+    ok = np.flatnonzero(np.isfinite(e) & (e > floor))
+    if ok.size < 2:
+        return math.nan
+    finest = ok[np.argsort(h[ok])[:2]]
+    return float(observed_order(h[finest], e[finest])["slope"])
 
 
 def _grade(p: float, target: float, allowed: float) -> float:
@@ -117,8 +131,8 @@ def mms_time(ctx: StudyContext) -> StudyResult:
                 runs = [run_errors(mms, t_end, exact_t, exact_k, name, dt=h, events=policy,
                                    **({"adaptive": False} if info.adaptive else {}))
                         for h in steps]
-                p_state = _slope(steps, [r["state"] for r in runs], floor)
-                p_event = _slope(steps, [r["event"] for r in runs], floor)
+                p_state = _finest_order(steps, [r["state"] for r in runs], floor)
+                p_event = _finest_order(steps, [r["event"] for r in runs], floor * t_end)
                 dev = _grade(p_state, target, allowed)
                 if label == "located":
                     dev = max(dev, _grade(p_event, target, allowed))
@@ -137,7 +151,7 @@ def mms_time(ctx: StudyContext) -> StudyResult:
         else:
             runs = [run_errors(mms, t_end, exact_t, exact_k, name, rtol=rtol) for rtol in rtols]
             p_state = _slope(rtols, [r["state"] for r in runs], floor)
-            p_event = _slope(rtols, [r["event"] for r in runs], floor)
+            p_event = _slope(rtols, [r["event"] for r in runs], floor * t_end)
             centre, half = 0.5 * (low + high), 0.5 * (high - low)
             dev = max(_grade(p_state, centre, half), _grade(p_event, centre, half))
             curves[f"{name} adaptive"] = (rtols, runs, 1.0)
@@ -158,8 +172,9 @@ def mms_time(ctx: StudyContext) -> StudyResult:
         f"{limit:.3g}), T = {t_end:g} with {exact_t.size} exact switches at t = "
         f"{', '.join(f'{t:.6g}' for t in exact_t)}. Fixed steps h = limit / 2^k, k = 1.."
         f"{levels}; rtol = atol ladder {', '.join(f'{r:g}' for r in rtols)}. Orders: state "
-        "error max |y(T) - y*(T)| / switch-time error max |t_event - t_exact| (least-squares "
-        f"slopes). Criteria: located: both |p - p_nom| <= {fraction:g} p_nom; step-end: "
+        "error max |y(T) - y*(T)| / switch-time error max |t_event - t_exact| (fixed steps: "
+        "the two finest steps above round-off; adaptive: least-squares slope on rtol). "
+        f"Criteria: located: both |p - p_nom| <= {fraction:g} p_nom; step-end: "
         f"the state order as located (the source follows the run's own mode, so the state "
         f"does not see when it switched) and every switch at most {step_end_bound:g} step "
         f"later than the located one (its error is quantized by the grid, so its slope is "
