@@ -228,8 +228,10 @@ def test_a_problem_without_blocks_is_one_block():
 def test_block_jacobi_is_exact_when_filaments_are_uncoupled():
     """Without hydrodynamic coupling A is block diagonal, so block and dense Newton take the
     same steps: same work counts and switch times to round-off (the root search's trial
-    count may differ by a few: its stopping test sees round-off)."""
-    scene = pair_scene(separation=0.7, base_moment=3.0, coupled=False)
+    count may differ by a few: its stopping test sees round-off). The pair is one of
+    resistive-force theory, whose filaments never interact (and whose compiled code the
+    other slender tests share; an uncoupled Stokeslet pair would compile a loop of its own)."""
+    scene = pair_scene(separation=0.7, base_moment=3.0, coupled=False, hydrodynamics="rft")
     block = _run(BDF(), scene, 0.5, 1e-6)
     dense = _run(BDF(jacobian="dense"), scene, 0.5, 1e-6)
     for key in ("steps", "rejected_steps", "rhs_evals", "jacobian_evals",

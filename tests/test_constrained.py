@@ -131,7 +131,7 @@ def test_damped_mobility_is_positive_definite_where_the_image_system_is_not():
 
 def test_constraint_run_keeps_segment_lengths():
     scene = single_scene(1.0, n_segments=20, **CONVERGENT)
-    result = integrate(scene, "ros34pw2", 2.0, sample_dt=0.01)
+    result = integrate(scene, "bdf", 2.0, sample_dt=0.01)
     assert isinstance(scene.system(), ConstrainedPlanarSystem)
     assert result.event_t.size >= 2  # it beats
     assert obs.length_error_max(result) < 1e-4  # measured 2e-5 (tau_c = 1e-3)

@@ -98,7 +98,9 @@ class Scene:
         return np.zeros(1), np.ones(1)
 
 
-for method, options in (("euler", {}), ("ros2", {"rtol": 1e-8})):
+# one method (each compiles the whole driver for this type, about 40 s): ros2 uses every
+# function of the contract (the Jacobian too) and the adaptive path with located events
+for method, options in (("ros2", {"rtol": 1e-8}),):
     result = integrate(Scene(), method, 5.0, dt=0.3, **options)
     print(method, " ".join(f"{t:.15f}" for t in result.event_t))
 '''

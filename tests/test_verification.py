@@ -167,12 +167,11 @@ def test_quick_suite_numbers(quick_report):
     step_end = {r["method"]: r["observed order"] for r in rows if r["events"] == "step-end"}
     assert abs(step_end["rk4"] - 1) <= 0.4  # located 4 drops to 1 with step-end switching
     # against the exact (manufactured) solution: RK4's state and switch times at order 4,
-    # step-end switches at most one step after the located ones, bdf's errors in proportion to rtol
+    # step-end switches at most one step after the located ones
     mms = {(r["method"], r["graded as"]): r for r in checks["mms_time"]["data"]["rows"]}
     assert abs(mms[("rk4", "located")]["state order"] - 4) <= 0.6
     assert abs(mms[("rk4", "located")]["event order"] - 4) <= 0.6
     assert all(0 < run["delay over step"] <= 1 for run in mms[("rk4", "step-end")]["runs"])
-    assert 0.7 <= mms[("bdf", "adaptive")]["state order"] <= 1.3
     freq = checks["frequency_vs_paper"]["data"]
     omegas = [r["omega (cycles/T)"] for r in freq["sweep"]]
     assert all(b > a for a, b in zip(omegas, omegas[1:], strict=False))

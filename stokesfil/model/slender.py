@@ -37,7 +37,12 @@ from .. import (
     problem,
 )
 from ..kernels.arrays import copy_block
-from ..kernels.mobility import planar_mobility_matrix, planar_mobility_product
+from ..kernels.mobility import (
+    pair_coupling,
+    pair_kernel,
+    planar_mobility_matrix,
+    planar_mobility_product,
+)
 from .system import (
     PlanarSystem,
     blocks_are_per_filament,
@@ -269,6 +274,10 @@ def slender_system(fields: dict, local_perp: np.ndarray, local_par: np.ndarray,
                    nonlocal_part: bool) -> SlenderPlanarSystem:
     """The system from the PlanarSystem ``fields`` of a scene (Scene.planar_fields) and the
     per-node local mobilities p, q (F * N,) in 1 / (mu l) per unit node force."""
+    if not nonlocal_part:
+        # a local law never calls the mobility loops: give it the markers of the nonlocal
+        # model, so rft runs the compiled code of sbt instead of a specialization of its own
+        fields = {**fields, "kernel": pair_kernel(True), "coupling": pair_coupling(True)}
     return SlenderPlanarSystem(**fields, local_perp=np.ascontiguousarray(local_perp, float),
                                local_par=np.ascontiguousarray(local_par, float),
                                nonlocal_part=bool(nonlocal_part))

@@ -264,7 +264,7 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     rows, shapes = [], []
     for n in n_values:
         scene = scene_at(n)
-        result = run(scene, "ros34pw2", t_end, rtol=rtol, max_strain=1.0)
+        result = run(scene, "bdf", t_end, rtol=rtol, max_strain=1.0)
         shapes.append(shape_at_left_switch(result))
         rows.append({"N": n, "eps/ds": scene.regularization * n,
                      "omega (cycles/T)": obs.frequency(result, 0, t_from),
@@ -277,7 +277,7 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     shape_diffs = [shape_distance(a, b) for a, b in zip(shapes, shapes[1:], strict=False)]
     shape = _difference_orders(shape_diffs, threshold)
     finest = scene_at(n_values[-1])
-    omega_tight = obs.frequency(run(finest, "ros34pw2", t_end, rtol=control_rtol,
+    omega_tight = obs.frequency(run(finest, "bdf", t_end, rtol=control_rtol,
                                     max_strain=1.0), 0, t_from)
     time_error = abs(omega_tight - rows[-1]["omega (cycles/T)"])
     valid = bool(time_error < time_fraction * min(omega["differences"]))
@@ -303,7 +303,7 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     fig.tight_layout()
     figure = save_figure(fig, ctx.figure_dir, f"{check}.png")
     details = (
-        f"Preset {name}, hydrodynamics {hydrodynamics}, N = {n_values}, M_b = 1, ros34pw2 "
+        f"Preset {name}, hydrodynamics {hydrodynamics}, N = {n_values}, M_b = 1, bdf "
         f"rtol {rtol:g}, T = {t_end:g}, omega over [{t_from:g}, T], shape at the last left "
         "switch. " + "; ".join(verdicts)
         + f". Time-integration error of omega at N = {n_values[-1]} (rtol {rtol:g} vs "
