@@ -27,10 +27,17 @@ method). The Jacobian handed to the methods is the inner one with a zero row and
 t (dS/dt is left out: the contract asks for an approximation A good enough for a W-method,
 and the one BDF's Newton iteration uses converges with it).
 
-Solutions are compiled functions chosen by the type of ``system.solution``
-(:data:`SOLUTIONS`): :class:`AngleWave` for filaments whose state is node positions (the
-planar systems, with any hydrodynamics). Another problem adds its own marker type and
-function there.
+Solutions are chosen by the type of ``system.solution``, in two kinds:
+
+- *state solutions* (:data:`SOLUTIONS`): a compiled y*(t), dy*/dt, and the source above
+  from the same discrete F. :class:`AngleWave` for filaments whose state is node positions
+  (the planar systems, with any hydrodynamics). Another problem adds its own marker type
+  and function there.
+- *given sources* (:class:`FixedSource`): S is an array computed beforehand, S(t; alpha) =
+  S for every t and alpha. The space verification (:mod:`.manufactured_space`) puts there
+  the velocity that makes a chosen centreline a steady solution of the *continuum*
+  equations, so that, unlike the state solutions, the run's error against it measures
+  the discretization in space (F is then verified too).
 """
 
 from __future__ import annotations
@@ -120,8 +127,54 @@ def _manufactured_state(solution, t, y, dy):
         return lambda solution, t, y, dy: fn(solution, t, y, dy)
 
 
+class FixedSource(NamedTuple):
+    """A given source: S(t; alpha) = ``source`` (n,) for every t and alpha, with ``state``
+    (n,) the exact solution it was made for (steady: y*(t) = state), both in the inner
+    system's state layout (module docstring)."""
+
+    state: np.ndarray
+    source: np.ndarray
+
+
+@njit(cache=True)
+def _state_solution_source(system, work, alpha, t):
+    """work.source = S(t; alpha) = dy*/dt - F(y*(t); alpha) of a state solution."""
+    manufactured_state(system.solution, t, work.y_star, work.source)
+    problem.rhs(system.inner, work.inner, alpha, work.y_star, work.f_star)
+    for i in range(work.source.shape[0]):
+        work.source[i] -= work.f_star[i]
+
+
+@njit(cache=True)
+def _given_source(system, work, alpha, t):
+    """work.source = the FixedSource's array."""
+    src = system.solution.source
+    for i in range(src.shape[0]):
+        work.source[i] = src[i]
+
+
+def manufactured_source(solution, system, work, alpha, t):
+    """work.source = S(t; alpha) for the solution's kind (module docstring); compiled
+    callers get the overload below, which picks the function at compile time."""
+    if isinstance(solution, FixedSource):
+        _given_source(system, work, alpha, t)
+    else:
+        _state_solution_source(system, work, alpha, t)
+
+
+@overload(manufactured_source, inline="always")
+def _manufactured_source(solution, system, work, alpha, t):
+    cls = getattr(solution, "instance_class", None)
+    if cls is FixedSource:
+        return lambda solution, system, work, alpha, t: _given_source(system, work, alpha, t)
+    if cls in SOLUTIONS:
+        return lambda solution, system, work, alpha, t: _state_solution_source(
+            system, work, alpha, t)
+
+
 class ManufacturedSystem(NamedTuple):
-    """inner: the wrapped registered system; solution: its y*(t) (:data:`SOLUTIONS`)."""
+    """inner: the wrapped registered system; solution: its y*(t) (:data:`SOLUTIONS`) or a
+    :class:`FixedSource`."""
 
     inner: Any
     solution: Any
@@ -140,11 +193,8 @@ class ManufacturedWork(NamedTuple):
 
 @njit(cache=True)
 def _fill_source(system, work, alpha, t):
-    """work.source = S(t; alpha) = dy*/dt - F(y*(t); alpha)."""
-    manufactured_state(system.solution, t, work.y_star, work.source)
-    problem.rhs(system.inner, work.inner, alpha, work.y_star, work.f_star)
-    for i in range(work.source.shape[0]):
-        work.source[i] -= work.f_star[i]
+    """work.source = S(t; alpha) (module docstring)."""
+    manufactured_source(system.solution, system, work, alpha, t)
 
 
 @njit(cache=True)
@@ -198,6 +248,8 @@ def make_manufactured_work(system: ManufacturedSystem) -> ManufacturedWork:
 def _state_size(solution: Any) -> int:
     if isinstance(solution, AngleWave):
         return 2 * solution.base.shape[0] * solution.n_segments
+    if isinstance(solution, FixedSource):
+        return int(solution.state.shape[0])
     raise TypeError(f"no state size for {type(solution).__name__}")
 
 
