@@ -17,6 +17,7 @@ Groups (one module each):
 - :mod:`.paper_checks`: frequency_vs_paper, limit_cycle_independent_of_ic, asymmetric_switch
 - :mod:`.agreement`: integrator_agreement
 - :mod:`.manufactured`: mms_time
+- :mod:`.manufactured_space`: mms_space_rft, mms_space_sbt
 """
 
 from __future__ import annotations
@@ -28,8 +29,8 @@ from ...errors import ParameterError
 from ..engine import MODES, StudyContext, StudyResult, Suite
 
 STUDY_MODULES = tuple(f"{__name__}.{m}" for m in (
-    "kernel_checks", "time_convergence", "manufactured", "space_convergence", "paper_checks",
-    "agreement"))
+    "kernel_checks", "time_convergence", "manufactured", "manufactured_space",
+    "space_convergence", "paper_checks", "agreement"))
 SUITE = Suite("verification", STUDY_MODULES)
 register = SUITE.register
 
