@@ -43,7 +43,8 @@ from stokesfil.studies.verification.suite import find_suite_dir
 
 REQUIRED = [
     "kernel_no_slip", "kernel_reciprocity", "kernel_divergence", "kernel_blake_limit",
-    "mobility_positive_definite", "convergence_dt", "mms_time", "convergence_N",
+    "mobility_positive_definite", "convergence_dt", "mms_time", "mms_space_rft",
+    "mms_space_sbt", "convergence_N",
     "convergence_N_convergent", "convergence_N_rft", "convergence_N_sbt", "length_vs_K",
     "frequency_vs_paper", "limit_cycle_independent_of_ic", "asymmetric_switch",
     "integrator_agreement",
@@ -173,6 +174,10 @@ def test_quick_suite_numbers(quick_report):
     assert abs(mms[("rk4", "located")]["event order"] - 4) <= 0.6
     assert all(0 < run["delay over step"] <= 1 for run in mms[("rk4", "step-end")]["runs"])
     assert 0.7 <= mms[("bdf", "adaptive")]["state order"] <= 1.3
+    # in space, against a centreline exact for the continuum rft / sbt equations: order 2
+    for name in ("mms_space_rft", "mms_space_sbt"):
+        orders = checks[name]["data"]["orders"]
+        assert abs(orders["max"] - 2) <= 0.2 and abs(orders["rms"] - 2) <= 0.2, name
     freq = checks["frequency_vs_paper"]["data"]
     omegas = [r["omega (cycles/T)"] for r in freq["sweep"]]
     assert all(b > a for a, b in zip(omegas, omegas[1:], strict=False))

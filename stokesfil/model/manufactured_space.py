@@ -33,7 +33,9 @@ tangential forces are only the penalty's). An inextensible r* has T = 0, so
 g_el = -(theta_sss + theta_s^3 / 2) n. Boundary conditions: theta_s(0) = -alpha M_b (the
 base moment), and at the free tip F(1) = 0 and M(1) = 0, i.e. theta_s(1) = theta_ss(1) = 0.
 ``tests/test_mms_space.py`` checks that the node forces f_n / w_n at r*(s_n) tend to this
-g_el at the interior nodes.
+g_el at the interior nodes, at order 1: f_n's perpendicular part is normal to segment
+n - 1, not to the node's tangent, an O(ds) error in the tension channel that a tension of
+O(ds) cancels, so the positions still converge at order 2 (docs/verification.md).
 
 **The centreline** (:class:`SteadyCentreline`): tangent angle (from the z axis, towards +x,
 as the model's theta_b)
