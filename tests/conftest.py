@@ -81,7 +81,39 @@ def switch_free_reference() -> np.ndarray:
 #: (the constrained tension system, the slender-body one): pytest-xdist runs them on the
 #: suite's worker, where they load those kernels from the cache instead of compiling them a
 #: second time on the other worker (each problem type costs a minute or more of compile)
-QUICK_SUITE_GROUP = ("test_verification.py", "test_hydrodynamics.py", "test_constrained.py")
+QUICK_SUITE_GROUP = ("test_verification.py", "test_hydrodynamics.py", "test_constrained.py",
+                     "test_mms_space.py")
+
+#: the compiled loops nearly every test file needs (the Stokeslet filament under each
+#: native step), split in two halves of about equal compile time: with two workers, each
+#: compiled them all on a cold cache (about 200 s each on 2 cores); compiled once, in two
+#: processes, before the workers start, they are loaded from the cache instead
+PREWARM = ((("bdf", {}), ("euler", {"dt": 1e-6})), (("rk4", {"dt": 1e-6}), ("ros2", {})))
+_PREWARM_SCRIPT = """
+from stokesfil.integrators import integrate
+from stokesfil.model.scene import single_scene
+for method, options in {methods!r}:
+    integrate(single_scene(1.0), method, 1e-5, **options)
+"""
+
+
+def pytest_configure(config):
+    """With pytest-xdist on two or more workers, compile the shared loops first (PREWARM):
+    a few seconds when the cache is warm. STOKESFIL_TEST_PREWARM=0 turns it off."""
+    import subprocess
+    import sys
+
+    workers = getattr(config.option, "numprocesses", None)
+    if (hasattr(config, "workerinput") or not isinstance(workers, int) or workers < 2
+            or os.environ.get("STOKESFIL_TEST_PREWARM") == "0"):
+        return
+    procs = [subprocess.Popen([sys.executable, "-c", _PREWARM_SCRIPT.format(methods=half)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+             for half in PREWARM]
+    for proc in procs:
+        _, err = proc.communicate()
+        if proc.returncode != 0:  # the tests will show what is wrong; say it here too
+            print(f"conftest: pre-compiling failed:\n{err}", file=sys.stderr)
 
 
 def pytest_collection_modifyitems(config, items):
