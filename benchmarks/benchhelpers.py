@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
-import numpy as np
+import statistics
+import time
 
+import numpy as np
+from numba import njit
+
+from stokesfil import problem
 from stokesfil.model.system import make_system_work
 
 #: calls per benchmark round of the compiled loops
 CALLS = 1000
+#: rounds of the timing helpers below (median and spread over them)
+ROUNDS = 7
 
 
 def record_per_call(benchmark, calls: int) -> None:
@@ -28,3 +35,43 @@ class Problem:
         self.work = make_system_work(self.system)
         self.y, self.alpha = scene.initial_state()
         self.out = np.empty_like(self.y)
+
+
+def per_call(fn, args, seconds: float = 0.2) -> tuple[float, float]:
+    """(median, max - min) over ROUNDS rounds of about ``seconds`` of the mean seconds of one
+    call of ``fn(*args)`` from Python (a compiled function also pays numba's dispatch)."""
+    fn(*args)
+    t0 = time.perf_counter()
+    fn(*args)
+    once = max(time.perf_counter() - t0, 1e-7)
+    calls = max(1, int(seconds / once))
+    times = []
+    for _ in range(ROUNDS):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn(*args)
+        times.append((time.perf_counter() - t0) / calls)
+    return statistics.median(times), max(times) - min(times)
+
+
+@njit
+def repeat_rhs(system, work, alpha, y, out, calls):
+    """``calls`` right-hand sides inside compiled code (a call from Python also pays
+    numba's dispatch, which unboxes every field of the system and its scratch: about 10 us
+    for the filament's NamedTuples, more than the RHS of one filament)."""
+    for _ in range(calls):
+        problem.rhs(system, work, alpha, y, out)
+
+
+def in_compiled_loop(system, work, alpha, y, out, seconds: float = 0.2) -> tuple[float, float]:
+    """(median, max - min) over ROUNDS of the seconds of one RHS in a compiled loop."""
+    repeat_rhs(system, work, alpha, y, out, 1)
+    t0 = time.perf_counter()
+    repeat_rhs(system, work, alpha, y, out, 100)
+    calls = max(100, int(seconds / max((time.perf_counter() - t0) / 100, 1e-9)))
+    times = []
+    for _ in range(ROUNDS):
+        t0 = time.perf_counter()
+        repeat_rhs(system, work, alpha, y, out, calls)
+        times.append((time.perf_counter() - t0) / calls)
+    return statistics.median(times), max(times) - min(times)

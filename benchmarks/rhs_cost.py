@@ -19,11 +19,10 @@ from __future__ import annotations
 
 import argparse
 import re
-import statistics
-import time
 from pathlib import Path
 
 import numpy as np
+from benchhelpers import in_compiled_loop, per_call
 from numba import njit
 
 from stokesfil import problem
@@ -31,49 +30,9 @@ from stokesfil.kernels.mobility import planar_mobility_matrix, planar_mobility_p
 from stokesfil.model.scene import pair_scene, single_scene
 from stokesfil.studies.engine.provenance import Provenance, cpu_model, cpu_target
 
-ROUNDS = 7
 HEADER = ("| CPU | numba target | commit | load | one filament RHS (us) | pair RHS (us) | "
           "pair mobility product (us) | pair mobility matrix (us) | product sqrt: ymm/zmm, "
           "xmm, scalar | matrix sqrt: ymm/zmm, xmm, scalar |")
-
-
-def per_call(fn, args, seconds: float = 0.2) -> tuple[float, float]:
-    """(median, max - min) over ROUNDS of the mean seconds of one call."""
-    fn(*args)
-    t0 = time.perf_counter()
-    fn(*args)
-    once = max(time.perf_counter() - t0, 1e-7)
-    calls = max(1, int(seconds / once))
-    times = []
-    for _ in range(ROUNDS):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn(*args)
-        times.append((time.perf_counter() - t0) / calls)
-    return statistics.median(times), max(times) - min(times)
-
-
-@njit
-def repeat_rhs(system, work, alpha, y, out, calls):
-    """``calls`` right-hand sides inside compiled code (a call from Python also pays
-    numba's dispatch, which unboxes every field of the system and its scratch: about 10 us
-    for the filament's NamedTuples, more than the RHS of one filament)."""
-    for _ in range(calls):
-        problem.rhs(system, work, alpha, y, out)
-
-
-def in_compiled_loop(system, work, alpha, y, out, seconds: float = 0.2) -> tuple[float, float]:
-    """(median, max - min) over ROUNDS of the seconds of one RHS in a compiled loop."""
-    repeat_rhs(system, work, alpha, y, out, 1)
-    t0 = time.perf_counter()
-    repeat_rhs(system, work, alpha, y, out, 100)
-    calls = max(100, int(seconds / max((time.perf_counter() - t0) / 100, 1e-9)))
-    times = []
-    for _ in range(ROUNDS):
-        t0 = time.perf_counter()
-        repeat_rhs(system, work, alpha, y, out, calls)
-        times.append((time.perf_counter() - t0) / calls)
-    return statistics.median(times), max(times) - min(times)
 
 
 def sqrt_widths(dispatcher, args) -> tuple[int, int, int]:

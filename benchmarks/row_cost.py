@@ -1,9 +1,10 @@
 """How the cost of a row grows with its number of filaments n (issue "rows", cost growth).
 
 For n = 2, 4, 8, 16, 32 filaments (N = 20, d = 0.7, M_b = 2, phases 0.1 apart), measured
-in one process: the compiled right-hand side (the dense mobility product, O((n N)^2)), the
-right-hand side with the per-filament Jacobian blocks (n blocks of 2N x 2N: O(n N^3) for
-their LUs in BDF), each the median of 5 rounds of timed calls; and a run of T_RUN with bdf
+in one process: the compiled right-hand side (the dense mobility product, O((n N)^2)) in a
+compiled loop, the right-hand side with the per-filament Jacobian blocks (n blocks of 2N x
+2N: O(n N^3) for their LUs in BDF) called from Python (about 10 us of numba's dispatch
+included), each the median of 7 rounds of timed calls; and a run of T_RUN with bdf
 at its default pair tolerance: accepted steps, RHS evaluations, switch events (each a
 restart of BDF's history) per unit time, wall time per step and per run. Growth exponents
 are least-squares slopes of log cost on log n over n >= 4.
@@ -15,12 +16,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from benchhelpers import in_compiled_loop, per_call
 
 from stokesfil import problem
 from stokesfil.integrators import integrate
@@ -29,23 +30,6 @@ from stokesfil.studies.engine.provenance import Provenance
 
 SIZES = (2, 4, 8, 16, 32)
 T_RUN = 0.5
-ROUNDS = 5
-
-
-def per_call(fn, args, seconds: float = 0.2) -> float:
-    """Median over ROUNDS of the mean time of one call (s), each round about ``seconds``."""
-    fn(*args)
-    t0 = time.perf_counter()
-    fn(*args)
-    once = max(time.perf_counter() - t0, 1e-7)
-    calls = max(1, int(seconds / once))
-    times = []
-    for _ in range(ROUNDS):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn(*args)
-        times.append((time.perf_counter() - t0) / calls)
-    return statistics.median(times)
 
 
 def measure(n: int) -> dict:
@@ -57,9 +41,9 @@ def measure(n: int) -> dict:
     out = np.empty_like(y)
     jac = np.zeros((y.size, y.size))
     blocks = problem.jacobian_blocks(system, y.size)
-    rhs = per_call(fns.rhs, (system, work, alpha, y, out))
+    rhs = in_compiled_loop(system, work, alpha, y, out)[0]
     block = per_call(fns.rhs_and_block_jacobian,
-                     (system, work, alpha, y, blocks, out, jac))
+                     (system, work, alpha, y, blocks, out, jac))[0]
     integrate(scene, None, 0.01)  # compiled code loaded
     t0 = time.perf_counter()
     r = integrate(scene, None, T_RUN)
@@ -129,7 +113,9 @@ def main() -> int:
              prov.markdown(), "",
              f"Row of n filaments, N = 20, d = 0.7, M_b = 2, phases 0.1 apart; runs to "
              f"T = {T_RUN:g} with {rows[0]['integrator']} at rtol {rows[0]['rtol']:g} (the "
-             "default for two or more filaments). RHS times: median of 5 rounds. Exponents: "
+             "default for two or more filaments). RHS: in a compiled loop; RHS + block "
+             "Jacobian: called from Python (about 10 us of numba's dispatch included); "
+             "medians of 7 rounds. Exponents: "
              "least-squares slope of log cost on log n over n >= 4.", "",
              "| n | unknowns | RHS | RHS + block Jacobian | steps | RHS evals | LUs | events/T "
              "| s/step | run (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
