@@ -247,7 +247,6 @@ def test_the_manufactured_solution_check_fails_on_first_order_event_handling(tmp
     shutil.copytree(find_suite_dir(), suite)
     text = (suite / "suite.toml").read_text()
     edited = text.replace('located_policy = "located"', 'located_policy = "step-end"')
-    edited = edited.replace('methods = ["rk4", "bdf"]', 'methods = ["rk4"]')
     assert edited.count("step-end") == text.count("step-end") + 1 and 'methods = ["rk4"]' in edited
     (suite / "suite.toml").write_text(edited)
     result = run_check("mms_time", "quick", tmp_path / "figures", suite_dir=suite)

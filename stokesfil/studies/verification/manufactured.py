@@ -22,7 +22,10 @@ step-end flip waits for the first step end after the crossing); how much a late 
 costs the state in the real problem is convergence_dt's step-end row.
 Adaptive runs (BDF, the scipy and SUNDIALS peers) have no single order: they are graded by
 tolerance proportionality, the slope of log error on log rtol over the rtol ladder, in
-``proportionality``.
+``proportionality``. An adaptive native method also runs with step-end switching (the peers'
+libraries always locate): its state error must keep that proportionality, and no switch may
+come earlier than the crossing beyond the located run's own switch-time error; how late it
+comes is the step there, set by the controller, so that slope is reported, not graded.
 
 Unlike convergence_dt (self-convergence against a reference run), a bias every method shares
 (an event time off by a fixed fraction of the step, a restart that loses order) shows here.
@@ -55,22 +58,25 @@ def euler_limit(scene: Scene) -> float:
 def run_errors(mms: ManufacturedScene, t_end: float, exact_t: np.ndarray,
                exact_k: np.ndarray, method: str, **settings: Any) -> dict[str, Any]:
     """One run of the manufactured scene: its state and event-time errors against the exact
-    solution (inf when the run switches a different number of times), and its steps."""
+    solution (inf when the run switches a different number of times), the earliest signed
+    switch-time error (t_event - t_exact, negative when a switch came early), and its
+    steps."""
     r = integrate(mms, method, t_end, max_strain=1.0, **settings)
     y_exact = mms.exact_state(t_end)[0]
     state = float(np.max(np.abs(r.y_end[:-1] - y_exact)))
-    event = math.inf
+    event, earliest = math.inf, -math.inf
     if r.event_t.size == exact_t.size:
-        event = 0.0
+        event, earliest = 0.0, math.inf
         for k in np.unique(exact_k):
             got = np.sort(r.event_t[r.event_filament == k])
             want = exact_t[exact_k == k]
             if got.size != want.size:
-                event = math.inf
+                event, earliest = math.inf, -math.inf
                 break
             event = max(event, float(np.max(np.abs(got - want))))
-    return {"state": state, "event": event, "steps": int(r.stats["steps"]),
-            "events": int(r.event_t.size)}
+            earliest = min(earliest, float(np.min(got - want)))
+    return {"state": state, "event": event, "earliest": earliest,
+            "steps": int(r.stats["steps"]), "events": int(r.event_t.size)}
 
 
 def _slope(x, y, floor: float = 0.0) -> float:
@@ -149,10 +155,10 @@ def mms_time(ctx: StudyContext) -> StudyResult:
                              "steps": steps, "runs": runs, "deviation / tolerance": dev,
                              "passed": bool(dev <= 1.0)})
         else:
+            centre, half = 0.5 * (low + high), 0.5 * (high - low)
             runs = [run_errors(mms, t_end, exact_t, exact_k, name, rtol=rtol) for rtol in rtols]
             p_state = _slope(rtols, [r["state"] for r in runs], floor)
             p_event = _slope(rtols, [r["event"] for r in runs], floor * t_end)
-            centre, half = 0.5 * (low + high), 0.5 * (high - low)
             dev = max(_grade(p_state, centre, half), _grade(p_event, centre, half))
             curves[f"{name} adaptive"] = (rtols, runs, 1.0)
             rows.append({"method": name, "events": "located", "graded as": "adaptive",
@@ -160,6 +166,9 @@ def mms_time(ctx: StudyContext) -> StudyResult:
                          "state order": p_state, "event order": p_event, "steps": rtols,
                          "runs": runs, "deviation / tolerance": dev,
                          "passed": bool(dev <= 1.0)})
+            if info.kind == "native":  # the peers' libraries locate every switch
+                rows.append(_adaptive_step_end_row(mms, t_end, exact_t, exact_k, name, rtols,
+                                                   runs, floor, centre, half))
     passed = bool(rows) and all(r["passed"] for r in rows) and exact_t.size >= 2
     worst = max((r["deviation / tolerance"] for r in rows), default=math.inf)
     figure = _figure(curves, ctx.figure_dir, scene, t_end)
@@ -178,7 +187,8 @@ def mms_time(ctx: StudyContext) -> StudyResult:
         f"the state order as located (the source follows the run's own mode, so the state "
         f"does not see when it switched) and every switch at most {step_end_bound:g} step "
         f"later than the located one (its error is quantized by the grid, so its slope is "
-        f"not an order); adaptive: both slopes on rtol in [{low:g}, {high:g}]. Results: "
+        f"not an order); adaptive: both slopes on rtol in [{low:g}, {high:g}] (with step-end "
+        f"switching: the state slope, and no switch early beyond the located one). Results: "
         f"{summary}. "
         + (f"FAILING: {', '.join(failing)}." if failing else
            "Every graded method converges to the exact solution at its order, its switch "
@@ -191,6 +201,29 @@ def mms_time(ctx: StudyContext) -> StudyResult:
          "period": period, "euler_limit": limit, "T": t_end,
          "exact_switch_times": exact_t.tolist(), "rows": rows},
         [figure], summary=f"max |p - target|/tol = {worst:.2f}")
+
+
+def _adaptive_step_end_row(mms, t_end, exact_t, exact_k, name, rtols, located_runs,
+                           floor, centre, half) -> dict[str, Any]:
+    """An adaptive native method with step-end switching: the state error still in
+    proportion to rtol (the source follows the run's own mode), and no switch earlier than
+    the crossing, beyond the located run's own switch-time error at the same rtol (a
+    step-end flip waits for the first step end after it). The switch-time error itself is
+    the step there, set by the controller, so its slope is reported, not graded."""
+    runs = [run_errors(mms, t_end, exact_t, exact_k, name, rtol=rtol, events="step-end")
+            for rtol in rtols]
+    p_state = _slope(rtols, [r["state"] for r in runs], floor)
+    p_event = _slope(rtols, [r["event"] for r in runs], floor * t_end)
+    early = 0.0
+    for r, r_loc in zip(runs, located_runs, strict=True):
+        allowed = r_loc["event"] + floor * t_end
+        r["early beyond located"] = max(0.0, -r["earliest"] - allowed)
+        early = max(early, r["early beyond located"])
+    dev = max(_grade(p_state, centre, half), math.inf if early > 0 else 0.0)
+    return {"method": name, "events": "step-end", "graded as": "adaptive step-end",
+            "x": "rtol", "target order": centre, "tolerance": half, "state order": p_state,
+            "event order": p_event, "steps": rtols, "runs": runs,
+            "deviation / tolerance": dev, "passed": bool(dev <= 1.0)}
 
 
 def _runnable(name: str) -> bool:
