@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The paper's own grids for the literal model at its horizon T = 20, T* = 15 (issue "the
+# pair question at the paper's resolution", part 1 at T = 20): figure 6a-b (d = 0.7), figure
+# 6c-d (M_b = 2) and figure 8 (the map), each with the four fixed starts of the paper and 20
+# Monte Carlo draws of dphi0 ~ U(-0.5, 0.5), into one store (resumable: rerun to continue).
+# The paper's d = 0.4 column is left out: the model is stated for d > 0.4 (docs/model.md
+# §1), and a run at d = 0.4 is refused. Run from the repository root; then
+# `python -m stokesfil sweep plot reports/sweep/paper_T20.sqlite --out reports/sweep/paper_T20`.
+set -euo pipefail
+OUT=reports/sweep
+SW="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20.sqlite"
+H="--T 20 --Tstar 15 --mc 20 --seed 1"
+stamp() { echo "== $(date -u +%H:%M:%S) $* | load: $(cut -d' ' -f1-3 /proc/loadavg)"; }
+timed() { local t0=$(date +%s.%N); "$@"; echo "wall_seconds $(echo "$(date +%s.%N) - $t0" | bc)"; }
+stamp "figure 6a-b: d = 0.7"
+timed $SW --Mb 0.6:3.0:0.2 --d 0.7 --dphi0 0,0.01,0.49,0.5 $H
+stamp "figure 6c-d: M_b = 2"
+timed $SW --Mb 2 --d 0.45:1.1:0.05 --dphi0 0,0.01,0.49,0.5 $H
+stamp "figure 8: the map"
+timed $SW --Mb 0.6:3.0:0.2 --d 0.5:1.1:0.1 --dphi0 0.01,0.49 $H
+stamp done

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The same grids as run_paper_grids.sh at a horizon of at least 50 beats of the single
+# filament (T* = 0.75 T), into the same store. The single filament's rate (cycles per T, the
+# figure-7 rows of pair.sqlite: 0.282, 0.438, 0.657, 0.983, 1.520 and 2.55 at M_b = 0.6 ..
+# 1.6) gives T = 50 / rate rounded up to 5: 180, 115, 80, 55, 35 for M_b = 0.6 .. 1.4; from
+# M_b = 1.6 on the paper's T = 20 already holds 50 beats (51 at 1.6, 139 at M_b = 2), so the
+# long horizon is the paper's there and figure 6c-d (M_b = 2) needs no second run.
+set -euo pipefail
+OUT=reports/sweep
+SW="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20.sqlite"
+stamp() { echo "== $(date -u +%H:%M:%S) $* | load: $(cut -d' ' -f1-3 /proc/loadavg)"; }
+timed() { local t0=$(date +%s.%N); "$@"; echo "wall_seconds $(echo "$(date +%s.%N) - $t0" | bc)"; }
+for pair in 1.4:35 1.2:55 1.0:80 0.8:115 0.6:180; do
+  mb=${pair%%:*}; T=${pair##*:}; Ts=$(echo "0.75 * $T" | bc)
+  H="--T $T --Tstar $Ts --mc 20 --seed 1"
+  stamp "figure 6a-b at >= 50 beats: M_b = $mb, T = $T"
+  timed $SW --Mb "$mb" --d 0.7 --dphi0 0,0.01,0.49,0.5 $H
+  stamp "figure 8 at >= 50 beats: M_b = $mb, T = $T"
+  timed $SW --Mb "$mb" --d 0.5:1.1:0.1 --dphi0 0.01,0.49 $H
+done
+stamp done
