@@ -10,7 +10,9 @@ import pytest
 from clihelpers import one_error_line, run_cli
 
 from stokesfil.errors import ParameterError
+from stokesfil.integrators import integrate
 from stokesfil.model.scene import pair_scene, row_scene
+from stokesfil.observables import left_switch_times
 from stokesfil.observables.row import event_phases, row_observables
 
 
@@ -101,3 +103,39 @@ def test_the_row_sweep_kind_stores_the_wave_of_each_start(tmp_path):
     first, second = start_phases(3, 0), start_phases(3, 1)
     assert first[0] == second[0] == 0.0 and not np.allclose(first, second)
     assert start_phases(3, None) is None
+
+
+def test_a_mirror_symmetric_row_stays_mirrored_to_round_off():
+    """Four filaments, the last two the mirror images of the first two about the row's
+    middle (x -> 3 d - x, opposite alpha): the run keeps the mirror to round-off (measured
+    4e-15 over 146 switches to T = 3 when this was written), through the simultaneous
+    switches of mirror partners; a broken symmetry would be >= the tolerance."""
+    d, n_nodes = 0.9, 20
+    scene = row_scene(4, d, phases=[0.0, 0.3, 0.8, 0.5], base_moment=2.0).validate()
+    y0, alpha0 = (np.array(a, dtype=float) for a in scene.initial_state())
+    nodes = y0.reshape(4, n_nodes, 2)
+    span = scene.filaments[-1].base_x
+    for k in (0, 1):  # filament 3 - k is filament k reflected, exactly
+        nodes[3 - k, :, 0] = span - nodes[k, :, 0]
+        nodes[3 - k, :, 1] = nodes[k, :, 1]
+        alpha0[3 - k] = -alpha0[k]
+    result = integrate(scene, t_end=3.0, y0=nodes.reshape(-1), alpha0=alpha0)
+    y = result.y.reshape(result.t.size, 4, n_nodes, 2)
+    for k in (0, 1):
+        assert np.max(np.abs(y[:, 3 - k, :, 0] - (span - y[:, k, :, 0]))) < 1e-10
+        assert np.max(np.abs(y[:, 3 - k, :, 1] - y[:, k, :, 1])) < 1e-10
+        np.testing.assert_array_equal(result.alpha[:, 3 - k], -result.alpha[:, k])
+    assert result.event_t.size >= 100
+
+
+def test_a_far_apart_row_keeps_its_initial_lags():
+    """d = 20: every neighbour lag from the switch events drifts by < 1e-3 over T = 20 (the
+    far pair's bound, tests/test_sweep.py) at rtol 1e-5 (measured 7.1e-4; the same row at
+    d = 0.9 drifts by 0.18)."""
+    scene = row_scene(3, 20.0, phases=[0.0, 0.2, 0.45], base_moment=1.0)
+    result = integrate(scene, t_end=20.0, rtol=1e-5)
+    switches = [left_switch_times(result, k) for k in range(3)]
+    assert min(s.size for s in switches) >= 10
+    t = np.linspace(max(s[0] for s in switches), min(s[-1] for s in switches), 200)
+    lags = np.diff(event_phases(t, switches), axis=1)
+    assert np.max(np.abs(lags - lags[0])) < 1e-3
