@@ -226,12 +226,14 @@ def alpha_history(result, filament: int) -> tuple[np.ndarray, np.ndarray]:
             np.concatenate([[alpha0], result.event_alpha[sel]]))
 
 
-def sync_order_parameter(result, t_from: float, first: int = 0, second: int = 1) -> float:
-    """Q = -(1/(T - T*)) int_{T*}^{T} alpha_1 alpha_2 dt, exact from the switch events.
+def sync_order_parameter(result, t_from: float, first: int = 0, second: int = 1,
+                         t_to: float | None = None) -> float:
+    """Q = -(1/(T - T*)) int_{T*}^{T} alpha_1 alpha_2 dt, exact from the switch events
+    (over [t_from, t_to] when t_to is given, T the run's end otherwise).
 
     Q = -1 exactly in phase, +1 exactly anti-phase (docs/model.md §6).
     """
-    t_end = result.t_end
+    t_end = result.t_end if t_to is None else min(float(t_to), result.t_end)
     if not t_from < t_end:
         return math.nan
     t1, a1 = alpha_history(result, first)
