@@ -412,3 +412,33 @@ def test_snapshots_pick_the_four_phases_of_the_last_beat():
     assert phi1[idx[0]] < 1e-3 or phi1[idx[0]] > 1 - 1e-3
     phi = np.stack([np.zeros(3), np.array([0.1, 0.6, 0.95])], axis=1)
     np.testing.assert_allclose(wrapped_difference(phi), [0.1, 0.4, 0.05])
+
+
+def test_the_summary_lists_region_changes_between_horizons_and_drifting_q(tmp_path):
+    """Synthetic rows of one cell at two horizons: in phase at T = 20 (Monte Carlo Q near
+    -1), anti-phase at T = 80: the summary lists the cell as changed, and counts the runs
+    whose Q over the window's third and fourth quarters differ by more than 0.1 (rows
+    without those quarters are counted apart, not as steady)."""
+    from stokesfil.sweep.figures import pair_sweep_figures
+
+    def row(t_end, q, index, quarters):
+        params = {"Mb": 1.0, "d": 0.7, "dphi0": 0.1 * index, "T": t_end,
+                  "Tstar": 0.75 * t_end, "N": 20, "K": 5000.0, "eps": 0.05,
+                  "integrator": "bdf", "rtol": 1e-4}
+        results = {"Q": q, "omega_1": 0.5, "omega_2": 0.5}
+        if quarters is not None:
+            results.update(Q_q3=quarters[0], Q_q4=quarters[1])
+        return {"kind": "filament-pair", "status": "ok", "params": params,
+                "results": results, "mc_index": index, "wall_seconds": 1.0}
+
+    rows = [row(20.0, -0.95 + 0.01 * i, i, (-0.6, -0.9) if i < 2 else None)
+            for i in range(4)]
+    rows += [row(80.0, 0.97 - 0.01 * i, i, (0.96, 0.97)) for i in range(3)]
+    pair_sweep_figures(rows, tmp_path)
+    summary = json.loads((tmp_path / "pair_summary.json").read_text())
+    assert summary["region_changes"] == [{"Mb": 1.0, "d": 0.7, "region_at_T": "in-phase",
+                                          "T": 80.0, "region_at_longest_T": "anti-phase"}]
+    drift = {d["T"]: d for d in summary["q_drift"]}
+    assert drift[20.0] == {"T": 20.0, "runs": 4, "runs_with_quarters": 2, "drifting": 2,
+                           "share_drifting": 1.0}
+    assert drift[80.0]["drifting"] == 0 and drift[80.0]["runs_with_quarters"] == 3

@@ -123,6 +123,33 @@ def longer_horizon_cells(rows: list[dict[str, Any]], setting: dict[str, Any]) ->
     return out
 
 
+#: |Q over the window's 3rd quarter - Q over its 4th| above this: Q still drifts
+Q_DRIFT = 0.1
+
+
+def q_drift(rows: list[dict[str, Any]], setting: dict[str, Any]) -> list[dict[str, Any]]:
+    """Per horizon T of the main setting's pair runs (all else equal): how many runs carry
+    Q over the window's last two quarters (rows stored before those existed do not), and
+    how many of them still drift (the two differ by more than :data:`Q_DRIFT`)."""
+    base = {k: v for k, v in setting.items() if k not in ("T", "Tstar")}
+    by_t: dict[float, list[float]] = defaultdict(list)
+    total: Counter = Counter()
+    for r in rows:
+        p, res = r["params"], r["results"]
+        if r["kind"] != "filament-pair" or r["status"] != "ok" or {
+                k: v for k, v in json.loads(setting_of(p)).items()
+                if k not in ("T", "Tstar")} != base:
+            continue
+        total[p["T"]] += 1
+        if res.get("Q_q3") is not None and res.get("Q_q4") is not None:
+            by_t[p["T"]].append(abs(res["Q_q3"] - res["Q_q4"]))
+    return [{"T": t, "runs": total[t], "runs_with_quarters": len(by_t[t]),
+             "drifting": int(sum(x > Q_DRIFT for x in by_t[t])),
+             "share_drifting": (float(np.mean([x > Q_DRIFT for x in by_t[t]]))
+                                if by_t[t] else None)}
+            for t in sorted(total)]
+
+
 def _pair_omega(res: dict[str, Any]) -> float:
     w = [res.get("omega_1"), res.get("omega_2")]
     w = [x for x in w if x is not None]
@@ -168,12 +195,12 @@ def pair_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path) -> list[
     d_main = _longest_line(table, along="Mb")
     mb_main = _longest_line(table, along="d")
     singles = single_omegas(rows, setting)
+    longer = longer_horizon_cells(rows, setting)
     paths = [
         _fig6(table, d_main, mb_main, note, out_dir / "fig6_q_vs_mb_and_d.png"),
         _fig7(table, singles, d_main, mb_main, note, out_dir / "fig7_omega.png"),
-        _fig8(table, note, out_dir / "fig8_maps.png"),
+        _fig8(table, note, out_dir / "fig8_maps.png", longer),
     ]
-    longer = longer_horizon_cells(rows, setting)
     if longer:
         paths.append(_horizon_figure(table, longer, d_main, setting["T"], note,
                                      out_dir / "fig6_longer_horizon.png"))
@@ -192,6 +219,12 @@ def pair_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path) -> list[
              "region_at_T": table[(mb, d)]["region"] if (mb, d) in table else None}
             for (mb, d), c in sorted(longer.items())],
     }
+    summary["region_changes"] = [
+        {"Mb": mb, "d": d, "region_at_T": table[(mb, d)]["region"], "T": c["T"],
+         "region_at_longest_T": c["region"]}
+        for (mb, d), c in sorted(longer.items())
+        if (mb, d) in table and c["region"] != table[(mb, d)]["region"]]
+    summary["q_drift"] = q_drift(rows, setting)
     paths.append(write_json(out_dir / "pair_summary.json", summary, indent=1))
     note = left_out_note(rows, setting)
     if note:
@@ -267,7 +300,8 @@ def _fig6(table, d_main, mb_main, note, path: Path) -> Path:
             _region_bands(ax)
             ax.set_xlabel(xlabel)
             ax.set_ylabel("Q")
-            ax.legend(fontsize=7, loc="center right", framealpha=0.8)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7, loc="center right", framealpha=0.8)
     fig.suptitle("Pair synchronization (paper figure 6): Q = -<alpha_1 alpha_2> over "
                  "[T*, T]\n" + note, fontsize=9)
     fig.savefig(path, dpi=120)
@@ -279,6 +313,7 @@ def _fig7(table, singles, d_main, mb_main, note, path: Path) -> Path:
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), layout="constrained")
     cmap = plt.get_cmap("coolwarm")
     scatter = None
+    measured = False  # any positive omega: a log axis of nothing but NaN cannot be drawn
     panels = (("d", d_main, "M_b", False), ("d", d_main, "M_b", True),
               ("Mb", mb_main, "d / l", True))
     for ax, (axis, fixed, xlabel, ratio) in zip(axes, panels, strict=True):
@@ -292,6 +327,7 @@ def _fig7(table, singles, d_main, mb_main, note, path: Path) -> Path:
                 if not single:
                     continue
                 ws = ws / single
+            measured = measured or bool(np.any(ws > 0))
             scatter = ax.scatter(np.full(ws.size, x), ws, c=qs, cmap=cmap, vmin=-1, vmax=1,
                                  s=14, edgecolors="none", zorder=3)
         fixed_text = f"d = {fixed:g}" if axis == "d" else f"M_b = {fixed:g}"
@@ -303,7 +339,8 @@ def _fig7(table, singles, d_main, mb_main, note, path: Path) -> Path:
             mbs = sorted(singles)
             if mbs:
                 ax.plot(mbs, [singles[m] for m in mbs], "k-", lw=1, label="single filament")
-            ax.set_yscale("log")
+            if measured or mbs:
+                ax.set_yscale("log")
             ax.set_ylabel("omega (cycles / T)")
             ax.set_title(f"pair omega, {fixed_text}", fontsize=9)
         ax.set_xlabel(xlabel)
@@ -377,12 +414,16 @@ def map_grid(table) -> tuple[np.ndarray, np.ndarray]:
     return np.array(ds), np.array(mbs)
 
 
-def _fig8(table, note, path: Path) -> Path | None:
+def _fig8(table, note, path: Path, longer: dict | None = None) -> Path | None:
+    """The maps of figure 8 at the main horizon; with ``longer`` (cells of a longer T,
+    :func:`longer_horizon_cells`) a second row: Q from both starts, the regions at each
+    cell's longest horizon (the main one where no longer run exists) and where they changed."""
     ds, mbs = map_grid(table)
     if ds.size < 2 or mbs.size < 2:
         return None
     table = {c: v for c, v in table.items() if c[0] in mbs and c[1] in ds}
     n_mc = sorted({len(c["mc"]) for c in table.values()})
+    longer = {c: v for c, v in (longer or {}).items() if c in table}
 
     def grid(fn):
         g = np.full((mbs.size, ds.size), np.nan)
@@ -398,7 +439,37 @@ def _fig8(table, note, path: Path) -> Path | None:
         ("(e) regions (paper's rule)",
          grid(lambda c: REGIONS.index(c["region"]) if c["mc"] else np.nan), "region"),
     ]
-    fig, axes = plt.subplots(1, 5, figsize=(17, 4.2), layout="constrained")
+    if longer:
+        latest = {c: longer.get(c, v) for c, v in table.items()}
+        t_of_mb = {mb: v["T"] for (mb, _), v in sorted(longer.items())}
+        span = ", ".join(f"M_b = {mb:g}: T = {t:g}" for mb, t in t_of_mb.items())
+
+        def latest_grid(fn):
+            g = np.full((mbs.size, ds.size), np.nan)
+            for (mb, d), c in latest.items():
+                g[np.searchsorted(mbs, mb), np.searchsorted(ds, d)] = fn(c)
+            return g
+
+        changed = latest_grid(lambda c: np.nan)
+        for (mb, d), c in table.items():
+            if c["mc"]:
+                changed[np.searchsorted(mbs, mb), np.searchsorted(ds, d)] = float(
+                    latest[(mb, d)]["region"] != c["region"])
+        panels += [
+            ("(f) Q from dphi0 = 0.01, longest T",
+             latest_grid(lambda c: c["starts"].get(0.01, np.nan)), "q"),
+            ("(g) Q from dphi0 = 0.49, longest T",
+             latest_grid(lambda c: c["starts"].get(0.49, np.nan)), "q"),
+            ("(h) Monte Carlo mean of Q, longest T", latest_grid(lambda c: c["mc_mean"]), "q"),
+            ("(i) regions at the longest T",
+             latest_grid(lambda c: REGIONS.index(c["region"]) if c["mc"] else np.nan),
+             "region"),
+            ("(j) region changed (1) or not (0)", changed, "changed"),
+        ]
+    rows_of_panels = 2 if longer else 1
+    fig, axes = plt.subplots(rows_of_panels, 5, figsize=(17, 4.4 * rows_of_panels),
+                             layout="constrained", squeeze=False)
+    axes = axes.ravel()
     xe, ye = _edges(ds), _edges(mbs)
     for ax, (title, g, what) in zip(axes, panels, strict=True):
         if what == "q":
@@ -407,6 +478,12 @@ def _fig8(table, note, path: Path) -> Path | None:
         elif what == "sd":
             m = ax.pcolormesh(xe, ye, g, cmap="viridis", vmin=0, vmax=1)
             fig.colorbar(m, ax=ax, label="SD(Q)", location="bottom", shrink=0.8)
+        elif what == "changed":
+            ax.pcolormesh(xe, ye, g, cmap=ListedColormap(["0.9", "black"]), vmin=-0.5,
+                          vmax=1.5)
+            handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in ("0.9", "black")]
+            ax.legend(handles, ["same region", "region changed"], fontsize=7,
+                      loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=2)
         else:
             cmap = ListedColormap(REGION_COLOURS)
             ax.pcolormesh(xe, ye, g, cmap=cmap, vmin=-0.5, vmax=len(REGIONS) - 0.5)
@@ -422,7 +499,9 @@ def _fig8(table, note, path: Path) -> Path | None:
     fig.suptitle(f"Pair synchronization over (d, M_b) (paper figure 8); grid d = "
                  f"{', '.join(f'{d:g}' for d in ds)}; M_b = {', '.join(f'{m:g}' for m in mbs)};"
                  f" Monte Carlo draws per cell: {', '.join(str(n) for n in n_mc)}"
-                 f"\n{note.split('; Monte Carlo')[0]}", fontsize=9)
+                 f"\n{note.split('; Monte Carlo')[0]}"
+                 + (f"\nbottom row: each cell at its longest horizon ({span}; T* = 0.75 T), "
+                    f"the main T elsewhere" if longer else ""), fontsize=9)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
