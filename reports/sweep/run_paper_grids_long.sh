@@ -10,6 +10,9 @@ OUT=reports/sweep
 SW="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20.sqlite"
 stamp() { echo "== $(date -u +%H:%M:%S) $* | load: $(cut -d' ' -f1-3 /proc/loadavg)"; }
 timed() { local t0=$(date +%s.%N); "$@"; echo "wall_seconds $(echo "$(date +%s.%N) - $t0" | bc)"; }
+stamp "single filament (figure 7, and the pair-over-single omega ratios), the pairs' setting"
+timed $SW --kind filament --Mb 0.6:3.0:0.2 --T 20 --Tstar 15 --integrator bdf --rtol 1e-4 \
+  --atol 1e-4
 for pair in 1.4:35 1.2:55 1.0:80 0.8:115 0.6:180; do
   mb=${pair%%:*}; T=${pair##*:}; Ts=$(echo "0.75 * $T" | bc)
   H="--T $T --Tstar $Ts --mc 20 --seed 1"

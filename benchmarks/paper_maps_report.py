@@ -1,0 +1,146 @@
+"""The paper's grids for one model, at its horizon and at >= 50 beats: a Markdown report
+from the summary that ``stokesfil sweep plot`` writes (issue "the pair question at the
+paper's resolution").
+
+    python -m stokesfil sweep plot reports/sweep/paper_T20.sqlite --out reports/sweep/paper_T20
+    python benchmarks/paper_maps_report.py reports/sweep/paper_T20 --out reports/sweep/paper_T20.md
+
+Reads ``pair_summary.json`` (cells of the main setting, cells of the longer horizon, the
+region changes and the drift of Q) and writes: the region map at each horizon (one letter per
+cell), the cells whose region changes, the share of runs whose Q still drifts, and the
+paper's statements read off the cells, each with the numbers that decide it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from collections import Counter
+from pathlib import Path
+
+LETTER = {"in-phase": "I", "anti-phase": "A", "bistable": "B", "unclassified": "."}
+
+
+def region_map(cells: list[dict], title: str) -> list[str]:
+    ds = sorted({c["d"] for c in cells})
+    mbs = sorted({c["Mb"] for c in cells}, reverse=True)
+    at = {(c["Mb"], c["d"]): c for c in cells}
+    lines = [f"**{title}** (I in-phase, A anti-phase, B bistable, . unclassified; rows M_b, "
+             "columns d)", "", "| M_b \\ d | " + " | ".join(f"{d:g}" for d in ds) + " |",
+             "|---" * (len(ds) + 1) + "|"]
+    for mb in mbs:
+        lines.append(f"| {mb:g} | " + " | ".join(
+            LETTER[at[(mb, d)]["region"]] if (mb, d) in at else " " for d in ds) + " |")
+    counts = Counter(c["region"] for c in cells)
+    lines += ["", "Cells per region: " + ", ".join(f"{r} {counts.get(r, 0)}"
+                                                    for r in LETTER) + "."]
+    return lines
+
+
+def latest_cells(summary: dict) -> list[dict]:
+    """Each cell at its longest horizon (the main one where no longer run exists)."""
+    longer = {(c["Mb"], c["d"]): c for c in summary["longer_horizon_cells"]}
+    return [longer.get((c["Mb"], c["d"]), c) for c in summary["cells"]]
+
+
+def mean(values) -> float:
+    values = [v for v in values if v is not None and not math.isnan(v)]
+    return sum(values) / len(values) if values else math.nan
+
+
+def statements(cells: list[dict], label: str) -> list[str]:
+    """The paper's statements read off the cells (regions by the paper's rule)."""
+    def share(rows, region) -> str:
+        rows = list(rows)
+        if not rows:
+            return "no cells"
+        return f"{sum(c['region'] == region for c in rows) / len(rows):.0%}"
+
+    low = [c for c in cells if c["Mb"] <= 1.0]
+    mid = [c for c in cells if 1.2 <= c["Mb"] <= 2.0]
+    high = [c for c in cells if c["Mb"] >= 2.4]
+    lines = [f"- in-phase at small M_b (<= 1): {share(low, 'in-phase')} of those cells "
+             f"in-phase, {share(low, 'bistable')} bistable ({label})",
+             f"- anti-phase at intermediate M_b (1.2 .. 2): {share(mid, 'anti-phase')} "
+             f"anti-phase",
+             f"- return to in-phase and bistability at large M_b (>= 2.4): "
+             f"{share(high, 'in-phase')} in-phase, {share(high, 'bistable')} "
+             f"bistable, {share(high, 'anti-phase')} anti-phase"]
+    at2 = sorted((c for c in cells if c["Mb"] == 2.0), key=lambda c: c["d"])
+    if at2:
+        lines.append("- the d dependence at M_b = 2: " + ", ".join(
+            f"d {c['d']:g}: {LETTER[c['region']]} (<Q> {c['mc_mean']:+.2f})" for c in at2))
+    ratios = {"in-phase": [], "anti-phase": []}
+    for c in cells:
+        single = c.get("single_omega")
+        if not single:
+            continue
+        for start, q in c.get("Q_by_dphi0", {}).items():
+            w = c.get("omega_by_dphi0", {}).get(start)
+            if q is None or w is None or (isinstance(q, float) and math.isnan(q)):
+                continue
+            if q <= -0.9:
+                ratios["in-phase"].append(w / single)
+            elif q >= 0.9:
+                ratios["anti-phase"].append(w / single)
+    if ratios["in-phase"] or ratios["anti-phase"]:
+        lines.append(
+            f"- faster in-phase, slower anti-phase beating: omega_pair / omega_single = "
+            f"{mean(ratios['in-phase']):.3f} over {len(ratios['in-phase'])} in-phase runs "
+            f"(Q <= -0.9), {mean(ratios['anti-phase']):.3f} over "
+            f"{len(ratios['anti-phase'])} anti-phase runs (Q >= 0.9), the fixed starts")
+    else:
+        lines.append("- faster in-phase, slower anti-phase beating: not measured (no "
+                     "single-filament rows of the same setting in the store)")
+    return lines
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("plots", help="directory of `stokesfil sweep plot` (pair_summary.json)")
+    ap.add_argument("--out", required=True)
+    a = ap.parse_args()
+    summary = json.loads((Path(a.plots) / "pair_summary.json").read_text())
+    s = summary["setting"]
+    latest = latest_cells(summary)
+    t_long = sorted({c["T"] for c in summary["longer_horizon_cells"]})
+    lines = ["# The paper's grids: literal model, two horizons", "",
+             f"Setting: N = {s['N']}, K = {s['K']:g}, eps = {s['eps']:g}, "
+             f"{s['integrator']} rtol {s.get('rtol')}, T = {s['T']:g}, T* = {s['Tstar']:g}; "
+             f"{summary['runs']} runs at T = {s['T']:g} "
+             f"({summary['run_seconds'] / 60:.1f} min of run time). Longer horizons "
+             f"(T* = 0.75 T): T = {', '.join(f'{t:g}' for t in t_long) or 'none'}.", "",
+             "![maps](paper_T20/fig8_maps.png)", "",
+             "![figure 6](paper_T20/fig6_q_vs_mb_and_d.png)", ""]
+    lines += region_map(summary["cells"], f"At T = {s['T']:g}") + [""]
+    lines += region_map(latest, "At each cell's longest horizon (>= 50 beats of one "
+                                "filament)") + [""]
+    changes = summary["region_changes"]
+    lines += [f"## Cells whose region changes with the horizon ({len(changes)})", ""]
+    if changes:
+        lines += ["| M_b | d | at T = 20 | longer T | at the longer T |", "|---|---|---|---|---|"]
+        lines += [f"| {c['Mb']:g} | {c['d']:g} | {c['region_at_T']} | {c['T']:g} | "
+                  f"{c['region_at_longest_T']} |" for c in changes]
+    else:
+        lines.append("None.")
+    lines += ["", "## Runs whose Q still drifts", "",
+              "A run drifts when its Q over the window's 3rd quarter and over its 4th differ "
+              "by more than 0.1; rows stored before the quarters were recorded are counted "
+              "apart.", "",
+              "| T | runs | with quarters | drifting | share |", "|---|---|---|---|---|"]
+    for d in summary["q_drift"]:
+        share = "-" if d["share_drifting"] is None else f"{d['share_drifting']:.1%}"
+        lines.append(f"| {d['T']:g} | {d['runs']} | {d['runs_with_quarters']} | "
+                     f"{d['drifting']} | {share} |")
+    lines += ["", "## The paper's statements", "", f"At T = {s['T']:g}:", ""]
+    lines += statements(summary["cells"], f"T = {s['T']:g}")
+    lines += ["", "At each cell's longest horizon:", ""]
+    lines += statements(latest, "longest T")
+    Path(a.out).write_text("\n".join(lines) + "\n")
+    print(f"wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
