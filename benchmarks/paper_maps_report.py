@@ -3,12 +3,16 @@ from the summary that ``stokesfil sweep plot`` writes (issue "the pair question 
 paper's resolution").
 
     python -m stokesfil sweep plot reports/sweep/paper_T20.sqlite --out reports/sweep/paper_T20
-    python benchmarks/paper_maps_report.py reports/sweep/paper_T20 --out reports/sweep/paper_T20.md
+    python benchmarks/paper_maps_report.py reports/sweep/paper_T20 \
+        --out reports/sweep/paper_T20.md --store reports/sweep/paper_T20.sqlite \
+        --check reports/sweep/paper_T20_check.sqlite
 
 Reads ``pair_summary.json`` (cells of the main setting, cells of the longer horizon, the
 region changes and the drift of Q) and writes: the region map at each horizon (one letter per
 cell), the cells whose region changes, the share of runs whose Q still drifts, and the
-paper's statements read off the cells, each with the numbers that decide it.
+paper's statements read off the cells, each with the numbers that decide it. With ``--store``
+and ``--check``: each run of the check store (the same point at a tighter tolerance) against
+its map run, graded omega error <= 1e-3 and |dQ| <= 0.01.
 """
 
 from __future__ import annotations
@@ -19,6 +23,9 @@ import math
 from collections import Counter
 from pathlib import Path
 
+from stokesfil.sweep.store import Store
+
+OMEGA_TOLERANCE, Q_TOLERANCE = 1e-3, 0.01
 LETTER = {"in-phase": "I", "anti-phase": "A", "bistable": "B", "unclassified": "."}
 
 
@@ -96,10 +103,52 @@ def statements(cells: list[dict], label: str) -> list[str]:
     return lines
 
 
+def accuracy(store: Path, check: Path) -> list[str]:
+    """Each check run against the map run of the same (M_b, d, dphi0, T)."""
+    def key(r):
+        p = r["params"]
+        return (p["Mb"], p["d"], p["dphi0"], p["T"])
+
+    with Store(store, readonly=True) as db:
+        main_runs = {key(r): r for r in db.rows("filament-pair")
+                     if r["status"] == "ok" and r["mc_index"] is None}
+    with Store(check, readonly=True) as db:
+        checks = [r for r in db.rows("filament-pair") if r["status"] == "ok"]
+    lines = ["| M_b | d | dphi0 | T | Q (map) | Q (tight) | \\|dQ\\| | omega error | meets |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    met = total = 0
+    for c in sorted(checks, key=key):
+        m = main_runs.get(key(c))
+        if m is None:
+            continue
+        qa, qb = m["results"].get("Q"), c["results"].get("Q")
+        dq = abs(qa - qb) if qa is not None and qb is not None else (
+            0.0 if qa is None and qb is None else math.inf)
+        errors = [abs(m["results"][w] / c["results"][w] - 1.0)
+                  for w in ("omega_1", "omega_2")
+                  if m["results"].get(w) and c["results"].get(w)]
+        omega = max(errors) if errors else math.nan
+        ok = dq <= Q_TOLERANCE and (not math.isnan(omega) and omega <= OMEGA_TOLERANCE)
+        met += ok
+        total += 1
+        fmt = lambda q: "-" if q is None else f"{q:+.4f}"  # noqa: E731
+        lines.append(f"| {key(c)[0]:g} | {key(c)[1]:g} | {key(c)[2]:g} | {key(c)[3]:g} | "
+                     f"{fmt(qa)} | {fmt(qb)} | {dq:.1e} | "
+                     f"{'not measured' if math.isnan(omega) else f'{omega:.1e}'} | "
+                     f"{'yes' if ok else '**no**'} |")
+    head = [f"{met} of {total} sampled runs meet omega error <= {OMEGA_TOLERANCE:g} and "
+            f"|dQ| <= {Q_TOLERANCE:g} against the same run at rtol = atol 100x tighter "
+            "(the fixed starts dphi0 = 0.01, 0.49 at d = 0.5 and 1.1 of every M_b row, at "
+            "every horizon).", ""]
+    return head + lines
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("plots", help="directory of `stokesfil sweep plot` (pair_summary.json)")
     ap.add_argument("--out", required=True)
+    ap.add_argument("--store", help="the map store (with --check)")
+    ap.add_argument("--check", help="a store of the same points at a tighter tolerance")
     a = ap.parse_args()
     summary = json.loads((Path(a.plots) / "pair_summary.json").read_text())
     s = summary["setting"]
@@ -133,6 +182,9 @@ def main() -> int:
         share = "-" if d["share_drifting"] is None else f"{d['share_drifting']:.1%}"
         lines.append(f"| {d['T']:g} | {d['runs']} | {d['runs_with_quarters']} | "
                      f"{d['drifting']} | {share} |")
+    if a.store and a.check:
+        lines += ["", "## Accuracy of the map cells", ""] + accuracy(Path(a.store),
+                                                                      Path(a.check))
     lines += ["", "## The paper's statements", "", f"At T = {s['T']:g}:", ""]
     lines += statements(summary["cells"], f"T = {s['T']:g}")
     lines += ["", "At each cell's longest horizon:", ""]

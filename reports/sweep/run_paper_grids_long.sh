@@ -21,4 +21,17 @@ for pair in 1.4:35 1.2:55 1.0:80 0.8:115 0.6:180; do
   stamp "figure 8 at >= 50 beats: M_b = $mb, T = $T"
   timed $SW --Mb "$mb" --d 0.5:1.1:0.1 --dphi0 0.01,0.49 $H
 done
+# Accuracy of the map cells: the fixed starts dphi0 = 0.01, 0.49 at d = 0.5 and 1.1 of every
+# M_b row, at both horizons, again at rtol = atol 100x tighter (1e-6), into a store of their
+# own; benchmarks/paper_maps_report.py --check compares each with its map run
+CHECK="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20_check.sqlite"
+stamp "accuracy sample at T = 20, rtol 1e-6"
+timed $CHECK --Mb 0.6:3.0:0.2 --d 0.5,1.1 --dphi0 0.01,0.49 --T 20 --Tstar 15 \
+  --integrator bdf --rtol 1e-6 --atol 1e-6
+for pair in 1.4:35 1.2:55 1.0:80 0.8:115 0.6:180; do
+  mb=${pair%%:*}; T=${pair##*:}; Ts=$(echo "0.75 * $T" | bc)
+  stamp "accuracy sample at >= 50 beats: M_b = $mb, T = $T, rtol 1e-6"
+  timed $CHECK --Mb "$mb" --d 0.5,1.1 --dphi0 0.01,0.49 --T $T --Tstar $Ts \
+    --integrator bdf --rtol 1e-6 --atol 1e-6
+done
 stamp done
