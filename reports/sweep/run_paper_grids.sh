@@ -10,8 +10,7 @@ set -euo pipefail
 OUT=reports/sweep
 SW="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20.sqlite"
 H="--T 20 --Tstar 15 --mc 20 --seed 1"
-stamp() { echo "== $(date -u +%H:%M:%S) $* | load: $(cut -d' ' -f1-3 /proc/loadavg)"; }
-timed() { local t0=$(date +%s.%N); "$@"; echo "wall_seconds $(echo "$(date +%s.%N) - $t0" | bc)"; }
+. "$(dirname "$0")/lib.sh"  # stamp, timed
 stamp "figure 6a-b: d = 0.7"
 timed $SW --Mb 0.6:3.0:0.2 --d 0.7 --dphi0 0,0.01,0.49,0.5 $H
 stamp "figure 6c-d: M_b = 2"

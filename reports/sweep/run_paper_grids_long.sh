@@ -8,8 +8,7 @@
 set -euo pipefail
 OUT=reports/sweep
 SW="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20.sqlite"
-stamp() { echo "== $(date -u +%H:%M:%S) $* | load: $(cut -d' ' -f1-3 /proc/loadavg)"; }
-timed() { local t0=$(date +%s.%N); "$@"; echo "wall_seconds $(echo "$(date +%s.%N) - $t0" | bc)"; }
+. "$(dirname "$0")/lib.sh"  # stamp, timed
 stamp "single filament (figure 7, and the pair-over-single omega ratios), the pairs' setting"
 timed $SW --kind filament --Mb 0.6:3.0:0.2 --T 20 --Tstar 15 --integrator bdf --rtol 1e-4 \
   --atol 1e-4

@@ -7,8 +7,7 @@ set -euo pipefail
 OUT=reports/sweep
 SW="python -m stokesfil sweep --quiet"
 FIG6A="--Mb 0.6:3.0:0.2 --d 0.7 --dphi0 0,0.01,0.49,0.5 --T 20 --Tstar 15"
-stamp() { echo "== $(date -u +%H:%M:%S) $* | load: $(cut -d' ' -f1-3 /proc/loadavg)"; }
-timed() { local t0=$(date +%s.%N); "$@"; echo "wall_seconds $(echo "$(date +%s.%N) - $t0" | bc)"; }
+. "$(dirname "$0")/lib.sh"  # stamp, timed
 
 stamp "fig6a, 1 worker";  timed $SW $FIG6A --workers 1 --store $OUT/fig6a_workers1.sqlite
 stamp "fig6a, 2 workers"; timed $SW $FIG6A --workers 2 --store $OUT/fig6a_workers2.sqlite

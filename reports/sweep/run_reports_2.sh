@@ -10,8 +10,7 @@
 set -euo pipefail
 OUT=reports/sweep
 SW="nice -n 10 python -m stokesfil sweep --quiet --workers 2 --store $OUT/pair.sqlite"
-stamp() { echo "== $(date -u +%H:%M:%S) $* | load: $(cut -d' ' -f1-3 /proc/loadavg)"; }
-timed() { local t0=$(date +%s.%N); "$@"; echo "wall_seconds $(echo "$(date +%s.%N) - $t0" | bc)"; }
+. "$(dirname "$0")/lib.sh"  # stamp, timed
 stamp "fig6c-d (M_b = 2), resumed with --mc 4"
 timed $SW --Mb 2 --d 0.5:1.1:0.1 --dphi0 0,0.01,0.49,0.5 --mc 4 --seed 1 --T 20 --Tstar 15
 stamp "fig8 map"
