@@ -92,11 +92,16 @@ def statements(cells: list[dict], label: str) -> list[str]:
             elif q >= 0.9:
                 ratios["anti-phase"].append(w / single)
     if ratios["in-phase"] or ratios["anti-phase"]:
+        def ratio(kind, rule):
+            values = ratios[kind]
+            if not values:
+                return f"no {kind} runs ({rule})"
+            return f"{mean(values):.3f} over {len(values)} {kind} runs ({rule})"
+
         lines.append(
-            f"- faster in-phase, slower anti-phase beating: omega_pair / omega_single = "
-            f"{mean(ratios['in-phase']):.3f} over {len(ratios['in-phase'])} in-phase runs "
-            f"(Q <= -0.9), {mean(ratios['anti-phase']):.3f} over "
-            f"{len(ratios['anti-phase'])} anti-phase runs (Q >= 0.9), the fixed starts")
+            "- faster in-phase, slower anti-phase beating: omega_pair / omega_single = "
+            f"{ratio('in-phase', 'Q <= -0.9')}, {ratio('anti-phase', 'Q >= 0.9')}; the "
+            "fixed starts")
     else:
         lines.append("- faster in-phase, slower anti-phase beating: not measured (no "
                      "single-filament rows of the same setting in the store)")

@@ -6,6 +6,9 @@
 # The paper's d = 0.4 column is left out: the model is stated for d > 0.4 (docs/model.md
 # §1), and a run at d = 0.4 is refused. Run from the repository root; then
 # `python -m stokesfil sweep plot reports/sweep/paper_T20.sqlite --out reports/sweep/paper_T20`.
+# Measured on the 2-core AMD EPYC, 2 workers, load 2 to 2.6 (2026-12-19): figure 6a-b 312
+# runs in 341 s, figure 6c-d 312 new runs in 328 s, figure 8 1,584 new runs in 1,345 s (3 of
+# them failed: at M_b = 0.6, d = 0.5 near anti-phase the tips touch, t = 1.6 to 1.9).
 set -euo pipefail
 OUT=reports/sweep
 SW="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20.sqlite"

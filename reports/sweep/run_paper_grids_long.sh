@@ -5,6 +5,9 @@
 # 1.6) gives T = 50 / rate rounded up to 5: 180, 115, 80, 55, 35 for M_b = 0.6 .. 1.4; from
 # M_b = 1.6 on the paper's T = 20 already holds 50 beats (51 at 1.6, 139 at M_b = 2), so the
 # long horizon is the paper's there and figure 6c-d (M_b = 2) needs no second run.
+# Measured on the 2-core AMD EPYC, 2 workers, load about 2 (2026-12-19): the long horizons
+# 780 new runs in about 14 min (M_b = 0.6 alone 339 s; 2 failed, the tips touching at d =
+# 0.5 as at T = 20); the accuracy sample 72 runs in 2 min.
 set -euo pipefail
 OUT=reports/sweep
 SW="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20.sqlite"
