@@ -37,3 +37,18 @@ for pair in 1.4:35 1.2:55 1.0:80 0.8:115 0.6:180; do
     --integrator bdf --rtol 1e-6 --atol 1e-6
 done
 stamp done
+# The same sample at rtol = atol 1e-5, the candidate setting for the maps (10x tighter than
+# the pair default); grade it with paper_maps_report.py --store paper_T20_rtol1e-5.sqlite
+# --check paper_T20_check.sqlite (measured: 69 of 70 meet; the miss is omega of a run still
+# in transition at T = 20, (M_b, d, dphi0) = (1, 0.5, 0.01), Q = 0.66, whose window-based
+# omega differs by 1.2e-2 between rtol 1e-5 and 1e-6)
+R5="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20_rtol1e-5.sqlite"
+stamp "accuracy sample at rtol 1e-5, T = 20"
+timed $R5 --Mb 0.6:3.0:0.2 --d 0.5,1.1 --dphi0 0.01,0.49 --T 20 --Tstar 15 \
+  --integrator bdf --rtol 1e-5 --atol 1e-5
+for pair in 1.4:35 1.2:55 1.0:80 0.8:115 0.6:180; do
+  mb=${pair%%:*}; T=${pair##*:}; Ts=$(echo "0.75 * $T" | bc)
+  timed $R5 --Mb "$mb" --d 0.5,1.1 --dphi0 0.01,0.49 --T $T --Tstar $Ts \
+    --integrator bdf --rtol 1e-5 --atol 1e-5
+done
+stamp "done (rtol 1e-5 sample)"
