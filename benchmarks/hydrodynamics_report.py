@@ -17,17 +17,18 @@ Three parts, each from runs made here (nothing is copied from elsewhere):
 from __future__ import annotations
 
 import argparse
-import math
-import time
+import os
 from pathlib import Path
 
 import numpy as np
+from benchhelpers import in_compiled_loop
 
 from stokesfil import observables as obs
 from stokesfil.integrators import integrate
 from stokesfil.model.scene import pair_scene, single_scene
 from stokesfil.problem import functions_of
 from stokesfil.studies.convergence import grid_convergence
+from stokesfil.studies.engine.provenance import cpu_model, cpu_target
 
 MB_VALUES = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
 N_LEVELS = (40, 80, 160)
@@ -116,28 +117,25 @@ def pair_table() -> list[str]:
     return lines + [""]
 
 
-def _rhs_seconds(scene, repeats: int) -> float:
+def _rhs_seconds(scene) -> float:
+    """Median seconds of one RHS in a compiled loop (benchhelpers.in_compiled_loop: a call
+    from Python would add about 10 us of numba's dispatch, more than a small RHS)."""
     system = scene.system()
     fns = functions_of(system)
     work = fns.make_work(system)
-    y, alpha = scene.initial_state()
-    out = np.empty_like(y)
-    fns.rhs(system, work, alpha, y, out)
-    best = math.inf
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for _ in range(repeats):
-            fns.rhs(system, work, alpha, y, out)
-        best = min(best, (time.perf_counter() - t0) / repeats)
-    return best
+    y, alpha = (np.ascontiguousarray(a, dtype=float) for a in scene.initial_state())
+    return in_compiled_loop(system, work, alpha, y, np.empty_like(y))[0]
 
 
 def cost_table() -> list[str]:
     ns = (20, 40, 80, 160)
     lines = ["## Cost against N", "",
-             "One filament, M_b = 1: the RHS at the straight start (best of 5 rounds), and "
+             "One filament, M_b = 1: the RHS at the straight start (median of 7 rounds in a "
+             "compiled loop), and "
              "a run to T = 5 with bdf at its default tolerance (wall time of the integration, "
-             "compiled). Exponent: slope of log time against log N over N = 40 .. 160.", "",
+             "compiled). Exponent: slope of log time against log N over N = 40 .. 160. "
+             f"Measured on {cpu_model()} ({cpu_target()}), load average "
+             f"{' '.join(f'{x:.2f}' for x in os.getloadavg())} at the start.", "",
              "| model | " + " | ".join(f"RHS N={n}" for n in ns) + " | exponent | "
              + " | ".join(f"run N={n}" for n in ns) + " | exponent |",
              "|---|" + "---|" * (2 * len(ns) + 2)]
@@ -145,7 +143,8 @@ def cost_table() -> list[str]:
         rhs, runs = [], []
         for n in ns:
             scene = single_scene(1.0, n_segments=n, hydrodynamics=hyd)
-            rhs.append(_rhs_seconds(scene, 200))
+            rhs.append(_rhs_seconds(scene))
+            integrate(scene, "bdf", 0.01)  # compiled (or loaded) before the timed run
             runs.append(integrate(scene, "bdf", 5.0).wall_seconds)
         slope = [float(np.polyfit(np.log(ns[1:]), np.log(v[1:]), 1)[0]) for v in (rhs, runs)]
         lines.append(f"| {hyd} | " + " | ".join(f"{t * 1e6:.1f} us" for t in rhs)
@@ -154,6 +153,28 @@ def cost_table() -> list[str]:
         print(lines[-1], flush=True)
     return lines + ["", "stokeslets at the paper's eps = ds (at eps = 0.05 fixed it stops at "
                     "N = 80 on the strain bound, docs/model.md §8).", ""]
+
+
+def _sections(text: str) -> dict[str, str]:
+    """'## ' heading -> its section text (the heading line included), in order."""
+    out: dict[str, str] = {}
+    current = None
+    for line in text.splitlines(keepends=True):
+        if line.startswith("## "):
+            current = line.strip()
+            out[current] = ""
+        if current is not None:
+            out[current] += line
+    return out
+
+
+def _keep_other_sections(old: str, new: str) -> str:
+    """The old report with the sections that ``new`` holds replaced by the new ones (a run
+    of some ``--parts`` leaves the others as they were)."""
+    fresh = _sections(new)
+    head = new.split("## ", 1)[0]
+    merged = {**_sections(old), **fresh}
+    return head + "".join(merged.values())
 
 
 def main() -> None:
@@ -174,7 +195,10 @@ def main() -> None:
         lines += model_table()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "hydrodynamics.md").write_text("\n".join(lines))
+    path = out / "hydrodynamics.md"
+    if set(parts) != {"model", "pairs", "cost"} and path.exists():
+        lines = _keep_other_sections(path.read_text(), "\n".join(lines)).splitlines()
+    path.write_text("\n".join(lines))
     print(f"wrote {out / 'hydrodynamics.md'}")
 
 
