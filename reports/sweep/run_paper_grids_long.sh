@@ -11,11 +11,12 @@
 set -euo pipefail
 OUT=reports/sweep
 SW="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20.sqlite"
+HORIZONS="1.4:35 1.2:55 1.0:80 0.8:115 0.6:180"  # M_b:T
 . "$(dirname "$0")/lib.sh"  # stamp, timed
 stamp "single filament (figure 7, and the pair-over-single omega ratios), the pairs' setting"
 timed $SW --kind filament --Mb 0.6:3.0:0.2 --T 20 --Tstar 15 --integrator bdf --rtol 1e-4 \
   --atol 1e-4
-for pair in 1.4:35 1.2:55 1.0:80 0.8:115 0.6:180; do
+for pair in $HORIZONS; do
   mb=${pair%%:*}; T=${pair##*:}; Ts=$(echo "0.75 * $T" | bc)
   H="--T $T --Tstar $Ts --mc 20 --seed 1"
   stamp "figure 6a-b at >= 50 beats: M_b = $mb, T = $T"
@@ -24,31 +25,24 @@ for pair in 1.4:35 1.2:55 1.0:80 0.8:115 0.6:180; do
   timed $SW --Mb "$mb" --d 0.5:1.1:0.1 --dphi0 0.01,0.49 $H
 done
 # Accuracy of the map cells: the fixed starts dphi0 = 0.01, 0.49 at d = 0.5 and 1.1 of every
-# M_b row, at both horizons, again at rtol = atol 100x tighter (1e-6), into a store of their
-# own; benchmarks/paper_maps_report.py --check compares each with its map run
-CHECK="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20_check.sqlite"
-stamp "accuracy sample at T = 20, rtol 1e-6"
-timed $CHECK --Mb 0.6:3.0:0.2 --d 0.5,1.1 --dphi0 0.01,0.49 --T 20 --Tstar 15 \
-  --integrator bdf --rtol 1e-6 --atol 1e-6
-for pair in 1.4:35 1.2:55 1.0:80 0.8:115 0.6:180; do
-  mb=${pair%%:*}; T=${pair##*:}; Ts=$(echo "0.75 * $T" | bc)
-  stamp "accuracy sample at >= 50 beats: M_b = $mb, T = $T, rtol 1e-6"
-  timed $CHECK --Mb "$mb" --d 0.5,1.1 --dphi0 0.01,0.49 --T $T --Tstar $Ts \
-    --integrator bdf --rtol 1e-6 --atol 1e-6
-done
+# M_b row, at both horizons, again at a tighter rtol = atol, into a store of its own;
+# benchmarks/paper_maps_report.py --store STORE --check paper_T20_check.sqlite compares them
+accuracy_sample() {  # STORE RTOL
+  local run="python -m stokesfil sweep --quiet --workers 2 --store $OUT/$1"
+  local tol="--integrator bdf --rtol $2 --atol $2"
+  stamp "accuracy sample at T = 20, rtol $2"
+  timed $run --Mb 0.6:3.0:0.2 --d 0.5,1.1 --dphi0 0.01,0.49 --T 20 --Tstar 15 $tol
+  for pair in $HORIZONS; do
+    local mb=${pair%%:*} T=${pair##*:}; local Ts; Ts=$(echo "0.75 * $T" | bc)
+    stamp "accuracy sample at >= 50 beats: M_b = $mb, T = $T, rtol $2"
+    timed $run --Mb "$mb" --d 0.5,1.1 --dphi0 0.01,0.49 --T "$T" --Tstar "$Ts" $tol
+  done
+}
+# the reference: 100x tighter than the pair default (1e-4)
+accuracy_sample paper_T20_check.sqlite 1e-6
+# the candidate setting for the maps, 10x tighter than the default (measured: 69 of 70
+# meet; the miss is omega of a run still in transition at T = 20, (M_b, d, dphi0) =
+# (1, 0.5, 0.01), Q = 0.66, whose window-based omega differs by 1.2e-2 between rtol 1e-5
+# and 1e-6)
+accuracy_sample paper_T20_rtol1e-5.sqlite 1e-5
 stamp done
-# The same sample at rtol = atol 1e-5, the candidate setting for the maps (10x tighter than
-# the pair default); grade it with paper_maps_report.py --store paper_T20_rtol1e-5.sqlite
-# --check paper_T20_check.sqlite (measured: 69 of 70 meet; the miss is omega of a run still
-# in transition at T = 20, (M_b, d, dphi0) = (1, 0.5, 0.01), Q = 0.66, whose window-based
-# omega differs by 1.2e-2 between rtol 1e-5 and 1e-6)
-R5="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20_rtol1e-5.sqlite"
-stamp "accuracy sample at rtol 1e-5, T = 20"
-timed $R5 --Mb 0.6:3.0:0.2 --d 0.5,1.1 --dphi0 0.01,0.49 --T 20 --Tstar 15 \
-  --integrator bdf --rtol 1e-5 --atol 1e-5
-for pair in 1.4:35 1.2:55 1.0:80 0.8:115 0.6:180; do
-  mb=${pair%%:*}; T=${pair##*:}; Ts=$(echo "0.75 * $T" | bc)
-  timed $R5 --Mb "$mb" --d 0.5,1.1 --dphi0 0.01,0.49 --T $T --Tstar $Ts \
-    --integrator bdf --rtol 1e-5 --atol 1e-5
-done
-stamp "done (rtol 1e-5 sample)"

@@ -100,16 +100,24 @@ def cells(rows: list[dict[str, Any]], setting: dict[str, Any]) -> dict[tuple, di
     return dict(out)
 
 
+def _without_horizon(setting: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in setting.items() if k not in ("T", "Tstar")}
+
+
+def _same_but_horizon(row: dict[str, Any], base: dict[str, Any]) -> bool:
+    """An ok pair row whose setting is ``base`` (a setting without T and T*) at any T."""
+    return (row["kind"] == "filament-pair" and row["status"] == "ok"
+            and _without_horizon(json.loads(setting_of(row["params"]))) == base)
+
+
 def longer_horizon_cells(rows: list[dict[str, Any]], setting: dict[str, Any]) -> dict:
     """Cells of runs with the main setting except a longer T (and its T*): per (M_b, d) the
     longest such T, with the cells() fields and "T", "Tstar"."""
-    base = {k: v for k, v in setting.items() if k not in ("T", "Tstar")}
+    base = _without_horizon(setting)
     longest: dict[tuple, float] = {}
     for r in rows:
         p = r["params"]
-        if r["kind"] == "filament-pair" and r["status"] == "ok" and p["T"] > setting["T"] \
-                and {k: v for k, v in json.loads(setting_of(p)).items()
-                     if k not in ("T", "Tstar")} == base:
+        if p["T"] > setting["T"] and _same_but_horizon(r, base):
             cell = (p["Mb"], p["d"])
             longest[cell] = max(longest.get(cell, 0.0), p["T"])
     out = {}
@@ -131,14 +139,12 @@ def q_drift(rows: list[dict[str, Any]], setting: dict[str, Any]) -> list[dict[st
     """Per horizon T of the main setting's pair runs (all else equal): how many runs carry
     Q over the window's last two quarters (rows stored before those existed do not), and
     how many of them still drift (the two differ by more than :data:`Q_DRIFT`)."""
-    base = {k: v for k, v in setting.items() if k not in ("T", "Tstar")}
+    base = _without_horizon(setting)
     by_t: dict[float, list[float]] = defaultdict(list)
     total: Counter = Counter()
     for r in rows:
         p, res = r["params"], r["results"]
-        if r["kind"] != "filament-pair" or r["status"] != "ok" or {
-                k: v for k, v in json.loads(setting_of(p)).items()
-                if k not in ("T", "Tstar")} != base:
+        if not _same_but_horizon(r, base):
             continue
         total[p["T"]] += 1
         if res.get("Q_q3") is not None and res.get("Q_q4") is not None:
@@ -425,9 +431,9 @@ def _fig8(table, note, path: Path, longer: dict | None = None) -> Path | None:
     n_mc = sorted({len(c["mc"]) for c in table.values()})
     longer = {c: v for c, v in (longer or {}).items() if c in table}
 
-    def grid(fn):
+    def grid(fn, cells=table):
         g = np.full((mbs.size, ds.size), np.nan)
-        for (mb, d), c in table.items():
+        for (mb, d), c in cells.items():
             g[np.searchsorted(mbs, mb), np.searchsorted(ds, d)] = fn(c)
         return g
 
@@ -444,27 +450,18 @@ def _fig8(table, note, path: Path, longer: dict | None = None) -> Path | None:
         t_of_mb = {mb: v["T"] for (mb, _), v in sorted(longer.items())}
         span = ", ".join(f"M_b = {mb:g}: T = {t:g}" for mb, t in t_of_mb.items())
 
-        def latest_grid(fn):
-            g = np.full((mbs.size, ds.size), np.nan)
-            for (mb, d), c in latest.items():
-                g[np.searchsorted(mbs, mb), np.searchsorted(ds, d)] = fn(c)
-            return g
-
-        changed = latest_grid(lambda c: np.nan)
-        for (mb, d), c in table.items():
-            if c["mc"]:
-                changed[np.searchsorted(mbs, mb), np.searchsorted(ds, d)] = float(
-                    latest[(mb, d)]["region"] != c["region"])
+        changed = {cell: float(latest[cell]["region"] != c["region"])
+                   for cell, c in table.items() if c["mc"]}
         panels += [
             ("(f) Q from dphi0 = 0.01, longest T",
-             latest_grid(lambda c: c["starts"].get(0.01, np.nan)), "q"),
+             grid(lambda c: c["starts"].get(0.01, np.nan), latest), "q"),
             ("(g) Q from dphi0 = 0.49, longest T",
-             latest_grid(lambda c: c["starts"].get(0.49, np.nan)), "q"),
-            ("(h) Monte Carlo mean of Q, longest T", latest_grid(lambda c: c["mc_mean"]), "q"),
+             grid(lambda c: c["starts"].get(0.49, np.nan), latest), "q"),
+            ("(h) Monte Carlo mean of Q, longest T", grid(lambda c: c["mc_mean"], latest), "q"),
             ("(i) regions at the longest T",
-             latest_grid(lambda c: REGIONS.index(c["region"]) if c["mc"] else np.nan),
+             grid(lambda c: REGIONS.index(c["region"]) if c["mc"] else np.nan, latest),
              "region"),
-            ("(j) region changed (1) or not (0)", changed, "changed"),
+            ("(j) region changed (1) or not (0)", grid(lambda c: c, changed), "changed"),
         ]
     rows_of_panels = 2 if longer else 1
     fig, axes = plt.subplots(rows_of_panels, 5, figsize=(17, 4.4 * rows_of_panels),

@@ -264,12 +264,14 @@ def run_pair(p: dict[str, Any]) -> dict[str, Any]:
     phi = obs.phases(result)[-1]
     quarter = 0.25 * (p["T"] - p["Tstar"])
     late = [p["Tstar"] + 2 * quarter, p["Tstar"] + 3 * quarter, p["T"]]
-    q_note = obs.q_note(result, p["Tstar"])
-    return {"Q": obs.measured_q(result, p["Tstar"]),
-            # Q over the window's third and fourth quarters: a Q still drifting between them
-            # is a transient at this horizon (None where Q itself is not measured)
-            "Q_q3": None if q_note else obs.sync_order_parameter(result, late[0], t_to=late[1]),
-            "Q_q4": None if q_note else obs.sync_order_parameter(result, late[1], t_to=late[2]),
+    # Q is None where obs.q_note says it is not measured (obs.measured_q), and so are Q over
+    # the window's third and fourth quarters: a Q still drifting between them is a transient
+    unmeasured = obs.q_note(result, p["Tstar"]) is not None
+    return {"Q": None if unmeasured else obs.sync_order_parameter(result, p["Tstar"]),
+            "Q_q3": None if unmeasured else obs.sync_order_parameter(result, late[0],
+                                                                     t_to=late[1]),
+            "Q_q4": None if unmeasured else obs.sync_order_parameter(result, late[1],
+                                                                     t_to=late[2]),
             "omega_1": obs.frequency(result, 0, p["Tstar"]),
             "omega_2": obs.frequency(result, 1, p["Tstar"]),
             "dphi_end": wrapped_phase_difference(float(phi[0]), float(phi[1])),
