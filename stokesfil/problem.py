@@ -124,6 +124,10 @@ def _impl(system_type, name: str):
 
 # Compiled callers get the overloads below, which pick the system's function at compile
 # time; the Python bodies pick the same one at run time (NUMBA_DISABLE_JIT).
+# They are not inlined into their callers (numba's inline="always" types the inlined
+# body again at every call site): the four shared loops then compile in 148 s instead
+# of 170 s (one process, cold cache), and in interleaved runs they step as fast as
+# before within the host's noise of 5-10 %.
 
 def rhs(system, work, alpha, y, out):  # noqa: D103
     _PROBLEMS[type(system)].rhs(system, work, alpha, y, out)
@@ -149,14 +153,14 @@ def admissible(system, y, strain_bound):  # noqa: D103
     return _PROBLEMS[type(system)].admissible(system, y, strain_bound)
 
 
-@overload(rhs, inline="always")
+@overload(rhs)
 def _rhs(system, work, alpha, y, out):
     fn = _impl(system, "rhs")
     if fn is not None:
         return lambda system, work, alpha, y, out: fn(system, work, alpha, y, out)
 
 
-@overload(rhs_and_jacobian, inline="always")
+@overload(rhs_and_jacobian)
 def _rhs_and_jacobian(system, work, alpha, y, f_out, jac_out):
     fn = _impl(system, "rhs_and_jacobian")
     if fn is not None:
@@ -164,7 +168,7 @@ def _rhs_and_jacobian(system, work, alpha, y, f_out, jac_out):
                                                                  f_out, jac_out)
 
 
-@overload(rhs_and_block_jacobian, inline="always")
+@overload(rhs_and_block_jacobian)
 def _rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out):
     fn = _impl(system, "rhs_and_block_jacobian")
     if fn is not None:
@@ -176,14 +180,14 @@ def _rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out):
             system, work, alpha, y, f_out, jac_out)
 
 
-@overload(switch_functions, inline="always")
+@overload(switch_functions)
 def _switch_functions(system, alpha, y, g):
     fn = _impl(system, "switch_functions")
     if fn is not None:
         return lambda system, alpha, y, g: fn(system, alpha, y, g)
 
 
-@overload(admissible, inline="always")
+@overload(admissible)
 def _admissible(system, y, strain_bound):
     fn = _impl(system, "admissible")
     if fn is not None:

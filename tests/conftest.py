@@ -84,17 +84,49 @@ def switch_free_reference() -> np.ndarray:
 QUICK_SUITE_GROUP = ("test_verification.py", "test_hydrodynamics.py", "test_constrained.py",
                      "test_mms_space.py")
 
-#: the compiled loops nearly every test file needs (the Stokeslet filament under each
-#: native step), split in two halves of about equal compile time: with two workers, each
-#: compiled them all on a cold cache (about 200 s each on 2 cores); compiled once, in two
-#: processes, before the workers start, they are loaded from the cache instead
-PREWARM = ((("bdf", {}), ("euler", {"dt": 1e-6})), (("rk4", {"dt": 1e-6}), ("ros2", {})))
-_PREWARM_SCRIPT = """
+#: every compiled time loop the default run uses (one per kind of problem and kind of
+#: step, 30 to 100 s each on a cold cache), compiled once, in two processes, before the
+#: workers start; the workers then load them from the cache. Each process takes whole
+#: kinds of problem (a problem's kernels are compiled by the first of its loops and loaded
+#: by the rest, so splitting one kind across processes compiles them twice), and the two
+#: take about equal compile time. A loop left out is compiled by the first test that runs
+#: it; ``STOKESFIL_TEST_PREWARM=0`` turns this off.
+_PREWARM_COMMON = """
 from stokesfil.integrators import integrate
 from stokesfil.model.scene import single_scene
-for method, options in {methods!r}:
-    integrate(single_scene(1.0), method, 1e-5, **options)
 """
+PREWARM = (
+    # the Stokeslet filament under each kind of step, its manufactured solution (rk4,
+    # mms_time --quick) and the midpoint preset's system (bdf); the oscillator's explicit
+    # steps (its kernels are a few lines)
+    """
+from stokesfil.model.manufactured import ManufacturedScene
+from stokesfil.model.presets import get
+from stokesfil.oscillator.model import single_oscillator
+scene = single_scene(1.0)
+for method, options in (("bdf", {}), ("euler", {"dt": 1e-6}), ("rk4", {"dt": 1e-6}),
+                        ("ros2", {})):
+    integrate(scene, method, 1e-5, **options)
+integrate(ManufacturedScene(single_scene(1.0, n_segments=6), period=0.1, horizon=0.1),
+          "rk4", 1e-5, dt=1e-6, max_strain=1.0)
+integrate(single_scene(1.0, **get("midpoint-stokeslets").scene), "bdf", 1e-5)
+for method in ("euler", "rk4"):
+    integrate(single_oscillator(1.0), method, 1e-3, dt=1e-4)
+""",
+    # the slender-body system (rft and sbt share it) and its manufactured solution, the
+    # constrained tension system, the oscillator's implicit steps
+    """
+from stokesfil.model.manufactured_space import SpaceManufacturedScene
+from stokesfil.model.presets import CONVERGENT_SCENE
+from stokesfil.oscillator.model import single_oscillator
+integrate(single_scene(1.0, n_segments=6, hydrodynamics="rft"), "bdf", 1e-5)
+integrate(SpaceManufacturedScene(single_scene(1.0, n_segments=6, hydrodynamics="rft")),
+          "bdf", 1e-5, max_strain=1.0)
+integrate(single_scene(1.0, n_segments=6, **CONVERGENT_SCENE), "bdf", 1e-5)
+for method in ("bdf", "semi-implicit"):
+    integrate(single_oscillator(1.0), method, 1e-3)
+""",
+)
 
 
 def pytest_configure(config):
@@ -107,9 +139,9 @@ def pytest_configure(config):
     if (hasattr(config, "workerinput") or not isinstance(workers, int) or workers < 2
             or os.environ.get("STOKESFIL_TEST_PREWARM") == "0"):
         return
-    procs = [subprocess.Popen([sys.executable, "-c", _PREWARM_SCRIPT.format(methods=half)],
+    procs = [subprocess.Popen([sys.executable, "-c", _PREWARM_COMMON + part],
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-             for half in PREWARM]
+             for part in PREWARM]
     for proc in procs:
         _, err = proc.communicate()
         if proc.returncode != 0:  # the tests will show what is wrong; say it here too

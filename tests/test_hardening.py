@@ -492,7 +492,13 @@ def test_ctrl_c_is_honoured_in_long_compiled_work(flags, tmp_path):
     time.sleep(1.0)
     sent = time.monotonic()
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=120)
+    try:
+        stdout, stderr = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:  # say what the process had printed (a compile?)
+        proc.kill()
+        stdout, stderr = proc.communicate()
+        pytest.fail("no exit 120 s after SIGINT; stderr: "
+                    + (seen + stderr).decode(errors="replace")[-2000:])
     waited = time.monotonic() - sent
     assert proc.returncode == 130, (seen + stderr).decode(errors="replace")
     assert stderr.decode().rstrip().endswith("stokesfil: interrupted")

@@ -106,6 +106,29 @@ for method, options in (("ros2", {"rtol": 1e-8}),):
 '''
 
 
+def _problem_directory(tmp_path: Path) -> Path:
+    """Where the example problem's module and its own compile cache live: next to the
+    package's cache, named by the package's compiled source and the module's text, so a
+    second run of the test loads the driver compiled for it (about 30 s to compile) and an
+    edit of either compiles afresh; ``tmp_path`` when that place cannot be written."""
+    import hashlib
+
+    key = hashlib.sha1(NEW_PROBLEM.encode()).hexdigest()[:8]
+    directory = (_numba_cache.cache_root().parent
+                 / f"test-problem-{_numba_cache.compiled_source_digest()}-{key}")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        module = directory / "scalar_switch.py"
+        if not module.exists():  # written once: numba's index records the file's mtime
+            partial = directory / f"scalar_switch.{os.getpid()}.tmp"
+            partial.write_text(NEW_PROBLEM)
+            partial.replace(module)  # whole or absent, for a worker that reads it meanwhile
+        return directory
+    except OSError:
+        (tmp_path / "scalar_switch.py").write_text(NEW_PROBLEM)
+        return tmp_path
+
+
 def test_a_new_problem_runs_on_the_same_driver_with_located_events(tmp_path):
     """A problem defined outside the package runs on the same compiled driver and methods.
 
@@ -113,9 +136,9 @@ def test_a_new_problem_runs_on_the_same_driver_with_located_events(tmp_path):
     problem type it was compiled for, so a type from a module that other processes cannot
     import (a test file) must not enter the package's cache (docs/methods.md).
     """
-    (tmp_path / "scalar_switch.py").write_text(NEW_PROBLEM)
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"),
-           "PYTHONPATH": os.pathsep.join([str(tmp_path), str(REPO)])}
+    directory = _problem_directory(tmp_path)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(directory / "cache"),
+           "PYTHONPATH": os.pathsep.join([str(directory), str(REPO)])}
     out = subprocess.run([sys.executable, "-c", "import scalar_switch"], env=env,
                          capture_output=True, text=True, timeout=600, check=True).stdout
     for line in out.splitlines():

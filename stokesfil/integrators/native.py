@@ -69,6 +69,10 @@ def _functions(method_work_type) -> StepFunctions | None:
 # Compiled callers get the overloads below, which pick the method's function by the
 # scratch type at compile time; the Python bodies pick the same one at run time
 # (NUMBA_DISABLE_JIT).
+# They are not inlined into their callers (numba's inline="always" types the inlined
+# body again at every call site): the four shared loops then compile in 148 s instead
+# of 170 s (one process, cold cache), and in interleaved runs they step as fast as
+# before within the host's noise of 5-10 %.
 
 def native_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats):
     """err = the step of method_work's method (the contract of :mod:`.base`)."""
@@ -88,7 +92,7 @@ def after_reject(method_work, state_ok, factor):
     return STEPS[type(method_work)].after_reject(method_work, state_ok, factor)
 
 
-@overload(native_step, inline="always")
+@overload(native_step)
 def _native_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats):
     fns = _functions(method_work)
     if fns is not None:
@@ -97,7 +101,7 @@ def _native_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats):
             system, work, method_work, alpha, t, y, h, tols, y_out, stats)
 
 
-@overload(after_accept, inline="always")
+@overload(after_accept)
 def _after_accept(method_work, tols, factor):
     fns = _functions(method_work)
     if fns is not None:
@@ -105,7 +109,7 @@ def _after_accept(method_work, tols, factor):
         return lambda method_work, tols, factor: hook(method_work, tols, factor)
 
 
-@overload(after_reject, inline="always")
+@overload(after_reject)
 def _after_reject(method_work, state_ok, factor):
     fns = _functions(method_work)
     if fns is not None:
