@@ -356,6 +356,7 @@ def scene_dict(scene) -> dict[str, Any]:
 
 def cmd_integrators(args: argparse.Namespace) -> int:
     from .integrators.registry import METHODS, defaults_by_size
+    from .integrators.result import DEFAULTS_VALIDATION
 
     rows = [("name", "order", "treatment", "adaptive", "default", "summary")]
     for name, m in METHODS.items():
@@ -367,8 +368,7 @@ def cmd_integrators(args: argparse.Namespace) -> int:
     for r in rows:
         print("  ".join(r[c].ljust(widths[c]) for c in range(5)) + "  " + r[5])
     print()
-    print("default when no --integrator is given (fastest setting at omega error <= 1e-3 in "
-          "reports/work_precision.md):")
+    print(f"default when no --integrator is given ({DEFAULTS_VALIDATION}):")
     for size, (name, rtol) in defaults_by_size().items():
         what = "one filament" if size == "single" else "two or more filaments"
         print(f"  {size:6s} ({what}): {name}" + (f" rtol={rtol:g}" if rtol else ""))

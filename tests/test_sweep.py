@@ -380,9 +380,9 @@ def test_mirror_image_pair_stays_mirrored_to_round_off():
 
 def test_far_apart_pair_keeps_its_phase_difference_and_the_single_omega():
     """d = 20: the phase lag from the switch events drifts by < 1e-3 over T = 20 and both
-    omegas are the single filament's to 1e-3. At rtol 1e-5 (measured: drift 2.3e-4); the
-    pair default, 1e-4, is accurate to its omega target (the two omegas differ by 5e-4) but
-    its phase lag drifts by 5.3e-3 (docs/methods.md)."""
+    omegas are the single filament's to 1e-3. At rtol 1e-5 (measured: drift 2.3e-4); at
+    1e-4, the pair default before the validation set chose 3.16e-6, the two omegas differ
+    by 5e-4 but the phase lag drifts by 5.3e-3 (docs/methods.md)."""
     pair = integrate(pair_scene(separation=20.0, phase_difference=0.2, base_moment=1.0),
                      t_end=20.0, rtol=1e-5)
     single = integrate(single_scene(base_moment=1.0), t_end=20.0)

@@ -24,25 +24,22 @@ EVENT_POLICIES = ("located", "step-end")
 MAX_STRAIN = 0.05
 
 #: the defaults of a run, used by :func:`stokesfil.integrate` and by the CLI alike.
-#: "scene_defaults": (integrator, rtol) by scene size, the setting that met omega error
-#: <= 1e-3 (T = 20, M_b = 2 and 3, pairs at d = 0.7, against a reference of a different
-#: method) fastest in reports/work_precision.md; :func:`default_method` picks one.
+#: "scene_defaults": (integrator, rtol = atol) by scene size, chosen on the validation set
+#: of ``verification/defaults.toml`` (``stokesfil study defaults``; reports/defaults/): the
+#: loosest rtol whose runs meet omega error <= 1e-3 (and |dQ| <= 0.01 for pairs) against
+#: rtol / 100 on every point of the set (M_b 0.6 .. 3 at T = 20 and at >= 50 beats; pairs at
+#: d = 0.5, 1.1 from dphi0 = 0.01, 0.49), every tighter candidate passing too. One filament:
+#: 3.16e-6 (18 of 18 points; 1e-5 misses M_b = 2 with 1.16e-3, 1e-4 misses 7 points).
+#: Pairs: 3.16e-6 (70 of 70; 1e-5 misses the slow transient M_b = 1, d = 0.5, dphi0 = 0.01
+#: at T = 20 with omega error 1.1e-2, 1e-4 misses 13 points). The pair default was 1e-4,
+#: chosen on three benchmark scenes (reports/work_precision.md): 3.16e-6 costs 1.32x its
+#: run time on this set (191 s against 145 s, summed over the runs), but 1e-4 is not accurate
+#: off those scenes. Rows of three or more
+#: filaments use the pair default; the set does not cover them.
 #: "integrator" is the one-filament default, for callers that take a single name.
-#: The native BDF took over from ros34pw2 (rtol 3e-6 for both sizes before); see
-#: reports/work_precision.md and reports/benchmarks.md. One filament: its omega error is
-#: not monotone in rtol at loose tolerances (rtol 1e-3 and 3.16e-5 meet the target, 3.16e-4,
-#: 1e-4 and 1e-5 miss it), so the default is 3.16e-6, from which every tighter rtol meets it
-#: (omega error 4.8e-4, 0.285 s against LSODA's 0.88 s in the same run). Pairs: with the
-#: block-Jacobi Newton matrix every rtol from 1e-4 (the loosest on the report's ladder) to
-#: 1e-6 meets it at M_b = 2 (3.7e-4 at 1e-4) and 3 (2.1e-4), and so does 1e-4 at M_b = 0.6
-#: (1.8e-4) and 1 (4.1e-4, d = 0.7, against ros34pw2 at 1e-8); 1e-4 is the fastest at M_b =
-#: 2 and 3 (0.56 s and 1.07 s, medians of 3 interleaved runs, d = 0.7, T = 20). It was 1e-5
-#: before. An omega error of 4e-4 is a phase error of ~5e-3 cycles over T = 20 (a pair at
-#: d = 20, M_b = 1: its phase lag drifts by 5.3e-3 at 1e-4, 2.3e-4 at 1e-5): pass a tighter
-#: rtol where phase lags must be finer than that.
 DEFAULTS: dict[str, Any] = {
     "integrator": "bdf",
-    "scene_defaults": {"single": ("bdf", 3.16e-6), "pair": ("bdf", 1e-4)},
+    "scene_defaults": {"single": ("bdf", 3.16e-6), "pair": ("bdf", 3.16e-6)},
     "T": 20.0,
     "events": "located",
     "sample_dt": 1e-3,
@@ -59,6 +56,12 @@ MIN_DT = 1e-12
 
 
 SCENE_SIZES = ("single", "pair")
+#: what ``stokesfil integrators`` says the defaults were chosen on
+DEFAULTS_VALIDATION = ("the loosest rtol meeting omega error <= 1e-3, and |dQ| <= 0.01 for "
+                       "pairs, against rtol / 100 on every point of the validation set "
+                       "verification/defaults.toml: M_b 0.6 .. 3 at T = 20 and at >= 50 "
+                       "beats, pairs at d = 0.5 and 1.1 from dphi0 = 0.01 and 0.49 (18 and "
+                       "70 points; rerun: stokesfil study defaults)")
 
 
 def scene_size(n_filaments: int) -> str:

@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import importlib
 
-#: ``converge`` (observed order, Richardson extrapolation, GCI) and ``work-precision``
-#: (the cheapest integrator setting at an accuracy)
-STUDY_COMMAND_MODULES = ("stokesfil.studies.converge.cli", "stokesfil.studies.bench.study")
+#: ``converge`` (observed order, Richardson extrapolation, GCI), ``work-precision`` (the
+#: cheapest integrator setting at an accuracy) and ``defaults`` (the default settings on
+#: their validation set)
+STUDY_COMMAND_MODULES = ("stokesfil.studies.converge.cli", "stokesfil.studies.bench.study",
+                         "stokesfil.studies.defaults")
 
 
 def register(sub, help_text: str) -> None:
