@@ -219,13 +219,20 @@ def run_defaults_study(vset: ValidationSet, store: Path, out: Path, *, client: A
     run_sweep(unique, store, client, workers=workers, progress=progress)
     with Store(store, readonly=True) as db:
         sizes = [evaluate(s, vset, db) for s in vset.sizes]
+        keys = {p.key for p in unique}
+        stored = [r for r in db.rows() if r["key"] in keys]
+    # the runs may come from earlier invocations (a resumed store): their own record
+    run_seconds = sum(r["wall_seconds"] or 0.0 for r in stored)
+    finished = sorted(r["finished_at"] for r in stored)
     provenance.finish()
     report = {"title": "Validation of the default integrator settings",
               "provenance": provenance.as_dict(), "set": vset.source,
               "criteria": {"omega_tolerance": vset.omega_tolerance,
                            "q_tolerance": vset.q_tolerance,
                            "reference_factor": vset.reference_factor},
-              "runs": len(unique), "sizes": sizes}
+              "runs": len(unique), "run_seconds": run_seconds,
+              "runs_finished": [finished[0], finished[-1]] if finished else None,
+              "sizes": sizes}
     write_json(out / "defaults.json", report)
     (out / "defaults.md").write_text(markdown(report, vset, provenance))
     _figure(sizes, vset, out / "defaults.png")
@@ -252,7 +259,11 @@ def _fmt(value: float | None) -> str:
 def markdown(report: dict[str, Any], vset: ValidationSet, provenance: Provenance) -> str:
     c = report["criteria"]
     lines = [f"# {report['title']}", "", provenance.markdown(), "",
-             f"Set: `{Path(vset.source).name}` ({report['runs']} runs). A point meets the "
+             f"Set: `{Path(vset.source).name}` ({report['runs']} runs, "
+             f"{report['run_seconds']:.0f} s of run time summed over them"
+             + (f", finished between {report['runs_finished'][0]} and "
+                f"{report['runs_finished'][1]}" if report["runs_finished"] else "")
+             + "; the wall time above is this invocation's). A point meets the "
              f"criteria when |omega / omega_ref - 1| <= {c['omega_tolerance']:g} for every "
              f"filament and, for pairs, |Q - Q_ref| <= {c['q_tolerance']:g}, against the "
              f"same point at rtol / {c['reference_factor']:g}; the chosen rtol is the "
@@ -299,13 +310,15 @@ def _figure(sizes: list[dict[str, Any]], vset: ValidationSet, path: Path) -> Non
     fig, axes = plt.subplots(1, len(sizes), figsize=(5.2 * len(sizes), 3.8), squeeze=False)
     for ax, entry in zip(axes[0], sizes, strict=True):
         rtols = [c["rtol"] for c in entry["candidates"]]
-        for key, label, tol, marker in (("omega_error", "omega error", vset.omega_tolerance,
-                                         "o"), ("dq", "|dQ|", vset.q_tolerance, "s")):
+        # omega errors just left of each candidate, |dQ| just right (they share an axis)
+        for key, label, tol, marker, shift in (
+                ("omega_error", "omega error", vset.omega_tolerance, "o", 0.88),
+                ("dq", "|dQ| (0 not drawn)", vset.q_tolerance, "s", 1.14)):
             if entry["size"] != "pair" and key == "dq":
                 continue
             for k, cand in enumerate(entry["candidates"]):
                 values = [e[key] for e in cand["table"] if e[key] is not None]
-                ax.scatter([cand["rtol"]] * len(values), values, s=12, alpha=0.5,
+                ax.scatter([cand["rtol"] * shift] * len(values), values, s=12, alpha=0.5,
                            marker=marker, color=f"C{0 if key == 'omega_error' else 1}",
                            label=label if k == 0 else None)
             ax.axhline(tol, color=f"C{0 if key == 'omega_error' else 1}", ls="--", lw=1)
