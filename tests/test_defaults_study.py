@@ -66,12 +66,8 @@ def test_a_malformed_set_is_refused_in_one_line(tmp_path):
         load_validation_set(bad)
 
 
-class _FakeStore:
-    def __init__(self, rows):
-        self._rows = rows
-
-    def rows(self, kind=None):
-        return [r for r in self._rows if kind is None or r["kind"] == kind]
+def _by_key(rows):
+    return {r["key"]: r for r in rows}
 
 
 def _row(point, omega):
@@ -90,14 +86,14 @@ def test_the_choice_is_the_loosest_candidate_with_every_tighter_one_passing(tmp_
     (single,) = vset.sizes
     omega = {1e-3: 1.0 + 2.1e-3, 1e-4: 1.0 + 2e-3, 1e-5: 1.0 + 1e-4, 1e-6: 1.0}
     rows = [_row(p, omega[r]) for r in omega for p in points_of(single, r)]
-    result = evaluate(single, vset, _FakeStore(rows))
+    result = evaluate(single, vset, _by_key(rows))
     assert [c["meeting"] for c in result["candidates"]] == [1, 0, 1]
     assert result["chosen_rtol"] == 1e-5
     # reference of 1e-4 is the 1e-5 run: omega error |1.002 / 1.0001 - 1|
     assert result["candidates"][1]["worst_omega_error"] == pytest.approx(1.002 / 1.0001 - 1)
     # a run that did not measure omega does not meet the criteria
     rows = [_row(p, None if r == 1e-5 else omega[r]) for r in omega for p in points_of(single, r)]
-    result = evaluate(single, vset, _FakeStore(rows))
+    result = evaluate(single, vset, _by_key(rows))
     assert result["candidates"][2]["misses"][0]["why"] == "omega not measured"
     assert result["chosen_rtol"] is None
 
@@ -138,7 +134,7 @@ def test_a_point_whose_reference_fails_is_not_counted(tmp_path):
     for row in rows:
         if row["key"] == points_of(single, 1e-5)[0].key:  # the reference of 1e-4
             row.update(status="failed", error="IntegrationError: filaments 1 and 2 touch")
-    result = evaluate(single, vset, _FakeStore(rows))
+    result = evaluate(single, vset, _by_key(rows))
     first, second = result["candidates"]
     assert (first["points"], first["meeting"]) == (1, 1)
     assert (second["points"], second["meeting"]) == (0, 0)
@@ -147,5 +143,5 @@ def test_a_point_whose_reference_fails_is_not_counted(tmp_path):
     for row in rows:
         if row["key"] == points_of(single, 1e-3)[0].key:  # fails, its reference does not
             row.update(status="failed", error="IntegrationError: diverged")
-    result = evaluate(single, vset, _FakeStore(rows))
+    result = evaluate(single, vset, _by_key(rows))
     assert result["candidates"][0]["misses"][0]["why"] == "run failed (IntegrationError: diverged)"

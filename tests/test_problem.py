@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import subprocess
 import sys
@@ -111,8 +112,6 @@ def _problem_directory(tmp_path: Path) -> Path:
     package's cache, named by the package's compiled source and the module's text, so a
     second run of the test loads the driver compiled for it (about 30 s to compile) and an
     edit of either compiles afresh; ``tmp_path`` when that place cannot be written."""
-    import hashlib
-
     key = hashlib.sha1(NEW_PROBLEM.encode()).hexdigest()[:8]
     directory = (_numba_cache.cache_root().parent
                  / f"test-problem-{_numba_cache.compiled_source_digest()}-{key}")

@@ -69,10 +69,7 @@ def _functions(method_work_type) -> StepFunctions | None:
 # Compiled callers get the overloads below, which pick the method's function by the
 # scratch type at compile time; the Python bodies pick the same one at run time
 # (NUMBA_DISABLE_JIT).
-# They are not inlined into their callers (numba's inline="always" types the inlined
-# body again at every call site): the four shared loops then compile in 148 s instead
-# of 170 s (one process, cold cache), and in interleaved runs they step as fast as
-# before within the host's noise of 5-10 %.
+# Not inlined into their callers, as the problem contract's (stokesfil/problem.py says why).
 
 def native_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats):
     """err = the step of method_work's method (the contract of :mod:`.base`)."""

@@ -34,8 +34,8 @@ MAX_STRAIN = 0.05
 #: at T = 20 with omega error 1.1e-2, 1e-4 misses 13 points). The pair default was 1e-4,
 #: chosen on three benchmark scenes (reports/work_precision.md): 3.16e-6 costs 1.32x its
 #: run time on this set (191 s against 145 s, summed over the runs), but 1e-4 is not accurate
-#: off those scenes. Rows of three or more
-#: filaments use the pair default; the set does not cover them.
+#: off those scenes. Rows of three or more filaments use the pair default; the set does not
+#: cover them.
 #: "integrator" is the one-filament default, for callers that take a single name.
 DEFAULTS: dict[str, Any] = {
     "integrator": "bdf",

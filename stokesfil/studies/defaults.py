@@ -114,7 +114,8 @@ def points_of(size_set: SizeSet, rtol: float) -> list[Point]:
 
 
 def _point_id(params: dict[str, Any]) -> tuple:
-    """What identifies a point of the set across tolerances."""
+    """What identifies a point of the set across tolerances: (M_b, d, dphi0, T), None
+    where the kind has no such parameter (run parameters or a report's table entry)."""
     return tuple(params.get(k) for k in ("Mb", "d", "dphi0", "T"))
 
 
@@ -166,10 +167,11 @@ def _worst(table: list[dict[str, Any]], key: str) -> float | None:
     return max((e[key] for e in table if e[key] is not None), default=None)
 
 
-def evaluate(size_set: SizeSet, vset: ValidationSet, db: Store) -> dict[str, Any]:
+def evaluate(size_set: SizeSet, vset: ValidationSet,
+             rows: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """Per candidate: every point compared with its reference, the counts, the worst
-    errors, the summed wall time of its runs; and the chosen candidate."""
-    rows = {r["key"]: r for r in db.rows(size_set.kind)}
+    errors, the summed wall time of its runs; and the chosen candidate. ``rows``: the
+    store's rows by run key (:meth:`Store.rows`)."""
     pair = size_set.size == "pair"
     by_candidate = []
     for rtol in size_set.candidates:
@@ -218,10 +220,10 @@ def run_defaults_study(vset: ValidationSet, store: Path, out: Path, *, client: A
     unique = list({p.key: p for p in points}.values())
     run_sweep(unique, store, client, workers=workers, progress=progress)
     with Store(store, readonly=True) as db:
-        sizes = [evaluate(s, vset, db) for s in vset.sizes]
-        keys = {p.key for p in unique}
-        stored = [r for r in db.rows() if r["key"] in keys]
+        rows = {r["key"]: r for r in db.rows()}
+    sizes = [evaluate(s, vset, rows) for s in vset.sizes]
     # the runs may come from earlier invocations (a resumed store): their own record
+    stored = [rows[p.key] for p in unique if p.key in rows]
     run_seconds = sum(r["wall_seconds"] or 0.0 for r in stored)
     finished = sorted(r["finished_at"] for r in stored)
     provenance.finish()
@@ -280,7 +282,7 @@ def markdown(report: dict[str, Any], vset: ValidationSet, provenance: Provenance
                          f"{_fmt(cand['worst_omega_error'])} | {_fmt(cand['worst_dq'])} | "
                          f"{cand['wall_seconds']:.0f} |")
         lines.append("")
-        excluded = {(e["Mb"], e["d"], e["dphi0"], e["T"]): e["why"]
+        excluded = {_point_id(e): e["why"]
                     for cand in entry["candidates"] for e in cand["excluded"]}
         for (mb, d, dphi0, t_end), why in excluded.items():
             where = ", ".join(f"{k} = {v:g}" for k, v in (("M_b", mb), ("d", d),
@@ -296,10 +298,9 @@ def markdown(report: dict[str, Any], vset: ValidationSet, provenance: Provenance
                       "| M_b | d | dphi0 | T | omega error | \\|dQ\\| | why |",
                       "|---|---|---|---|---|---|---|"]
             for m in cand["misses"]:
-                show = lambda v: "-" if v is None else f"{v:g}"  # noqa: E731
-                lines.append(f"| {show(m['Mb'])} | {show(m['d'])} | {show(m['dphi0'])} | "
-                             f"{show(m['T'])} | {_fmt(m['omega_error'])} | {_fmt(m['dq'])} | "
-                             f"{m['why']} |")
+                lines.append("| " + " | ".join("-" if v is None else f"{v:g}"
+                                               for v in _point_id(m))
+                             + f" | {_fmt(m['omega_error'])} | {_fmt(m['dq'])} | {m['why']} |")
             lines.append("")
     return "\n".join(lines)
 
