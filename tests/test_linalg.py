@@ -10,9 +10,15 @@ promise, |dx| / |x| <= C n eps cond(W); and a NaN or Inf anywhere in W must be r
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
+from stokesfil.integrators import integrate
 from stokesfil.integrators.linalg import PIVOT_DTYPE, lu_factor, lu_solve, solve
 from stokesfil.model.scene import Filament, Scene, pair_scene, single_scene
 from stokesfil.model.system import make_system_work, system_jacobian
@@ -199,3 +205,29 @@ def test_nan_in_a_block_is_reported():
     amat[45, 50] = np.nan  # inside the second block
     mw = _block_work(amat, [0, 40, 80, 120])
     assert not factor_iteration_matrix(mw, 1e-4, np.zeros(6, dtype=np.int64))
+
+
+def test_the_lu_and_an_implicit_run_work_without_the_compiler():
+    """With NUMBA_DISABLE_JIT (the mode for stepping through the code in a debugger) the LU
+    goes through scipy's dgetrf, as numba's LAPACK binding is callable from compiled code
+    only: it solves as numpy does, and a bdf run of one filament ends where the compiled one
+    does (to 1e-8 of the filament length; the orders of operations differ)."""
+    child = (
+        "import json, numpy as np\n"
+        "from stokesfil.integrators.linalg import solve\n"
+        "from stokesfil.integrators import integrate\n"
+        "from stokesfil.model.scene import single_scene\n"
+        "rng = np.random.default_rng(3)\n"
+        "m = rng.standard_normal((7, 7)) + 7 * np.eye(7); b = rng.standard_normal(7)\n"
+        "r = integrate(single_scene(base_moment=2.0), 'bdf', 0.002, rtol=1e-6)\n"
+        "print(json.dumps({'lu': float(abs(solve(m, b) - np.linalg.solve(m, b)).max()),\n"
+        "                  'y': r.y[-1].tolist(), 'steps': r.stats['steps']}))\n")
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    proc = subprocess.run([sys.executable, "-c", child], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["lu"] < 1e-12
+    compiled = integrate(single_scene(base_moment=2.0), "bdf", 0.002, rtol=1e-6)
+    assert out["steps"] > 5
+    assert np.abs(np.array(out["y"]) - compiled.y[-1]).max() < 1e-8

@@ -25,8 +25,9 @@ reported (``lu_factor`` returns False) instead of being optimized away.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, types
+from numba import config, njit, types
 from numba.np.linalg import _LAPACK, F_INT_nptype
+from scipy.linalg import lapack
 
 from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
 
@@ -35,8 +36,24 @@ SAFE_FASTMATH = {"contract", "arcp", "reassoc", "nsz"}
 #: dtype of the pivot array (LAPACK's integer width)
 PIVOT_DTYPE = F_INT_nptype
 
-_dgetrf = _LAPACK().numba_xxgetrf(types.float64)
 _KIND_DOUBLE = 100  # ord("d"): the LAPACK kind letter of float64
+if config.DISABLE_JIT:
+    def _getrf(a, piv):
+        """dgetrf of a (n, n) in place, pivots to piv; LAPACK's info. Through scipy when
+        nothing is compiled (NUMBA_DISABLE_JIT): numba's binding is callable only from
+        compiled code."""
+        lu, p, info = lapack.dgetrf(a.T)  # a.T: the column-major view LAPACK reads
+        a.T[:] = lu
+        piv[:] = p + 1  # LAPACK's 1-based pivots
+        return info
+else:
+    _dgetrf = _LAPACK().numba_xxgetrf(types.float64)
+
+    @njit(cache=True)
+    def _getrf(a, piv):
+        """dgetrf of a (n, n) in place, pivots to piv; LAPACK's info."""
+        n = a.shape[0]
+        return _dgetrf(_KIND_DOUBLE, n, n, a.ctypes, n, piv.ctypes)
 
 
 @njit(cache=True, fastmath=SAFE_FASTMATH)
@@ -47,8 +64,7 @@ def lu_factor(a, piv):
     finite (a NaN or Inf in a); the contents of a are then unusable.
     """
     n = a.shape[0]
-    info = _dgetrf(_KIND_DOUBLE, n, n, a.ctypes, n, piv.ctypes)
-    if info != 0:
+    if _getrf(a, piv) != 0:
         return False
     # x * 0.0 is 0.0 for every finite x and NaN for NaN and +-Inf (no nnan/ninf flags here)
     probe = 0.0
