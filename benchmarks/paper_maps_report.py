@@ -23,6 +23,7 @@ import math
 from collections import Counter
 from pathlib import Path
 
+from stokesfil.studies.defaults import compare
 from stokesfil.sweep.store import Store
 
 OMEGA_TOLERANCE, Q_TOLERANCE = 1e-3, 0.01
@@ -109,42 +110,41 @@ def statements(cells: list[dict], label: str) -> list[str]:
 
 
 def accuracy(store: Path, check: Path) -> list[str]:
-    """Each check run against the map run of the same (M_b, d, dphi0, T)."""
+    """Each check run against the map run of the same (M_b, d, dphi0, T), graded by the rule
+    of ``stokesfil study defaults`` (:func:`stokesfil.studies.defaults.compare`: an omega or
+    Q not measured is a miss; a failed check run is excluded)."""
     def key(r):
         p = r["params"]
         return (p["Mb"], p["d"], p["dphi0"], p["T"])
 
     with Store(store, readonly=True) as db:
-        main_runs = {key(r): r for r in db.rows("filament-pair")
-                     if r["status"] == "ok" and r["mc_index"] is None}
+        main_runs = {key(r): r for r in db.rows("filament-pair") if r["mc_index"] is None}
     with Store(check, readonly=True) as db:
-        checks = [r for r in db.rows("filament-pair") if r["status"] == "ok"]
+        checks = db.rows("filament-pair")
     lines = ["| M_b | d | dphi0 | T | Q (map) | Q (tight) | \\|dQ\\| | omega error | meets |",
              "|---|---|---|---|---|---|---|---|---|"]
-    met = total = 0
+    met = total = excluded = 0
     for c in sorted(checks, key=key):
         m = main_runs.get(key(c))
         if m is None:
             continue
-        qa, qb = m["results"].get("Q"), c["results"].get("Q")
-        dq = abs(qa - qb) if qa is not None and qb is not None else (
-            0.0 if qa is None and qb is None else math.inf)
-        errors = [abs(m["results"][w] / c["results"][w] - 1.0)
-                  for w in ("omega_1", "omega_2")
-                  if m["results"].get(w) and c["results"].get(w)]
-        omega = max(errors) if errors else math.nan
-        ok = dq <= Q_TOLERANCE and (not math.isnan(omega) and omega <= OMEGA_TOLERANCE)
-        met += ok
+        graded = compare(m, c, True, OMEGA_TOLERANCE, Q_TOLERANCE)
+        if graded["meets"] is None:
+            excluded += 1
+            continue
+        met += graded["meets"]
         total += 1
         fmt = lambda q: "-" if q is None else f"{q:+.4f}"  # noqa: E731
+        dq, omega = graded["dq"], graded["omega_error"]
         lines.append(f"| {key(c)[0]:g} | {key(c)[1]:g} | {key(c)[2]:g} | {key(c)[3]:g} | "
-                     f"{fmt(qa)} | {fmt(qb)} | {dq:.1e} | "
-                     f"{'not measured' if math.isnan(omega) else f'{omega:.1e}'} | "
-                     f"{'yes' if ok else '**no**'} |")
+                     f"{fmt(m['results'].get('Q'))} | {fmt(c['results'].get('Q'))} | "
+                     f"{'-' if dq is None else f'{dq:.1e}'} | "
+                     f"{'-' if omega is None else f'{omega:.1e}'} | "
+                     f"{'yes' if graded['meets'] else '**no** (' + graded['why'] + ')'} |")
     head = [f"{met} of {total} sampled runs meet omega error <= {OMEGA_TOLERANCE:g} and "
             f"|dQ| <= {Q_TOLERANCE:g} against the same run at rtol = atol 100x tighter "
             "(the fixed starts dphi0 = 0.01, 0.49 at d = 0.5 and 1.1 of every M_b row, at "
-            "every horizon).", ""]
+            f"every horizon; {excluded} excluded where the tight run failed).", ""]
     return head + lines
 
 

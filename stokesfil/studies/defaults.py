@@ -126,9 +126,11 @@ def _omegas(results: dict[str, Any]) -> list[float | None]:
 
 
 def compare(run: dict[str, Any] | None, ref: dict[str, Any] | None, pair: bool,
-            vset: ValidationSet) -> dict[str, Any]:
-    """One point: its omega error (max over the filaments), |dQ| and whether it meets the
-    criteria; a run that failed or did not measure omega (or Q) does not. A point whose
+            omega_tolerance: float, q_tolerance: float) -> dict[str, Any]:
+    """One point (store rows of a run and of its reference at a tighter tolerance): its
+    omega error (max over the filaments), |dQ| and whether it meets omega error <=
+    omega_tolerance and (pairs) |dQ| <= q_tolerance; a run that failed or did not measure
+    omega (or Q) does not. A point whose
     reference failed is excluded (``meets`` None): the model itself stops there (the tips
     of a close pair touch at every tolerance), so it says nothing about the tolerance."""
     out: dict[str, Any] = {"omega_error": None, "dq": None, "meets": False, "why": ""}
@@ -149,17 +151,17 @@ def compare(run: dict[str, Any] | None, ref: dict[str, Any] | None, pair: bool,
             return out
         errors.append(abs(a / b - 1.0))
     out["omega_error"] = max(errors)
-    ok = out["omega_error"] <= vset.omega_tolerance
+    ok = out["omega_error"] <= omega_tolerance
     if pair:
         qa, qb = run["results"].get("Q"), ref["results"].get("Q")
         if qa is None or qb is None:
             out["why"] = "Q not measured"
             return out
         out["dq"] = abs(qa - qb)
-        ok = ok and out["dq"] <= vset.q_tolerance
+        ok = ok and out["dq"] <= q_tolerance
     out["meets"] = ok
     if not ok:
-        out["why"] = "omega" if out["omega_error"] > vset.omega_tolerance else "Q"
+        out["why"] = "omega" if out["omega_error"] > omega_tolerance else "Q"
     return out
 
 
@@ -181,7 +183,8 @@ def evaluate(size_set: SizeSet, vset: ValidationSet,
         for p in points_of(size_set, rtol):
             run = rows.get(p.key)
             ref = ref_points.get(_point_id(p.params))
-            entry = compare(run, rows.get(ref.key) if ref else None, pair, vset)
+            entry = compare(run, rows.get(ref.key) if ref else None, pair,
+                            vset.omega_tolerance, vset.q_tolerance)
             wall += (run or {}).get("wall_seconds") or 0.0
             table.append({"Mb": p.params["Mb"], "d": p.params.get("d"),
                           "dphi0": p.params.get("dphi0"), "T": p.params["T"], **entry})
