@@ -126,6 +126,9 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
                    "§9)")
     p.add_argument("--radius", "--a", dest="radius", type=float, help="filament radius a in "
                    f"l, in (0, {MAX_RADIUS:g}], read by rft and sbt (default {PAPER_RADIUS:g})")
+    p.add_argument("--threads", type=int, help="threads of the mobility product between "
+                   "coupled filaments, 1 .. the cores (default 1; the same result to the bit: "
+                   "pays for rows of 16 and more filaments)")
 
 
 def add_integration_arguments(p: argparse.ArgumentParser) -> None:
@@ -201,7 +204,8 @@ def _build_scene(args: argparse.Namespace):
         options["wall"] = False
     if args.no_coupling:
         options["coupled"] = False
-    for flag, field in (("hydrodynamics", "hydrodynamics"), ("radius", "radius")):
+    for flag, field in (("hydrodynamics", "hydrodynamics"), ("radius", "radius"),
+                        ("threads", "threads")):
         if getattr(args, flag, None) is not None:
             options[field] = getattr(args, flag)
     fil: dict[str, Any] = {}

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import json
 
+import numba
 import numpy as np
 import pytest
 from clihelpers import one_error_line, run_cli
 
 from stokesfil.errors import ParameterError
 from stokesfil.integrators import integrate
-from stokesfil.model.scene import pair_scene, row_scene
+from stokesfil.model.scene import pair_scene, row_scene, scene_to_json
 from stokesfil.observables import left_switch_times
 from stokesfil.observables.row import event_phases, row_observables
 
@@ -36,6 +37,7 @@ def test_row_scene_places_filaments_d_apart_each_dphi0_ahead():
     (["--filaments", "65"], "filaments must be an integer in [1, 64], got 65"),
     (["--filaments", "4", "--d", "0.3"], "d must be in (0.4, inf), got 0.3"),
     (["--d", "0.7"], "--d and --dphi0 need --filaments 2 or more"),
+    (["--filaments", "2", "--threads", "0"], "threads must be an integer in [1, "),
 ])
 def test_bad_rows_are_one_line_refusals(argv, message, tmp_path, capsys):
     assert run_cli(["run", *argv, "--T", "0.1", "--out", str(tmp_path / "o")]) == 2
@@ -139,3 +141,18 @@ def test_a_far_apart_row_keeps_its_initial_lags():
     t = np.linspace(max(s[0] for s in switches), min(s[-1] for s in switches), 200)
     lags = np.diff(event_phases(t, switches), axis=1)
     assert np.max(np.abs(lags - lags[0])) < 1e-3
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two threads")
+def test_a_threaded_product_gives_the_serial_run_to_the_bit():
+    """threads = 2 splits the mobility product's target nodes over two threads; each node's
+    sum keeps its order, so a row's run is the serial one bit for bit (the same steps, the
+    same state), and the scene's key does not change."""
+    serial = row_scene(4, 0.7, 0.1, 2.0)
+    threaded = row_scene(4, 0.7, 0.1, 2.0, threads=2)
+    assert type(threaded.system().coupling).__name__ == "ThreadedPairs"
+    assert scene_to_json(serial) == scene_to_json(threaded)
+    a = integrate(serial, "bdf", 0.05, rtol=1e-6)
+    b = integrate(threaded, "bdf", 0.05, rtol=1e-6)
+    assert a.stats == b.stats and a.event_t.size == b.event_t.size
+    assert np.array_equal(a.y, b.y)

@@ -35,6 +35,7 @@ import sys
 import threading
 import time
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -121,6 +122,14 @@ def _call_in_worker(fn, *args):
     if "error" in box:
         raise box["error"]
     return box["value"]
+
+
+def _with_threads(threads: int, fn, *args):
+    """fn(*args) with numba's thread count set to ``threads`` in this thread (numba's count
+    is per thread; 0: leave it) for a threaded mobility product."""
+    if threads:
+        numba.set_num_threads(threads)
+    return fn(*args)
 
 
 @njit(cache=True, inline="always")
@@ -412,12 +421,13 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
         for text in cost_warnings:
             print(f"stokesfil: warning: {text}", file=sys.stderr)
     chunk = chunk_steps_for(step_estimate)
+    threads = getattr(getattr(system, "coupling", None), "threads", 0)
     if step_estimate > THREAD_STEP_SECONDS:
         def call(fn, *args):
-            return _call_in_worker(fn, *args)
+            return _call_in_worker(_with_threads, threads, fn, *args)
     else:
         def call(fn, *args):
-            return fn(*args)
+            return _with_threads(threads, fn, *args)
     h_min = 1e-14 * max(1.0, t_end)
     max_events = 0 if stop_after_events is None else int(stop_after_events)
     t = 0.0

@@ -24,7 +24,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from numba.extending import overload
 
 from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
@@ -53,14 +53,25 @@ class WithinGroups(NamedTuple):
     """Coupling: only the nodes of one group (filament) move each other."""
 
 
+class ThreadedPairs(NamedTuple):
+    """Coupling: every node moves every node, the product's target nodes split over
+    ``threads`` threads (numba's ``prange``; each node's sum runs in the same order as in
+    the serial loop, so the product is the same to the bit)."""
+
+    threads: int
+
+
 def pair_kernel(wall: bool) -> Blakelet | Stokeslet:
     """The kernel marker of a scene with (True) or without a wall."""
     return Blakelet() if wall else Stokeslet()
 
 
-def pair_coupling(coupled: bool) -> AllPairs | WithinGroups:
-    """The coupling marker of a scene whose filaments interact (True) or not."""
-    return AllPairs() if coupled else WithinGroups()
+def pair_coupling(coupled: bool, threads: int = 1) -> AllPairs | WithinGroups | ThreadedPairs:
+    """The coupling marker of a scene whose filaments interact (True) or not; threads > 1
+    splits an interacting product over that many threads."""
+    if not coupled:
+        return WithinGroups()
+    return ThreadedPairs(int(threads)) if threads > 1 else AllPairs()
 
 
 _PLANAR_PAIRS = {Blakelet: blakelet_pair_planar, Stokeslet: stokeslet_pair_planar}
@@ -75,7 +86,7 @@ def _within_groups(coupling, i, n, nodes_per_group):
     return first, first + nodes_per_group
 
 
-_PARTNERS = {AllPairs: _all_pairs, WithinGroups: _within_groups}
+_PARTNERS = {AllPairs: _all_pairs, WithinGroups: _within_groups, ThreadedPairs: _all_pairs}
 
 
 # Compiled callers get the overloads below, which pick the function by the marker's type
@@ -110,13 +121,24 @@ def _partners(coupling, i, n, nodes_per_group):
 _VECTOR = dict(cache=True, fastmath=FASTMATH, error_model="numpy")
 
 
-@njit(**_VECTOR)
-def planar_mobility_product(kernel, coupling, pos, force, eps, nodes_per_group, out):
-    """out = M(pos) force for planar nodes.
+@njit(**_VECTOR, inline="always")
+def _product_row(kernel, coupling, xz, f, eps, nodes_per_group, u, i, n):
+    """u at node i of the product (the sum over its partners j, vectorized over j)."""
+    xi = xz[2 * i]
+    zi = xz[2 * i + 1]
+    first, stop = partners(coupling, i, n, nodes_per_group)
+    ux = 0.0
+    uz = 0.0
+    for j in range(first, stop):
+        s11, s13, s31, s33 = planar_pair(kernel, xi, zi, xz[2 * j], xz[2 * j + 1], eps)
+        ux += s11 * f[2 * j] + s13 * f[2 * j + 1]
+        uz += s31 * f[2 * j] + s33 * f[2 * j + 1]
+    u[2 * i] = ux
+    u[2 * i + 1] = uz
 
-    kernel, coupling : markers (module docstring)
-    pos, force, out : float64 arrays, shape (P, 2), columns (x, z), C-contiguous
-    """
+
+@njit(**_VECTOR)
+def _serial_product(kernel, coupling, pos, force, eps, nodes_per_group, out):
     # flat (2P,) arrays: LLVM vectorizes the j loop over them (not over (P, 2) views).
     # Reciprocity would halve the kernel calls, but its scatter to node j keeps the loop
     # scalar, which costs more than the second kernel call saves.
@@ -125,17 +147,39 @@ def planar_mobility_product(kernel, coupling, pos, force, eps, nodes_per_group, 
     u = out.reshape(-1)
     n = xz.shape[0] // 2
     for i in range(n):
-        xi = xz[2 * i]
-        zi = xz[2 * i + 1]
-        first, stop = partners(coupling, i, n, nodes_per_group)
-        ux = 0.0
-        uz = 0.0
-        for j in range(first, stop):
-            s11, s13, s31, s33 = planar_pair(kernel, xi, zi, xz[2 * j], xz[2 * j + 1], eps)
-            ux += s11 * f[2 * j] + s13 * f[2 * j + 1]
-            uz += s31 * f[2 * j] + s33 * f[2 * j + 1]
-        u[2 * i] = ux
-        u[2 * i + 1] = uz
+        _product_row(kernel, coupling, xz, f, eps, nodes_per_group, u, i, n)
+
+
+@njit(**_VECTOR, parallel=True)
+def _threaded_product(kernel, coupling, pos, force, eps, nodes_per_group, out):
+    xz = pos.reshape(-1)
+    f = force.reshape(-1)
+    u = out.reshape(-1)
+    n = xz.shape[0] // 2
+    for i in prange(n):
+        _product_row(kernel, coupling, xz, f, eps, nodes_per_group, u, i, n)
+
+
+_PRODUCTS = {AllPairs: _serial_product, WithinGroups: _serial_product,
+             ThreadedPairs: _threaded_product}
+
+
+def planar_mobility_product(kernel, coupling, pos, force, eps, nodes_per_group, out):
+    """out = M(pos) force for planar nodes.
+
+    kernel, coupling : markers (module docstring); a ThreadedPairs coupling runs the loop
+        over target nodes on its threads (numba's thread count is the caller's to set)
+    pos, force, out : float64 arrays, shape (P, 2), columns (x, z), C-contiguous
+    """
+    _PRODUCTS[type(coupling)](kernel, coupling, pos, force, eps, nodes_per_group, out)
+
+
+@overload(planar_mobility_product, inline="always")
+def _planar_mobility_product(kernel, coupling, pos, force, eps, nodes_per_group, out):
+    fn = _PRODUCTS.get(getattr(coupling, "instance_class", None))
+    if fn is not None:
+        return lambda kernel, coupling, pos, force, eps, nodes_per_group, out: fn(
+            kernel, coupling, pos, force, eps, nodes_per_group, out)
 
 
 @njit(**_VECTOR)

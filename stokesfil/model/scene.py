@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 
 from ..errors import ParameterError, check_int, check_range
@@ -159,6 +160,9 @@ class Scene:
         the wall), docs/model.md §9
     radius : the filament radius a (l), a physical parameter independent of N, read by
         rft and sbt only (stokeslets' thickness is eps)
+    threads : threads of the mobility product between coupled filaments (1 .. numba's
+        thread count; the product is the same to the bit): an execution setting, not part
+        of the model, so it is left out of the scene's key (:func:`scene_to_json`)
     """
 
     filaments: tuple[Filament, ...] = (Filament(),)
@@ -176,6 +180,7 @@ class Scene:
     motor_length: float = 0.0
     hydrodynamics: str = "stokeslets"
     radius: float = PAPER_RADIUS
+    threads: int = 1
 
     @property
     def ds(self) -> float:
@@ -237,6 +242,7 @@ class Scene:
             raise ParameterError(f"hydrodynamics must be one of {', '.join(HYDRODYNAMICS)}, "
                                  f"got {self.hydrodynamics!r}")
         check_range("a (filament radius)", self.radius, 0.0, MAX_RADIUS, high_open=False)
+        check_int("threads", self.threads, 1, numba.config.NUMBA_NUM_THREADS)
         if self.hydrodynamics in HYDRODYNAMIC_MODELS:
             HYDRODYNAMIC_MODELS[self.hydrodynamics].check(self)
         if self.motor_length > 0 and self.tension != "constraint":
@@ -278,7 +284,8 @@ class Scene:
             coupled=self.needs_coupling,
             kernel=pair_kernel(bool(self.wall)),
             # one filament: its nodes are one group, all of whose pairs interact
-            coupling=pair_coupling(self.needs_coupling or len(fs) == 1),
+            coupling=pair_coupling(self.needs_coupling or len(fs) == 1,
+                                   self.threads if self.needs_coupling else 1),
         )
 
     def system(self) -> Any:
@@ -400,6 +407,7 @@ def scene_to_json(scene: Scene) -> str:
     default hydrodynamics (stokeslets, which does not read the radius) the two fields of
     docs/model.md §9 are left out, so that the keys of stores written before them hold."""
     data = asdict(scene)
+    data.pop("threads")  # how the product runs, not what it computes
     if data.get("hydrodynamics") == "stokeslets":
         data.pop("hydrodynamics")
         data.pop("radius")
@@ -474,7 +482,7 @@ def load_json_scene(path: Path, preset: str | None) -> tuple[Scene, dict[str, An
 #: the tables of a scene file, and the keys and value types each takes (float: any number)
 SCENE_KEYS: dict[str, type] = {"N": int, "K": float, "eps": float, "wall": bool,
                                "coupled": bool, "base_height": float, "preset": str,
-                               "hydrodynamics": str, "a": float}
+                               "hydrodynamics": str, "a": float, "threads": int}
 FILAMENT_KEYS: dict[str, type] = {"x": float, "Mb": float, "theta": float,
                                   "theta_left": float, "theta_right": float, "tilt": float,
                                   "alpha": int, "phase": float, "curvature": float}
@@ -626,5 +634,6 @@ def load_scene_file(
         tension=sc.get("tension", "penalty"), wall_mobility=sc.get("wall_mobility", "images"),
         motor_length=sc.get("motor_length", 0.0),
         hydrodynamics=sc.get("hydrodynamics", "stokeslets"), radius=sc.get("a", PAPER_RADIUS),
+        threads=sc.get("threads", 1),
     )
     return scene.validate(), {**reading.run, **data["run"]}
