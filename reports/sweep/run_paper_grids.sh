@@ -11,13 +11,9 @@
 # them failed: at M_b = 0.6, d = 0.5 near anti-phase the tips touch, t = 1.6 to 1.9).
 set -euo pipefail
 OUT=reports/sweep
-SW="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20.sqlite"
-H="--T 20 --Tstar 15 --mc 20 --seed 1"
-. "$(dirname "$0")/lib.sh"  # stamp, timed
-stamp "figure 6a-b: d = 0.7"
-timed $SW --Mb 0.6:3.0:0.2 --d 0.7 --dphi0 0,0.01,0.49,0.5 $H
-stamp "figure 6c-d: M_b = 2"
-timed $SW --Mb 2 --d 0.45:1.1:0.05 --dphi0 0,0.01,0.49,0.5 $H
-stamp "figure 8: the map"
-timed $SW --Mb 0.6:3.0:0.2 --d 0.5:1.1:0.1 --dphi0 0.01,0.49 $H
+# the pair default when this store was made (bdf rtol 1e-4), pinned: the default is now
+# 3.16e-6, and run_paper_maps.sh has the grids at that setting in a store of their own
+SW="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20.sqlite --integrator bdf --rtol 1e-4 --atol 1e-4"
+. "$(dirname "$0")/lib.sh"  # stamp, timed, paper_grids
+paper_grids $SW
 stamp done

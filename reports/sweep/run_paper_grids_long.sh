@@ -10,20 +10,13 @@
 # 0.5 as at T = 20); the accuracy sample 72 runs in 2 min.
 set -euo pipefail
 OUT=reports/sweep
-SW="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20.sqlite"
-HORIZONS="1.4:35 1.2:55 1.0:80 0.8:115 0.6:180"  # M_b:T
-. "$(dirname "$0")/lib.sh"  # stamp, timed
+# the pair default when this store was made (bdf rtol 1e-4), pinned: the default is now
+# 3.16e-6, and run_paper_maps.sh has the grids at that setting in a store of their own
+SW="python -m stokesfil sweep --quiet --workers 2 --store $OUT/paper_T20.sqlite --integrator bdf --rtol 1e-4 --atol 1e-4"
+. "$(dirname "$0")/lib.sh"  # stamp, timed, paper_grids_long, HORIZONS
 stamp "single filament (figure 7, and the pair-over-single omega ratios), the pairs' setting"
-timed $SW --kind filament --Mb 0.6:3.0:0.2 --T 20 --Tstar 15 --integrator bdf --rtol 1e-4 \
-  --atol 1e-4
-for pair in $HORIZONS; do
-  mb=${pair%%:*}; T=${pair##*:}; Ts=$(echo "0.75 * $T" | bc)
-  H="--T $T --Tstar $Ts --mc 20 --seed 1"
-  stamp "figure 6a-b at >= 50 beats: M_b = $mb, T = $T"
-  timed $SW --Mb "$mb" --d 0.7 --dphi0 0,0.01,0.49,0.5 $H
-  stamp "figure 8 at >= 50 beats: M_b = $mb, T = $T"
-  timed $SW --Mb "$mb" --d 0.5:1.1:0.1 --dphi0 0.01,0.49 $H
-done
+timed $SW --kind filament --Mb 0.6:3.0:0.2 --T 20 --Tstar 15
+paper_grids_long $SW
 # Accuracy of the map cells: the fixed starts dphi0 = 0.01, 0.49 at d = 0.5 and 1.1 of every
 # M_b row, at both horizons, again at a tighter rtol = atol, into a store of its own;
 # benchmarks/paper_maps_report.py --store STORE --check paper_T20_check.sqlite compares them

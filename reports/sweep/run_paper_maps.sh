@@ -17,23 +17,9 @@ set -euo pipefail
 OUT=reports/sweep
 SETTING="--integrator bdf --rtol 3.16e-6 --atol 3.16e-6"
 SW="python -m stokesfil sweep --quiet --workers ${WORKERS:-2} --store $OUT/paper_maps.sqlite $SETTING"
-HORIZONS="1.4:35 1.2:55 1.0:80 0.8:115 0.6:180"  # M_b:T
-. "$(dirname "$0")/lib.sh"  # stamp, timed
+. "$(dirname "$0")/lib.sh"  # stamp, timed, paper_grids, paper_grids_long
 stamp "single filament (figure 7 and the pair-over-single omega ratios)"
 timed $SW --kind filament --Mb 0.6:3.0:0.2 --T 20 --Tstar 15
-H="--T 20 --Tstar 15 --mc 20 --seed 1"
-stamp "figure 6a-b, T = 20"
-timed $SW --Mb 0.6:3.0:0.2 --d 0.7 --dphi0 0,0.01,0.49,0.5 $H
-stamp "figure 6c-d, T = 20"
-timed $SW --Mb 2 --d 0.45:1.1:0.05 --dphi0 0,0.01,0.49,0.5 $H
-stamp "figure 8, T = 20"
-timed $SW --Mb 0.6:3.0:0.2 --d 0.5:1.1:0.1 --dphi0 0.01,0.49 $H
-for pair in $HORIZONS; do
-  mb=${pair%%:*}; T=${pair##*:}; Ts=$(echo "0.75 * $T" | bc)
-  H="--T $T --Tstar $Ts --mc 20 --seed 1"
-  stamp "figure 6a-b at >= 50 beats: M_b = $mb, T = $T"
-  timed $SW --Mb "$mb" --d 0.7 --dphi0 0,0.01,0.49,0.5 $H
-  stamp "figure 8 at >= 50 beats: M_b = $mb, T = $T"
-  timed $SW --Mb "$mb" --d 0.5:1.1:0.1 --dphi0 0.01,0.49 $H
-done
+paper_grids $SW
+paper_grids_long $SW
 stamp done
