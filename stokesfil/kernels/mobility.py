@@ -150,6 +150,9 @@ def _serial_product(kernel, coupling, pos, force, eps, nodes_per_group, out):
         _product_row(kernel, coupling, xz, f, eps, nodes_per_group, u, i, n)
 
 
+# _serial_product's body with prange. Not one Python function compiled twice: numba keys
+# its on-disk cache by the function's name, line and signature, not by parallel=, so the
+# two compiled versions would overwrite each other's cache entries.
 @njit(**_VECTOR, parallel=True)
 def _threaded_product(kernel, coupling, pos, force, eps, nodes_per_group, out):
     xz = pos.reshape(-1)
