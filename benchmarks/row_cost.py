@@ -14,7 +14,7 @@ the run spent in RHS evaluations (RHS count times the compiled RHS cost). The me
 one after the other at each n; ``bdf+threads`` is bdf with the mobility product on two
 threads (the scene's ``threads``, the same result to the bit), and the per-call table
 gives the RHS both ways. A method whose next run would exceed ``--budget`` seconds (its
-last run times the n^2 of the product) is skipped from there on, and says so. Growth
+last run, grown as its last two runs grew and at least as n^2) is skipped, and says so. Growth
 exponents are least-squares slopes of log cost on log n over n >= 4.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/row_cost.py --out reports/rows
@@ -107,6 +107,19 @@ def measure(n: int, method: str, setting: dict, rhs_s: float) -> dict:
             "rhs_share": stats["rhs_evals"] * rhs_s / wall}
 
 
+def predicted_seconds(earlier: list[dict], n: int) -> float | None:
+    """A method's run time at n from its last run, grown as its last two runs grew (at
+    least as n^2, the product's growth); None before its first run."""
+    if not earlier:
+        return None
+    last = earlier[-1]
+    power = 2.0
+    if len(earlier) > 1:
+        prev = earlier[-2]
+        power = max(power, np.log(last["run_s"] / prev["run_s"]) / np.log(last["n"] / prev["n"]))
+    return last["run_s"] * (n / last["n"]) ** power
+
+
 def slope(ns, values) -> float:
     """Least-squares slope of log value on log n over n >= 4 (nan with fewer than two)."""
     ns, values = np.asarray(ns, float), np.asarray(values, float)
@@ -161,7 +174,7 @@ def main() -> int:
     ap.add_argument("--methods", default="bdf,bdf+threads,ros34pw2,euler,scipy-lsoda,cvode")
     ap.add_argument("--budget", type=float, default=240.0,
                     help="skip a method at the next n when its run there would take more "
-                    "than this many seconds (its last run scaled by the n^2 of the product)")
+                    "than this many seconds (predicted from its last two runs)")
     ap.add_argument("--settings-from", default="reports/work_precision.json",
                     help="the work-precision study whose trusted settings (on "
                     f"{SETTINGS_CASE}) the runs use")
@@ -176,20 +189,20 @@ def main() -> int:
                             f"--sizes {a.sizes} --methods {a.methods} --budget {a.budget:g} "
                             f"--out {a.out}")
     costs, runs = [], []
-    last: dict[str, dict] = {}
+    done: dict[str, list[dict]] = {}
     for n in sizes:
         costs.append(per_call_costs(n))
         print(json.dumps(costs[-1]), flush=True)
         for method in methods:
-            before = last.get(method)
-            if before is not None and before.get("run_s") is not None and \
-                    before["run_s"] * (n / before["n"]) ** 2 > a.budget:
+            guess = predicted_seconds(done.get(method, []), n)
+            if guess is not None and guess > a.budget:
                 runs.append({"n": n, "method": method, "setting": settings[method]["setting"],
                              "status": f"skipped: over the {a.budget:g} s budget "
-                             f"(~{before['run_s'] * (n / before['n']) ** 2:.0f} s)"})
+                             f"(~{guess:.0f} s)"})
             else:
                 runs.append(measure(n, method, settings[method], costs[-1]["rhs_s"]))
-                last[method] = runs[-1]
+                if runs[-1]["status"] == "ok":
+                    done.setdefault(method, []).append(runs[-1])
             print(json.dumps(runs[-1]), flush=True)
     prov.finish()
     out = Path(a.out)
