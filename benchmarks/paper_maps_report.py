@@ -6,6 +6,9 @@ paper's resolution").
     python benchmarks/paper_maps_report.py reports/sweep/paper_T20 \
         --out reports/sweep/paper_T20.md --store reports/sweep/paper_T20.sqlite \
         --check reports/sweep/paper_T20_check.sqlite
+    python benchmarks/paper_maps_report.py reports/sweep/paper_maps \
+        --out reports/sweep/paper_maps.md --store reports/sweep/paper_maps.sqlite \
+        --check reports/defaults/defaults.sqlite --check-rtol 3.16e-8
 
 Reads ``pair_summary.json`` (cells of the main setting, cells of the longer horizon, the
 region changes and the drift of Q) and writes: the region map at each horizon (one letter per
@@ -20,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 from collections import Counter
 from pathlib import Path
 
@@ -109,7 +113,7 @@ def statements(cells: list[dict], label: str) -> list[str]:
     return lines
 
 
-def accuracy(store: Path, check: Path) -> list[str]:
+def accuracy(store: Path, check: Path, check_rtol: float | None = None) -> list[str]:
     """Each check run against the map run of the same (M_b, d, dphi0, T), graded by the rule
     of ``stokesfil study defaults`` (:func:`stokesfil.studies.defaults.compare`: an omega or
     Q not measured is a miss; a failed check run is excluded)."""
@@ -120,7 +124,9 @@ def accuracy(store: Path, check: Path) -> list[str]:
     with Store(store, readonly=True) as db:
         main_runs = {key(r): r for r in db.rows("filament-pair") if r["mc_index"] is None}
     with Store(check, readonly=True) as db:
-        checks = db.rows("filament-pair")
+        checks = [r for r in db.rows("filament-pair")
+                  if check_rtol is None or math.isclose(r["params"].get("rtol") or 0.0,
+                                                        check_rtol, rel_tol=1e-9)]
     lines = ["| M_b | d | dphi0 | T | Q (map) | Q (tight) | \\|dQ\\| | omega error | meets |",
              "|---|---|---|---|---|---|---|---|---|"]
     met = total = excluded = 0
@@ -154,7 +160,11 @@ def main() -> int:
     ap.add_argument("--out", required=True)
     ap.add_argument("--store", help="the map store (with --check)")
     ap.add_argument("--check", help="a store of the same points at a tighter tolerance")
+    ap.add_argument("--check-rtol", type=float, help="only the check store's runs at this "
+                    "rtol (a store of several settings, e.g. the defaults study's)")
     a = ap.parse_args()
+    plots = os.path.relpath(Path(a.plots), Path(a.out).resolve().parent
+                            if not Path(a.out).is_absolute() else Path(a.out).parent)
     summary = json.loads((Path(a.plots) / "pair_summary.json").read_text())
     s = summary["setting"]
     latest = latest_cells(summary)
@@ -165,8 +175,9 @@ def main() -> int:
              f"{summary['runs']} runs at T = {s['T']:g} "
              f"({summary['run_seconds'] / 60:.1f} min of run time). Longer horizons "
              f"(T* = 0.75 T): T = {', '.join(f'{t:g}' for t in t_long) or 'none'}.", "",
-             "![maps](paper_T20/fig8_maps.png)", "",
-             "![figure 6](paper_T20/fig6_q_vs_mb_and_d.png)", ""]
+             f"![maps]({plots}/fig8_maps.png)", "",
+             f"![figure 6]({plots}/fig6_q_vs_mb_and_d.png)", "",
+             f"![the longer horizon]({plots}/fig6_longer_horizon.png)", ""]
     lines += region_map(summary["cells"], f"At T = {s['T']:g}") + [""]
     lines += region_map(latest, "At each cell's longest horizon (>= 50 beats of one "
                                 "filament)") + [""]
@@ -188,8 +199,8 @@ def main() -> int:
         lines.append(f"| {d['T']:g} | {d['runs']} | {d['runs_with_quarters']} | "
                      f"{d['drifting']} | {share} |")
     if a.store and a.check:
-        lines += ["", "## Accuracy of the map cells", ""] + accuracy(Path(a.store),
-                                                                      Path(a.check))
+        lines += ["", "## Accuracy of the map cells", ""] + accuracy(
+            Path(a.store), Path(a.check), a.check_rtol)
     lines += ["", "## The paper's statements", "", f"At T = {s['T']:g}:", ""]
     lines += statements(summary["cells"], f"T = {s['T']:g}")
     lines += ["", "At each cell's longest horizon:", ""]
