@@ -10,7 +10,8 @@ does too, on the pair at M_b = 2 in the committed work-precision study,
 ``reports/work_precision.json``; a row's own trusted setting may be tighter): accepted
 steps, RHS evaluations, Jacobians, LUs, switch events per unit time (each a restart of
 BDF's history), wall time per step, per beat of filament 1 and per run, and the share of
-the run spent in RHS evaluations (RHS count times the compiled RHS cost). The methods run
+the run spent in RHS evaluations (RHS count times the compiled RHS cost, the threaded one
+for ``bdf+threads``). The methods run
 one after the other at each n; ``bdf+threads`` is bdf with the mobility product on two
 threads (the scene's ``threads``, the same result to the bit), and the per-call table
 gives the RHS both ways. A method whose next run would exceed ``--budget`` seconds (its
@@ -200,7 +201,8 @@ def main() -> int:
                              "status": f"skipped: over the {a.budget:g} s budget "
                              f"(~{guess:.0f} s)"})
             else:
-                runs.append(measure(n, method, settings[method], costs[-1]["rhs_s"]))
+                rhs = costs[-1]["rhs_threaded_s" if method.endswith("+threads") else "rhs_s"]
+                runs.append(measure(n, method, settings[method], rhs))
                 if runs[-1]["status"] == "ok":
                     done.setdefault(method, []).append(runs[-1])
             print(json.dumps(runs[-1]), flush=True)

@@ -128,7 +128,7 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
                    f"l, in (0, {MAX_RADIUS:g}], read by rft and sbt (default {PAPER_RADIUS:g})")
     p.add_argument("--threads", type=int, help="threads of the mobility product between "
                    "coupled filaments, 1 .. the cores (default 1; the same result to the bit: "
-                   "pays for rows of 16 and more filaments)")
+                   "pays from rows of about 4 filaments: reports/rows/cost.md)")
 
 
 def add_integration_arguments(p: argparse.ArgumentParser) -> None:
