@@ -127,7 +127,7 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--radius", "--a", dest="radius", type=float, help="filament radius a in "
                    f"l, in (0, {MAX_RADIUS:g}], read by rft and sbt (default {PAPER_RADIUS:g})")
     p.add_argument("--threads", type=int, help="threads of the mobility product between "
-                   "coupled filaments, 1 .. the cores (default 1; the same result to the bit: "
+                   "coupled filaments, 1 .. the cores (default 1; the same result to round-off: "
                    "pays from rows of about 4 filaments: reports/rows/cost.md)")
 
 

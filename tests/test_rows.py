@@ -12,6 +12,7 @@ from clihelpers import one_error_line, run_cli
 
 from stokesfil.errors import ParameterError
 from stokesfil.integrators import integrate
+from stokesfil.kernels.mobility import AllPairs, Blakelet, ThreadedPairs, planar_mobility_product
 from stokesfil.model.scene import pair_scene, row_scene, scene_to_json
 from stokesfil.observables import left_switch_times
 from stokesfil.observables.row import event_phases, row_observables
@@ -144,15 +145,33 @@ def test_a_far_apart_row_keeps_its_initial_lags():
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two threads")
-def test_a_threaded_product_gives_the_serial_run_to_the_bit():
-    """threads = 2 splits the mobility product's target nodes over two threads; each node's
-    sum keeps its order, so a row's run is the serial one bit for bit (the same steps, the
-    same state), and the scene's key does not change."""
+def test_a_threaded_product_is_the_serial_one_to_round_off():
+    """threads = 2 splits the mobility product's target nodes over two threads. Each node's
+    sum runs over the same j, but the two compiled loops may vectorize it differently, so
+    the product agrees with the serial one to round-off (1e-13 relative), not to the bit.
+    The scene's key does not change."""
     serial = row_scene(4, 0.7, 0.1, 2.0)
     threaded = row_scene(4, 0.7, 0.1, 2.0, threads=2)
     assert type(threaded.system().coupling).__name__ == "ThreadedPairs"
     assert scene_to_json(serial) == scene_to_json(threaded)
-    a = integrate(serial, "bdf", 0.05, rtol=1e-6)
-    b = integrate(threaded, "bdf", 0.05, rtol=1e-6)
-    assert a.stats == b.stats and a.event_t.size == b.event_t.size
-    assert np.array_equal(a.y, b.y)
+    rng = np.random.default_rng(4)
+    pos = np.ascontiguousarray(np.c_[rng.uniform(0.0, 3.0, 84), rng.uniform(0.0, 1.0, 84)])
+    force = np.ascontiguousarray(rng.standard_normal((84, 2)))
+    one, two = np.empty_like(force), np.empty_like(force)
+    planar_mobility_product(Blakelet(), AllPairs(), pos, force, 0.05, 21, one)
+    planar_mobility_product(Blakelet(), ThreadedPairs(2), pos, force, 0.05, 21, two)
+    assert np.allclose(one, two, rtol=1e-13, atol=1e-13 * np.abs(one).max())
+
+
+@pytest.mark.slow  # compiles a driver loop of its own for the threaded scene (~100 s)
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two threads")
+def test_a_threaded_run_agrees_with_the_serial_run_to_round_off():
+    """A run of the threaded scene (a loop of its own, which a fresh compile once gave 12
+    event-location trials against 11) agrees with the serial run to round-off: the same
+    switch events at the same times and the same state, to 1e-9."""
+    a = integrate(row_scene(4, 0.7, 0.1, 2.0), "bdf", 0.05, rtol=1e-6)
+    b = integrate(row_scene(4, 0.7, 0.1, 2.0, threads=2), "bdf", 0.05, rtol=1e-6)
+    assert a.event_t.size == b.event_t.size > 0
+    assert np.abs(a.event_t - b.event_t).max() < 1e-9
+    assert np.array_equal(a.event_filament, b.event_filament)
+    assert np.abs(a.y[-1] - b.y[-1]).max() < 1e-9

@@ -55,8 +55,9 @@ class WithinGroups(NamedTuple):
 
 class ThreadedPairs(NamedTuple):
     """Coupling: every node moves every node, the product's target nodes split over
-    ``threads`` threads (numba's ``prange``; each node's sum runs in the same order as in
-    the serial loop, so the product is the same to the bit)."""
+    ``threads`` threads (numba's ``prange``; each node's sum runs over the same j as in
+    the serial loop, but the two compiled loops may vectorize it differently, so the
+    product agrees with the serial one to round-off)."""
 
     threads: int
 

@@ -161,8 +161,9 @@ class Scene:
     radius : the filament radius a (l), a physical parameter independent of N, read by
         rft and sbt only (stokeslets' thickness is eps)
     threads : threads of the mobility product between coupled filaments (1 .. numba's
-        thread count; the product is the same to the bit): an execution setting, not part
-        of the model, so it is left out of the scene's key (:func:`scene_to_json`)
+        thread count; the product agrees with the serial one to round-off): an execution
+        setting, not part of the model, so it is left out of the scene's key
+        (:func:`scene_to_json`)
     """
 
     filaments: tuple[Filament, ...] = (Filament(),)
