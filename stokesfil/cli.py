@@ -476,40 +476,10 @@ def _os_error_line(exc: OSError) -> str:
     return f"{where}{exc.strerror or exc}"
 
 
-def sweep_pool_size(argv: list[str]) -> int | None:
-    """The worker count of the local pool ``stokesfil sweep ARGS`` will start (0: none, or
-    not a sweep that computes on this machine), read off the raw arguments before they are
-    parsed: the pool can then start while the parser is built and the grid resolved. Bad
-    input here only means no early start; the parser reports it."""
-    if not argv or argv[0] != "sweep" or (len(argv) > 1 and argv[1] in ("show", "plot",
-                                                                        "kinds")):
-        return 0
-    workers = None
-    for i, arg in enumerate(argv):
-        if arg in ("-h", "--help", "--dry-run") or arg.startswith("--scheduler"):
-            return 0
-        text = arg[len("--workers="):] if arg.startswith("--workers=") else (
-            argv[i + 1] if arg == "--workers" and i + 1 < len(argv) else None)
-        if text is not None:
-            try:
-                workers = int(text)
-            except ValueError:
-                return 0
-    if workers is not None and workers < 1:
-        return 0
-    return workers
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
-    workers = sweep_pool_size(argv)
-    if workers != 0:
-        from .sweep import executors
-        from .sweep.kinds import KIND_MODULES
-
-        executors.prestart(workers, preload=tuple(KIND_MODULES))
+    args = make_parser(argv).parse_args(argv)
     try:
-        args = make_parser(argv).parse_args(argv)
         return args.handler(args)
     except BrokenPipeError:
         return _closed_pipe()
@@ -524,9 +494,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("stokesfil: interrupted", file=sys.stderr)
         return INTERRUPTED
-    finally:
-        if workers != 0:
-            executors.discard_prestarted()
 
 
 #: exit code of an interrupted command (128 + SIGINT)

@@ -4,7 +4,6 @@ the pair physics the sweep maps (mirror symmetry, far-apart pairs)."""
 from __future__ import annotations
 
 import json
-import multiprocessing
 import os
 import signal
 import sqlite3
@@ -18,10 +17,9 @@ import pytest
 from clihelpers import run_cli
 
 from stokesfil import observables as obs
-from stokesfil.cli import sweep_pool_size
 from stokesfil.integrators import integrate
 from stokesfil.model.scene import pair_scene, single_scene
-from stokesfil.sweep import Grid, Store, StoreError, executors, get_kind, parse_values, run_sweep
+from stokesfil.sweep import Grid, Store, StoreError, get_kind, parse_values, run_sweep
 from stokesfil.sweep.pair import event_phase_difference
 from stokesfil.sweep.store import SCHEMA_VERSION
 
@@ -342,34 +340,6 @@ def test_sigkill_mid_sweep_then_resume_matches_an_uninterrupted_sweep(tmp_path, 
                     "--store", str(whole)]) == 0
     assert_same_results(Store(killed, readonly=True).rows(), Store(whole, readonly=True).rows())
     assert len(Store(killed, readonly=True).rows()) == 8
-
-
-@pytest.mark.parametrize("argv, workers", [
-    (["sweep", "--Mb", "1,2"], None), (["sweep", "--workers", "3"], 3),
-    (["sweep", "--workers=2", "--T", "1"], 2), (["sweep", "--workers", "0"], 0),
-    (["sweep", "--workers", "two"], 0), (["sweep", "--dry-run"], 0), (["sweep", "-h"], 0),
-    (["sweep", "--scheduler", "tcp://h:1"], 0), (["sweep", "show", "x.sqlite"], 0),
-    (["run", "--workers", "2"], 0), ([], 0)])
-def test_the_pool_starts_early_only_for_a_sweep_that_computes_here(argv, workers):
-    assert sweep_pool_size(argv) == workers
-
-
-def test_a_pool_started_early_is_taken_over_and_a_refused_sweep_leaves_none(tmp_path):
-    early = executors.prestart(2)
-    taken = executors.LocalPool(2)
-    assert taken._pool is early._pool and not executors._PRESTARTED
-    taken.close(kill=True)
-    grid = Grid("filament-pair", {"Mb": (2.0,), "dphi0": (0.1, 0.3), **TINY})
-    executors.prestart(2)
-    summary = run_sweep(grid, tmp_path / "early.sqlite", workers=2, progress=False, log=None)
-    assert summary.computed == 2 and not executors._PRESTARTED
-    run_sweep(grid, tmp_path / "inline.sqlite", workers=0, progress=False, log=None)
-    assert_same_results(Store(tmp_path / "early.sqlite", readonly=True).rows(),
-                        Store(tmp_path / "inline.sqlite", readonly=True).rows())
-    assert run_cli(["sweep", "--Mb", "-3", "--workers", "2", "--quiet",
-                    "--store", str(tmp_path / "refused.sqlite")]) == 2
-    assert not executors._PRESTARTED and not multiprocessing.active_children()
-    assert not (tmp_path / "refused.sqlite").exists()
 
 
 def test_dask_cluster_gives_the_rows_of_the_local_pool(tmp_path):

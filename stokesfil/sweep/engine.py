@@ -88,8 +88,6 @@ def run_sweep(grid: Grid | list[Point], store: Store | str | Path, client: Any =
         counts = {"ok": 0, "failed": 0}
         if todo:
             _compute(todo, db, executor, counts, progress, warm)
-        else:
-            executor.close(kill=True)  # a pool started early has nothing to do
         summary = SweepSummary(len(points), skipped, counts["ok"] + counts["failed"],
                                counts["ok"], counts["failed"], kept_failed,
                                time.perf_counter() - start, executor.name, executor.workers)

@@ -16,7 +16,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import ctypes
 import gc
-import importlib
 import multiprocessing
 import os
 import re
@@ -55,15 +54,11 @@ def execute_point(run: Callable[[dict], dict], params: dict[str, Any],
             "worker": f"{socket.gethostname()}:{os.getpid()}"}
 
 
-def _start_worker(parent_pid: int, warm_fn=None, warm_params=None,
-                  preload: tuple[str, ...] = ()) -> None:
-    """Worker initializer: exit when the parent dies, single-threaded BLAS, import the
-    ``preload`` modules, then load (or compile) the kernels of the sweep's runs once, so the
-    first run a worker takes is not slowed by it and no warm-up runs in the parent
-    (:meth:`LocalPool.warm`)."""
+def _start_worker(parent_pid: int, warm_fn=None, warm_params=None) -> None:
+    """Worker initializer: exit when the parent dies, single-threaded BLAS, then load (or
+    compile) the kernels of the sweep's runs once, so the first run a worker takes is not
+    slowed by it and no warm-up runs in the parent (:meth:`LocalPool.warm`)."""
     _die_with_parent(parent_pid)
-    for module in preload:
-        importlib.import_module(module)
     if warm_fn is not None:
         try:
             warm_fn(warm_params)
@@ -98,18 +93,8 @@ def _die_with_parent(parent_pid: int) -> None:
         pass
 
 
-def _ready() -> int:
-    """A no-op task: submitting one per worker makes the pool start every process now."""
-    return os.getpid()
-
-
-#: a pool started before the command's arguments were resolved (:func:`prestart`)
-_PRESTARTED: list[LocalPool] = []
-
-
 class LocalPool:
-    """A pool of ``workers`` processes (default: the machine's cores). A pool of the same
-    size started early with :func:`prestart` is taken over instead of starting another."""
+    """A pool of ``workers`` processes (default: the machine's cores)."""
 
     name = "process pool"
 
@@ -117,29 +102,13 @@ class LocalPool:
         self.workers = int(workers or os.cpu_count() or 1)
         self._pool: cf.ProcessPoolExecutor | None = None
         self._warm: tuple[Any, Any] = (None, None)
-        self._preload: tuple[str, ...] = ()
-        early = next((p for p in _PRESTARTED if p.workers == self.workers), None)
-        if early is not None:
-            _PRESTARTED.remove(early)
-            self._pool, self._preload = early._pool, early._preload
 
     def _executor(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
             self._pool = cf.ProcessPoolExecutor(
                 max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                initializer=_start_worker,
-                initargs=(os.getpid(), *self._warm, self._preload))
+                initializer=_start_worker, initargs=(os.getpid(), *self._warm))
         return self._pool
-
-    def start(self, preload: tuple[str, ...] = ()) -> LocalPool:
-        """Start every worker now (they import ``preload`` while the caller goes on), instead
-        of at the first submit. The kernels are then warmed by a task per worker
-        (:meth:`warm`)."""
-        self._preload = tuple(preload)
-        pool = self._executor()
-        for _ in range(self.workers):
-            pool.submit(_ready)
-        return self
 
     def submit(self, run, params, model_version):
         return self._executor().submit(execute_point, run, params, model_version)
@@ -162,14 +131,8 @@ class LocalPool:
         """Each worker warms itself when it starts (:func:`_start_worker`), all of them at
         once: with the cache warm that is one load of the compiled code per worker, in
         parallel, and nothing in the parent; with a cold cache the workers compile side by
-        side (no longer than one compile, on as many cores). Call before the first submit;
-        in a pool already started (:meth:`start`) the warm-up is one task per worker,
-        queued before the runs (a worker that takes two loads nothing the second time)."""
-        if self._pool is None:
-            self._warm = (warm_fn, params)
-            return
-        for _ in range(self.workers):
-            self._pool.submit(warm_fn, params)
+        side (no longer than one compile, on as many cores). Call before the first submit."""
+        self._warm = (warm_fn, params)
 
     def close(self, kill: bool = False) -> None:
         """Shut the pool down; ``kill`` first SIGKILLs its workers (Ctrl-C, a dead worker).
@@ -189,23 +152,6 @@ class LocalPool:
                 queue.join_thread()
         del pool
         gc.collect()  # the SemLocks unregister from the resource tracker as they are freed
-
-
-def prestart(workers: int | None, preload: tuple[str, ...] = ()) -> LocalPool:
-    """Start a pool of ``workers`` processes now, for the next :class:`LocalPool` of that
-    size to take over: the CLI starts it before it builds its parser and resolves the grid,
-    so that the workers' start-up (Python, numpy, numba, the package: about as long as the
-    parent's own) runs alongside the parent's instead of after it."""
-    pool = LocalPool(workers).start(preload)
-    _PRESTARTED.append(pool)
-    return pool
-
-
-def discard_prestarted() -> None:
-    """Kill a prestarted pool nothing took over (the command was refused, or had nothing to
-    compute)."""
-    while _PRESTARTED:
-        _PRESTARTED.pop().close(kill=True)
 
 
 class _Call:
