@@ -63,6 +63,7 @@ THREADS = min(2, numba.config.NUMBA_NUM_THREADS)
 
 
 def per_call_costs(n: int) -> dict:
+    """The RHS serial and threaded, and the RHS with the block Jacobian (serial), per call."""
     costs = {}
     for threads in dict.fromkeys((1, THREADS)):
         scene = row_scene(n, 0.7, 0.1, 2.0, threads=threads).validate()
@@ -73,10 +74,11 @@ def per_call_costs(n: int) -> dict:
         out = np.empty_like(y)
         numba.set_num_threads(threads)
         costs[threads] = in_compiled_loop(system, work, alpha, y, out)[0]
-    jac = np.zeros((y.size, y.size))
-    blocks = problem.jacobian_blocks(system, y.size)
-    block = per_call(fns.rhs_and_block_jacobian,
-                     (system, work, alpha, y, blocks, out, jac))[0]
+        if threads == 1:
+            jac = np.zeros((y.size, y.size))
+            blocks = problem.jacobian_blocks(system, y.size)
+            block = per_call(fns.rhs_and_block_jacobian,
+                             (system, work, alpha, y, blocks, out, jac))[0]
     return {"n": n, "unknowns": int(y.size), "rhs_s": costs[1],
             "rhs_threaded_s": costs[THREADS], "rhs_block_jacobian_s": block}
 
