@@ -163,8 +163,7 @@ def main() -> int:
     ap.add_argument("--check-rtol", type=float, help="only the check store's runs at this "
                     "rtol (a store of several settings, e.g. the defaults study's)")
     a = ap.parse_args()
-    plots = os.path.relpath(Path(a.plots), Path(a.out).resolve().parent
-                            if not Path(a.out).is_absolute() else Path(a.out).parent)
+    plots = os.path.relpath(a.plots, Path(a.out).parent)  # the figures, from the report
     summary = json.loads((Path(a.plots) / "pair_summary.json").read_text())
     s = summary["setting"]
     latest = latest_cells(summary)

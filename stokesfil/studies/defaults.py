@@ -130,9 +130,9 @@ def compare(run: dict[str, Any] | None, ref: dict[str, Any] | None, pair: bool,
     """One point (store rows of a run and of its reference at a tighter tolerance): its
     omega error (max over the filaments), |dQ| and whether it meets omega error <=
     omega_tolerance and (pairs) |dQ| <= q_tolerance; a run that failed or did not measure
-    omega (or Q) does not. A point whose
-    reference failed is excluded (``meets`` None): the model itself stops there (the tips
-    of a close pair touch at every tolerance), so it says nothing about the tolerance."""
+    omega (or Q) does not. A point whose reference failed is excluded (``meets`` None): the
+    model itself stops there (the tips of a close pair touch at every tolerance), so it says
+    nothing about the tolerance."""
     out: dict[str, Any] = {"omega_error": None, "dq": None, "meets": False, "why": ""}
     if run is None or ref is None:
         out["why"] = "not run"
