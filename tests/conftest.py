@@ -96,12 +96,11 @@ from stokesfil.integrators import integrate
 from stokesfil.model.scene import single_scene
 """
 PREWARM = (
-    # the Stokeslet filament under each kind of step, its manufactured solution (rk4,
-    # mms_time --quick) and the midpoint preset's system (bdf); the oscillator's explicit
-    # steps (its kernels are a few lines)
+    # the Stokeslet filament under each kind of step and its manufactured solution (rk4,
+    # mms_time --quick); the oscillator's rk4 and Rosenbrock-W steps (its kernels are a
+    # few lines; its euler and bdf loops, and the midpoint preset's, serve slow tests only)
     """
 from stokesfil.model.manufactured import ManufacturedScene
-from stokesfil.model.presets import get
 from stokesfil.oscillator.model import single_oscillator
 scene = single_scene(1.0)
 for method, options in (("bdf", {}), ("euler", {"dt": 1e-6}), ("rk4", {"dt": 1e-6}),
@@ -109,22 +108,18 @@ for method, options in (("bdf", {}), ("euler", {"dt": 1e-6}), ("rk4", {"dt": 1e-
     integrate(scene, method, 1e-5, **options)
 integrate(ManufacturedScene(single_scene(1.0, n_segments=6), period=0.1, horizon=0.1),
           "rk4", 1e-5, dt=1e-6, max_strain=1.0)
-integrate(single_scene(1.0, **get("midpoint-stokeslets").scene), "bdf", 1e-5)
-for method in ("euler", "rk4"):
-    integrate(single_oscillator(1.0), method, 1e-3, dt=1e-4)
+integrate(single_oscillator(1.0), "rk4", 1e-3, dt=1e-4)
+integrate(single_oscillator(1.0), "semi-implicit", 1e-3)
 """,
     # the slender-body system (rft and sbt share it) and its manufactured solution, the
-    # constrained tension system, the oscillator's implicit steps
+    # constrained tension system
     """
 from stokesfil.model.manufactured_space import SpaceManufacturedScene
 from stokesfil.model.presets import CONVERGENT_SCENE
-from stokesfil.oscillator.model import single_oscillator
 integrate(single_scene(1.0, n_segments=6, hydrodynamics="rft"), "bdf", 1e-5)
 integrate(SpaceManufacturedScene(single_scene(1.0, n_segments=6, hydrodynamics="rft")),
           "bdf", 1e-5, max_strain=1.0)
 integrate(single_scene(1.0, n_segments=6, **CONVERGENT_SCENE), "bdf", 1e-5)
-for method in ("bdf", "semi-implicit"):
-    integrate(single_oscillator(1.0), method, 1e-3)
 """,
 )
 

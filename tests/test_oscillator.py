@@ -79,7 +79,16 @@ def test_single_oscillator_matches_closed_form(b, k):
     np.testing.assert_allclose(result.event_t, roots, rtol=0, atol=1e-10)
 
 
-@pytest.mark.parametrize("method", [*NATIVE, "scipy-lsoda"])
+#: the oscillator's methods whose compiled loop no other default test needs: each is a loop
+#: of its own for this problem (bdf 28 s, euler 10 s on a cold cache, 2-core AMD EPYC), so
+#: they run with the slow marker; rk4 and the Rosenbrock-W step (semi-implicit, ros2,
+#: ros34pw2, the oscillator's default) exercise the same contract in the default run
+_OWN_LOOP = ("euler", "bdf")
+
+
+@pytest.mark.parametrize("method", [
+    pytest.param(m, marks=pytest.mark.slow) if m in _OWN_LOOP else m
+    for m in [*NATIVE, "scipy-lsoda"]])
 def test_constant_force_period_is_exact(method):
     scene = single_oscillator(0.7, b=0.0, k=0.0, x_switch=1.3, xi0=0.8)
     period = 4 * 1.3 * 0.8 / 0.7

@@ -89,7 +89,14 @@ PRESET_RUNS = {
 }
 
 
-@pytest.mark.parametrize("name", list(PRESET_RUNS))
+#: the midpoint-Stokeslet system is a kind of problem of its own, so its run compiles a
+#: loop that no other default test needs (40 s on a cold cache, 2-core AMD EPYC): it runs
+#: with the slow marker; its RHS and Jacobian are checked directly below
+_OWN_LOOP = ("midpoint-stokeslets",)
+
+
+@pytest.mark.parametrize("name", [
+    pytest.param(n, marks=pytest.mark.slow) if n in _OWN_LOOP else n for n in PRESET_RUNS])
 def test_preset_runs_and_is_recorded_in_summary(name, tmp_path, capsys):
     code = run_cli(["run", "--preset", name, "--quiet", "--out", str(tmp_path),
                     *PRESET_RUNS[name]])
