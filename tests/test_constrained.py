@@ -53,7 +53,10 @@ def _stretch_rates(y: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.sum(t * np.diff(vel, axis=0), axis=1)
 
 
-@pytest.mark.parametrize("options", [{}, {"wall": False}, {"wall_mobility": "damped"}])
+# without a wall the constrained system is a type of its own: its RHS and Jacobian compile
+# for this test alone (26 s on a cold cache, 2-core AMD EPYC), so that case is slow-marked
+@pytest.mark.parametrize("options", [{}, pytest.param({"wall": False}, marks=pytest.mark.slow),
+                                     {"wall_mobility": "damped"}])
 def test_straight_filament_without_motor_does_not_move(options):
     scene = single_scene(0.0, n_segments=12, eps=0.05, tension="constraint", **options)
     y0, alpha = scene.initial_state()
