@@ -49,7 +49,6 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 from numba.extending import overload
-from scipy.optimize import brentq
 
 from .. import (
     _numba_cache,  # noqa: F401 - installs the cache locator before the njit below
@@ -321,6 +320,11 @@ class ManufacturedScene:
         """(times (K,), switch index (K,)) of y*'s own switches up to ``horizon``: the roots of
         t -> g_k(y*(t), alpha*) by Brent's method on a bracketing scan of 400 points per
         period (each crossing is transversal), in time order."""
+        # imported here, not with the module: unpickling numba's cache index of the time loop
+        # imports every problem module it holds, so every `stokesfil run` after a
+        # verification imports this one, and scipy.optimize costs about 0.4 s of it
+        from scipy.optimize import brentq
+
         inner = self.scene.system()
         fns = problem.functions_of(inner)
         alpha = self._inner_alpha0().copy()
