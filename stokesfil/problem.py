@@ -122,12 +122,36 @@ def _impl(system_type, name: str):
     return getattr(_PROBLEMS[cls], name)
 
 
+#: compile options an overload's implementation may drop: with no others, the compiled
+#: function's own body can stand in for it
+_PLAIN_OPTIONS = {"nopython", "boundscheck"}
+
+
+def direct_implementation(fn, forward):
+    """What an ``@overload`` of a generic name returns for the compiled function ``fn`` it
+    resolves to: ``fn``'s own Python body when fn was compiled with no options beyond
+    :data:`_PLAIN_OPTIONS`, else ``forward`` (a lambda that calls fn).
+
+    The body compiles in place of the call, one level of compiled function fewer: numba
+    optimizes and emits each level with everything it links. For the filament's bdf loop
+    that is 79 s against 85 s of compile, side by side on a cold cache (reports/
+    compile_time.md, measurement 3); the loop steps the same, to the bit. A function with
+    options of its own (``inline``, ``fastmath``) keeps them by being called through
+    ``forward``. Use with ``strict=False`` on the overload: the bodies name their arguments
+    their own way.
+    """
+    if set(getattr(fn, "targetoptions", {"?": None})) <= _PLAIN_OPTIONS:
+        return fn.py_func
+    return forward
+
+
 # Compiled callers get the overloads below, which pick the system's function at compile
 # time; the Python bodies pick the same one at run time (NUMBA_DISABLE_JIT).
 # They are not inlined into their callers (numba's inline="always" types the inlined
 # body again at every call site): the four shared loops then compile in 148 s instead
 # of 170 s (one process, cold cache), and in interleaved runs they step as fast as
-# before within the host's noise of 5-10 %.
+# before within the host's noise of 5-10 %. Each returns the function's own body where it
+# can (:func:`direct_implementation`).
 
 def rhs(system, work, alpha, y, out):  # noqa: D103
     _PROBLEMS[type(system)].rhs(system, work, alpha, y, out)
@@ -153,42 +177,46 @@ def admissible(system, y, strain_bound):  # noqa: D103
     return _PROBLEMS[type(system)].admissible(system, y, strain_bound)
 
 
-@overload(rhs)
+@overload(rhs, strict=False)
 def _rhs(system, work, alpha, y, out):
     fn = _impl(system, "rhs")
     if fn is not None:
-        return lambda system, work, alpha, y, out: fn(system, work, alpha, y, out)
+        return direct_implementation(
+            fn, lambda system, work, alpha, y, out: fn(system, work, alpha, y, out))
 
 
-@overload(rhs_and_jacobian)
+@overload(rhs_and_jacobian, strict=False)
 def _rhs_and_jacobian(system, work, alpha, y, f_out, jac_out):
     fn = _impl(system, "rhs_and_jacobian")
     if fn is not None:
-        return lambda system, work, alpha, y, f_out, jac_out: fn(system, work, alpha, y,
-                                                                 f_out, jac_out)
+        return direct_implementation(
+            fn, lambda system, work, alpha, y, f_out, jac_out: fn(system, work, alpha, y,
+                                                                  f_out, jac_out))
 
 
-@overload(rhs_and_block_jacobian)
+@overload(rhs_and_block_jacobian, strict=False)
 def _rhs_and_block_jacobian(system, work, alpha, y, blocks, f_out, jac_out):
     fn = _impl(system, "rhs_and_block_jacobian")
     if fn is not None:
-        return lambda system, work, alpha, y, blocks, f_out, jac_out: fn(
-            system, work, alpha, y, blocks, f_out, jac_out)
+        return direct_implementation(
+            fn, lambda system, work, alpha, y, blocks, f_out, jac_out: fn(
+                system, work, alpha, y, blocks, f_out, jac_out))
     dense = _impl(system, "rhs_and_jacobian")  # fills every block, so any blocks
     if dense is not None:
         return lambda system, work, alpha, y, blocks, f_out, jac_out: dense(
             system, work, alpha, y, f_out, jac_out)
 
 
-@overload(switch_functions)
+@overload(switch_functions, strict=False)
 def _switch_functions(system, alpha, y, g):
     fn = _impl(system, "switch_functions")
     if fn is not None:
-        return lambda system, alpha, y, g: fn(system, alpha, y, g)
+        return direct_implementation(fn, lambda system, alpha, y, g: fn(system, alpha, y, g))
 
 
-@overload(admissible)
+@overload(admissible, strict=False)
 def _admissible(system, y, strain_bound):
     fn = _impl(system, "admissible")
     if fn is not None:
-        return lambda system, y, strain_bound: fn(system, y, strain_bound)
+        return direct_implementation(
+            fn, lambda system, y, strain_bound: fn(system, y, strain_bound))

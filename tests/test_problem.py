@@ -14,7 +14,8 @@ import pytest
 
 from stokesfil import _numba_cache, problem
 from stokesfil.model.scene import single_scene
-from stokesfil.model.system import system_rhs
+from stokesfil.model.system import switch_functions as planar_switch_functions
+from stokesfil.model.system import system_rhs, system_rhs_and_jacobian
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -156,3 +157,19 @@ def test_cache_key_covers_compiled_modules_only():
     assert {"driver.py", "system.py", "blakelet.py", "rosenbrock.py"} <= names
     assert "cli.py" not in names and "solve.py" not in names
     assert _numba_cache.compiled_source_digest() == _numba_cache.compiled_source_digest()
+
+
+def test_an_overload_compiles_the_function_body_unless_it_has_options_of_its_own():
+    """The generic names resolve to the registered function's own body (one compiled level
+    fewer), except for a function compiled with options (system_rhs is inline="always"),
+    which is called through the forwarding lambda so that it keeps them."""
+    def forward():
+        return None
+
+    assert problem.direct_implementation(system_rhs_and_jacobian, forward) is (
+        system_rhs_and_jacobian.py_func)
+    assert problem.direct_implementation(planar_switch_functions, forward) is (
+        planar_switch_functions.py_func)
+    assert system_rhs.targetoptions.get("inline") == "always"
+    assert problem.direct_implementation(system_rhs, forward) is forward
+    assert problem.direct_implementation(lambda: None, forward) is forward  # not compiled

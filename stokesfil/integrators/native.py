@@ -22,6 +22,7 @@ from numba import njit
 from numba.extending import overload
 
 from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
+from ..problem import direct_implementation
 from .base import drop_jacobian, jacobian_was_reused
 from .bdf import BDFWork, bdf_after_accept, bdf_after_reject, bdf_step
 from .euler import EulerWork, euler_step
@@ -69,7 +70,8 @@ def _functions(method_work_type) -> StepFunctions | None:
 # Compiled callers get the overloads below, which pick the method's function by the
 # scratch type at compile time; the Python bodies pick the same one at run time
 # (NUMBA_DISABLE_JIT).
-# Not inlined into their callers, as the problem contract's (stokesfil/problem.py says why).
+# Not inlined into their callers, as the problem contract's (stokesfil/problem.py says why),
+# and, like those, they return the step's own body where they can.
 
 def native_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats):
     """err = the step of method_work's method (the contract of :mod:`.base`)."""
@@ -89,26 +91,29 @@ def after_reject(method_work, state_ok, factor):
     return STEPS[type(method_work)].after_reject(method_work, state_ok, factor)
 
 
-@overload(native_step)
+@overload(native_step, strict=False)
 def _native_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats):
     fns = _functions(method_work)
     if fns is not None:
         step = fns.step
-        return lambda system, work, method_work, alpha, t, y, h, tols, y_out, stats: step(
-            system, work, method_work, alpha, t, y, h, tols, y_out, stats)
+        return direct_implementation(
+            step, lambda system, work, method_work, alpha, t, y, h, tols, y_out, stats: step(
+                system, work, method_work, alpha, t, y, h, tols, y_out, stats))
 
 
-@overload(after_accept)
+@overload(after_accept, strict=False)
 def _after_accept(method_work, tols, factor):
     fns = _functions(method_work)
     if fns is not None:
         hook = fns.after_accept
-        return lambda method_work, tols, factor: hook(method_work, tols, factor)
+        return direct_implementation(
+            hook, lambda method_work, tols, factor: hook(method_work, tols, factor))
 
 
-@overload(after_reject)
+@overload(after_reject, strict=False)
 def _after_reject(method_work, state_ok, factor):
     fns = _functions(method_work)
     if fns is not None:
         hook = fns.after_reject
-        return lambda method_work, state_ok, factor: hook(method_work, state_ok, factor)
+        return direct_implementation(
+            hook, lambda method_work, state_ok, factor: hook(method_work, state_ok, factor))
