@@ -1,7 +1,8 @@
 """The verification suite (``stokesfil verify``): registry, cheap checks, runner, reports.
 
-One test runs the whole ``--quick`` suite through the CLI (about 75 s on 2 cores after
-compilation), because CI must run ``stokesfil verify --quick``; the others reuse its output
+One test runs the whole ``--quick`` suite through the CLI (124 s on one core of the 2-core
+AMD EPYC after compilation, a third of the default run's test time), because CI must run
+``stokesfil verify --quick``; the others reuse its output
 or run single cheap checks through the registry.
 """
 
