@@ -134,11 +134,11 @@ def direct_implementation(fn, forward):
 
     The body compiles in place of the call, one level of compiled function fewer: numba
     optimizes and emits each level with everything it links. For the filament's bdf loop
-    that is 79 s against 85 s of compile, side by side on a cold cache (reports/
-    compile_time.md, measurement 3); the loop steps the same, to the bit. A function with
-    options of its own (``inline``, ``fastmath``) keeps them by being called through
-    ``forward``. Use with ``strict=False`` on the overload: the bodies name their arguments
-    their own way.
+    that is 79 s against 85 s of compile, side by side on a cold cache (measurement 3 of
+    reports/compile_time.md); a pair run took the same steps and gave the same omega to the
+    printed digits. A function with options of its own (``inline``, ``fastmath``) keeps them
+    by being called through ``forward``. Use with ``strict=False`` on the overload: the
+    bodies name their arguments their own way.
     """
     if set(getattr(fn, "targetoptions", {"?": None})) <= _PLAIN_OPTIONS:
         return fn.py_func
