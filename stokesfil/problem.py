@@ -140,7 +140,8 @@ def direct_implementation(fn, forward):
     by being called through ``forward``. Use with ``strict=False`` on the overload: the
     bodies name their arguments their own way.
     """
-    if set(getattr(fn, "targetoptions", {"?": None})) <= _PLAIN_OPTIONS:
+    options = getattr(fn, "targetoptions", None)  # None: not a numba dispatcher
+    if options is not None and set(options) <= _PLAIN_OPTIONS:
         return fn.py_func
     return forward
 
