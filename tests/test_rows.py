@@ -10,8 +10,12 @@ import numpy as np
 import pytest
 from clihelpers import one_error_line, run_cli
 
+from stokesfil import problem
 from stokesfil.errors import ParameterError
-from stokesfil.integrators import integrate
+from stokesfil.integrators import integrate, registry
+from stokesfil.integrators.driver import integrate_native
+from stokesfil.integrators.result import DEFAULTS, resolve_settings
+from stokesfil.integrators.rosenbrock import RosenbrockW
 from stokesfil.kernels.mobility import AllPairs, Blakelet, ThreadedPairs, planar_mobility_product
 from stokesfil.model.scene import pair_scene, row_scene, scene_to_json
 from stokesfil.observables import left_switch_times
@@ -175,3 +179,29 @@ def test_a_threaded_run_agrees_with_the_serial_run_to_round_off():
     assert np.abs(a.event_t - b.event_t).max() < 1e-9
     assert np.array_equal(a.event_filament, b.event_filament)
     assert np.abs(a.y[-1] - b.y[-1]).max() < 1e-9
+
+
+def test_rosenbrock_w_is_block_diagonal_from_three_filaments_and_agrees_with_the_dense_w():
+    """A W-method keeps its order for any A, so on rows W leaves out the coupling between
+    filaments (one LU per filament block); pairs keep the dense W. The row of 3 with the
+    block W switches at the dense W's times to within the runs' own errors, with at most
+    10 % more steps (measured when this was written, rtol 1e-6, 21 switches: 7.2e-5 apart,
+    and 5.5e-5 and 1.2e-4 from bdf at rtol 1e-10; 751 steps against 711; the bound is
+    3e-4)."""
+    ros = registry.get("ros34pw2")
+    pair, row = pair_scene(0.7, 0.49, 2.0), row_scene(3, 0.7, 0.1, 2.0)
+    for scene, parts in ((pair, 1), (row, 3)):
+        system = scene.system()
+        n = int(scene.initial_state()[0].size)
+        work = ros.make_workspace(n, problem.jacobian_blocks(system, n))
+        assert work.blocks.size - 1 == parts
+    dense = RosenbrockW(ros.info)
+    dense.min_blocks = None
+    settings = resolve_settings(ros.info, 0.6, None, 1e-6, None, "located", 1e-3)
+    settings.update(adaptive=True, max_strain=DEFAULTS["max_strain"], max_steps=10**7)
+    by_blocks = integrate_native(row, ros, settings)
+    whole = integrate_native(row, dense, settings)
+    assert by_blocks.event_t.size == whole.event_t.size > 10
+    np.testing.assert_array_equal(by_blocks.event_filament, whole.event_filament)
+    np.testing.assert_allclose(by_blocks.event_t, whole.event_t, rtol=0, atol=3e-4)
+    assert by_blocks.stats["steps"] < 1.1 * whole.stats["steps"]

@@ -263,14 +263,20 @@ class NativeMethod:
     work_class: type[MethodWork]  # its scratch type, which selects its step in compiled code
     n_stages: int = 1
     needs_jacobian: bool = False
-    #: factors W block by block when the problem names blocks (a method that iterates)
-    uses_blocks: bool = False
+    #: factors W block by block when the problem names at least this many blocks (one per
+    #: filament; None: always the dense W)
+    min_blocks: int | None = None
+
+    def factors_by_blocks(self, n_blocks: int) -> bool:
+        """Whether W is factored block by block on a problem of n_blocks blocks."""
+        return self.min_blocks is not None and n_blocks >= self.min_blocks
 
     def make_workspace(self, n_unknowns: int, blocks: np.ndarray | None = None) -> MethodWork:
         """Scratch for n_unknowns; blocks: the problem's Jacobian blocks
-        (:func:`stokesfil.problem.jacobian_blocks`), used only if ``uses_blocks``."""
+        (:func:`stokesfil.problem.jacobian_blocks`), used if :meth:`factors_by_blocks`."""
+        use = blocks is not None and self.factors_by_blocks(len(blocks) - 1)
         return make_method_work(n_unknowns, self.n_stages, self.needs_jacobian,
-                                blocks if self.uses_blocks else None, self.work_class)
+                                blocks if use else None, self.work_class)
 
 
 @njit(cache=True)

@@ -476,7 +476,7 @@ class BDF(NativeMethod):
         self.max_order = int(max_order)
         self.newton_fraction = float(newton_fraction)
         self.jacobian = jacobian
-        self.uses_blocks = jacobian == "block"
+        self.min_blocks = 2 if jacobian == "block" else None
         self.info = MethodInfo(
             name=name or ("bdf" if self.max_order == MAX_ORDER else f"bdf{self.max_order}"),
             order=self.max_order, treatment="implicit", adaptive=True,

@@ -8,7 +8,9 @@ where J_f is the exact Jacobian of the elastic node forces and the mobility M is
 the state y where A was formed. A is not the full RHS Jacobian (the (dM/dy) f term is left
 out), ros2 keeps it for a few steps (the table's max age) and event location reuses the
 crossing step's A for every trial, which is why only W-methods (order conditions that hold
-for any A) are used: they keep their order.
+for any A) are used: they keep their order. For the same reason W may leave out the
+coupling between filaments: on rows of three or more W is block-diagonal, one block per
+filament (:attr:`RosenbrockW.min_blocks`), and its LUs cost O(n N^3) instead of O((nN)^3).
 
 Tables are given in the Hairer-Wanner form (gamma, alpha, Gamma, b, b_hat) and run in the
 transformed variables u_i = sum_j Gamma_ij k_j (Hairer & Wanner, Solving ODEs II, IV.7),
@@ -105,17 +107,21 @@ TABLES = {
 def factor_w(system, work, method_work, alpha, y, gamma_h, max_age, f_out, stats):
     """Factor W = I - gamma_h A in method_work.jac and put F(y) = M f in f_out.
 
-    A (the problem's ``rhs_and_jacobian``) is recomputed when the kept one is invalid or
-    max_age steps old (and not frozen, :func:`.base.freeze_jacobian`), F(y) coming with it;
-    otherwise the kept A is reused and F(y) is one RHS. The LU is reused too when neither A
-    nor gamma_h changed (the controller holds h for small changes so that this happens).
+    A (the problem's ``rhs_and_block_jacobian``: the blocks W is factored in) is recomputed
+    when the kept one is invalid or max_age steps old (and not frozen,
+    :func:`.base.freeze_jacobian`), F(y) coming with it; otherwise the kept A is reused and
+    F(y) is one RHS. The LU is reused too when neither A nor gamma_h changed (the controller
+    holds h for small changes so that this happens).
     Returns False if W is singular.
     """
     state = method_work.jacobian_state
     amat = method_work.amat
     fresh = state[JAC_VALID] == 0.0 or (state[JAC_AGE] >= max_age and state[JAC_FROZEN] == 0.0)
     if fresh:
-        problem.rhs_and_jacobian(system, work, alpha, y, f_out, amat)
+        # only the blocks W is factored in (one: the whole A, the same call as
+        # rhs_and_jacobian)
+        problem.rhs_and_block_jacobian(system, work, alpha, y, method_work.blocks, f_out,
+                                       amat)
         stats[JAC_EVALS] += 1
         state[JAC_VALID] = 1.0
         state[JAC_AGE] = 0.0
@@ -203,9 +209,14 @@ class RosenbrockW(NativeMethod):
         self.table = TABLES[info.name]
         self.n_stages = int(self.table[0]) + 2
 
+    #: W block-diagonal, one block per filament, from rows of three filaments: a W-method
+    #: keeps its order for any A, and leaving the coupling between filaments out of W made
+    #: ros34pw2 1.7x, 2.5x and 3.5x faster at n = 4, 8 and 16 for 1-3 % more steps
+    #: (reports/rows/restart.md). Pairs keep the dense W of the committed work-precision
+    #: study (the block W was 1.3x faster there too, with 3 % more steps).
+    min_blocks = 3
+
     def make_workspace(self, n_unknowns: int, blocks: np.ndarray | None = None) -> MethodWork:
-        # uses_blocks stays False: the stages need the whole W (a W-method's order holds for
-        # any A, but its stability and error estimate follow how close A is to the Jacobian)
         work = super().make_workspace(n_unknowns, blocks)
         work.jacobian_state[JAC_MAX_AGE] = self.table[2]
         return work._replace(coefficients=self.table.copy())

@@ -159,14 +159,16 @@ def component_costs(scene: Scene, target_seconds: float = 0.05,
 
 def time_split(record: dict[str, Any], costs: dict[str, float]) -> dict[str, float]:
     """Estimated seconds of a run spent in Jacobians + LU and in RHS evaluations, from its
-    work counts and the per-call costs (a method whose Newton matrix is factored by blocks,
-    bdf, at the block costs when they were measured); the rest (solves, vector updates,
+    work counts and the per-call costs (a method whose W is factored by blocks on this scene,
+    at the block costs when they were measured); the rest (solves, vector updates,
     error norms, event handling, Python) is the remainder of the measured wall time."""
     from ...integrators import registry
 
     st = record.get("stats") or {}
     method = registry.METHODS.get(record.get("integrator"))
-    by_blocks = getattr(method, "uses_blocks", False) and "block_lu_factor" in costs
+    n_filaments = len(record.get("omega") or [])
+    by_blocks = (hasattr(method, "factors_by_blocks") and method.factors_by_blocks(n_filaments)
+                 and "block_lu_factor" in costs)
     jac_cost = costs["block_jacobian"] if by_blocks else costs["jacobian"]
     lu_cost = costs["block_lu_factor"] if by_blocks else costs["lu_factor"]
     jac = (st.get("jacobian_evals") or 0) * jac_cost
