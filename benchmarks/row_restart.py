@@ -139,6 +139,7 @@ def figure(rows: list[dict], n: int, t_end: float, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import ScalarFormatter
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4))
     for variant in dict.fromkeys(r["variant"] for r in rows):
@@ -148,6 +149,8 @@ def figure(rows: list[dict], n: int, t_end: float, path: Path) -> None:
         bx.semilogx([r["rtol"] for r in mine], [r["steps_per_event"] for r in mine], "o-",
                     label=LABELS[variant])
     ax.axhline(TARGET, color="0.5", ls="--", lw=1)
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(ScalarFormatter())
     ax.set_xlabel("wall time (s, median)")
     ax.set_ylabel("omega error (max over filaments)")
     ax.set_title(f"row of {n}, M_b = 2, d = 0.7, T = {t_end:g}")
@@ -171,13 +174,15 @@ def report(data: dict, prov: Provenance, stem: str) -> str:
              + "; ".join(f"{k} differs from it by {v['omega_error']:.1e}"
                          for k, v in ref["checks"].items()) + ".", "",
              "| variant | rtol | omega error | steps | RHS | Jacobians | LUs | rejected | "
-             "events | steps per event | RHS per event | wall (s, median) | spread |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "events | steps per event | share of steps due to events | RHS per event | "
+             "wall (s, median) | spread |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in data["rows"]:
         lines.append(
             f"| {r['label']} | {r['rtol']:g} | {r['omega_error']:.1e} | {r['steps']} | "
             f"{r['rhs_evals']} | {r['jacobians']} | {r['lu']} | {r['rejected']} | "
-            f"{r['events']} | {r['steps_per_event']:.1f} | {r['rhs_per_event']:.1f} | "
+            f"{r['events']} | {r['steps_per_event']:.1f} | {100 * r['event_share']:.0f} % | "
+            f"{r['rhs_per_event']:.1f} | "
             f"{r['wall_median']:.2f} | {100 * r['wall_spread']:.0f} % |")
     lines += ["", f"Trusted cheapest setting at omega error <= {data['target']:g} (every "
               "tighter rtol meets it too):", ""]
@@ -190,6 +195,29 @@ def report(data: dict, prov: Provenance, stem: str) -> str:
             f", {b['wall_median'] / base['wall_median']:.2f}x bdf's time"
         lines.append(f"- {LABELS[v]}: rtol {b['rtol']:g}, {b['wall_median']:.2f} s, "
                      f"{b['rhs_evals']} RHS, omega error {b['omega_error']:.1e}{ratio}")
+    if base is not None:
+        smooth = data["T"] / base["h_smooth"]
+        lines += ["", f"What the restart costs: at bdf's trusted rtol {base['rtol']:g} the run "
+                  f"takes {base['steps']} steps where the smooth beat of one filament would "
+                  f"need about {smooth:.0f}: {100 * base['event_share']:.0f} % of the steps, "
+                  f"{base['steps_per_event']:.1f} per switch event, are due to the "
+                  f"{base['events']} events."]
+        keep = data["trusted"].get("bdf-keep")
+        if keep is not None:
+            change = keep["steps_per_event"] / base["steps_per_event"] - 1.0
+            lines.append(
+                f"Keeping the history changes that by {100 * change:+.0f} % steps per event "
+                f"and {100 * (keep['rhs_evals'] / base['rhs_evals'] - 1):+.0f} % RHS at the "
+                "trusted point" + (
+                    ": the small steps after an event are set by the switched filament's "
+                    "own transient (the error test), not by the history the restart drops."
+                    if abs(change) < 0.1 else "."))
+        one_step = data["trusted"].get("ros34pw2-block")
+        if one_step is not None:
+            lines.append(
+                f"The one-step method needs {one_step['steps_per_event']:.1f} steps per event "
+                f"but {one_step['rhs_evals'] / max(one_step['steps'], 1):.1f} RHS per step "
+                f"against bdf's {base['rhs_evals'] / base['steps']:.1f}.")
     lines += ["", "ros34pw2, dense against block W on rows (T = 0.5, rtol 3.16e-6; medians of "
               "3 interleaved runs):", "",
               "| n | dense W: steps / RHS / LUs | s | block W: steps / RHS / LUs | s | "
@@ -212,7 +240,16 @@ def main() -> int:
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--w-sizes", default="2,4,8", help="rows of the dense-vs-block W table")
     p.add_argument("--out", type=Path, default=Path("reports/rows"))
+    p.add_argument("--report-only", action="store_true",
+                   help="redraw the figure and the report from --out's JSON of --n, no runs")
     args = p.parse_args()
+    stem = "restart" if args.n == N_ROW else f"restart_n{args.n}"
+    if args.report_only:
+        data = json.loads((args.out / f"{stem}.json").read_text())
+        figure(data["rows"], data["n"], data["T"], args.out / f"{stem}.png")
+        prov = Provenance(**{k: v for k, v in data["provenance"].items()})
+        (args.out / f"{stem}.md").write_text(report(data, prov, stem))
+        return 0
     variants = [v for v in args.variants.split(",") if v]
     if "bdf-keep" in variants and not KEEP_AVAILABLE:
         print("row_restart: 'bdf-keep' needs benchmarks/experiments/keep_history.patch; "
@@ -269,7 +306,6 @@ def main() -> int:
                           "wall": ref_wall, "checks": checks},
             "rows": out, "trusted": best, "w_comparison": w_table,
             "provenance": prov.finish().as_dict()}
-    stem = "restart" if args.n == N_ROW else f"restart_n{args.n}"
     (args.out / f"{stem}.json").write_text(json.dumps(data, indent=1))
     figure(out, args.n, args.T, args.out / f"{stem}.png")
     (args.out / f"{stem}.md").write_text(report(data, prov, stem))
