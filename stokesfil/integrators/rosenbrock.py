@@ -211,7 +211,7 @@ class RosenbrockW(NativeMethod):
 
     #: W block-diagonal, one block per filament, from rows of three filaments: a W-method
     #: keeps its order for any A, and leaving the coupling between filaments out of W made
-    #: ros34pw2 1.7x, 2.5x and 3.5x faster at n = 4, 8 and 16 for 1-3 % more steps
+    #: ros34pw2 1.75x, 2.6x and 3.7x faster at n = 4, 8 and 16 for 1-3 % more steps
     #: (reports/rows/restart.md). Pairs keep the dense W of the committed work-precision
     #: study (the block W was 1.3x faster there too, with 3 % more steps).
     min_blocks = 3
