@@ -1,6 +1,6 @@
 """How the cost of a row grows with its number of filaments n (issue "rows", cost growth).
 
-For n = 2, 4, 8, 16, 32 filaments (N = 20, d = 0.7, M_b = 2, phases 0.1 apart), measured
+For n = 2, 4, 8, 16, 32, 64 filaments (N = 20, d = 0.7, M_b = 2, phases 0.1 apart), measured
 in one process: the compiled right-hand side (the dense mobility product, O((n N)^2)) in a
 compiled loop, the right-hand side with the per-filament Jacobian blocks (n blocks of 2N x
 2N: O(n N^3) for their LUs in BDF) called from Python (about 10 us of numba's dispatch
@@ -40,7 +40,7 @@ from stokesfil.model.scene import row_scene
 from stokesfil.studies.bench.analysis import cheapest_meeting
 from stokesfil.studies.engine.provenance import Provenance
 
-SIZES = (2, 4, 8, 16, 32)
+SIZES = (2, 4, 8, 16, 32, 64)
 T_RUN = 0.5
 #: the work-precision case whose trusted settings the rows use
 SETTINGS_CASE = "pair-Mb2"
@@ -258,6 +258,22 @@ def main() -> int:
     for method, g in method_growth.items():
         lines.append(f"| {method} | {g['steps']:.2f} | {g['events_per_T']:.2f} | "
                      f"{g['step_s']:.2f} | {g['run_s']:.2f} |")
+    paying = [c for c in costs if c["rhs_s"] > c["rhs_threaded_s"]]
+    if THREADS > 1:
+        lines += ["", f"The product on {THREADS} threads against the serial one, per call: "
+                  + ", ".join(f"{c['rhs_s'] / c['rhs_threaded_s']:.2f}x at n = {c['n']}"
+                              for c in costs)
+                  + (f"; it pays from n = {paying[0]['n']}" if paying else "; it never pays")
+                  + ". Whole runs, bdf+threads against bdf: "
+                  + ", ".join(f"{b['run_s'] / t['run_s']:.2f}x at n = {b['n']}"
+                              for b in runs if b["method"] == "bdf" and b["status"] == "ok"
+                              for t in runs if t["method"] == "bdf+threads"
+                              and t["n"] == b["n"] and t["status"] == "ok") + "."]
+    if "ros34pw2" in methods:
+        lines += ["", "ros34pw2 (like every Rosenbrock-W method) factors W one filament "
+                  "block at a time from n = 3 (a W-method keeps its order for any A); pairs "
+                  "keep the dense W. Dense against block W side by side: "
+                  "reports/rows/restart.md."]
     lines += ["", "![cost](cost.png)", ""]
     (out / "cost.md").write_text("\n".join(lines))
     (out / "cost.json").write_text(json.dumps(

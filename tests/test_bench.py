@@ -268,16 +268,23 @@ def test_map_estimates_scale_the_sample_to_the_grid():
 
 
 def test_time_split_costs_bdf_at_its_block_costs():
-    """bdf factors its Newton matrix by filament blocks: its Jacobians and LUs are costed at
-    the block costs (when measured), every other method's at the dense ones."""
+    """bdf factors its Newton matrix by filament blocks on every scene of several filaments,
+    the Rosenbrock-W methods their W from rows of three: their Jacobians and LUs are costed
+    at the block costs (when measured) there, at the dense ones otherwise (a record's
+    filaments are its omega entries)."""
     costs = {"rhs": 1e-4, "jacobian": 2e-3, "lu_factor": 4e-3, "lu_solve": 1e-5,
              "block_jacobian": 1e-3, "block_lu_factor": 1e-3}
     stats = {"jacobian_evals": 100, "lu_decompositions": 50, "rhs_evals": 1000}
-    bdf = timing.time_split({"integrator": "bdf", "wall_seconds": 1.0, "stats": stats}, costs)
-    ros = timing.time_split({"integrator": "ros34pw2", "wall_seconds": 1.0, "stats": stats},
-                            costs)
-    assert (bdf["jacobian"], bdf["lu"]) == pytest.approx((0.1, 0.05))
-    assert (ros["jacobian"], ros["lu"]) == pytest.approx((0.2, 0.2))
+
+    def split(method, filaments):
+        return timing.time_split({"integrator": method, "wall_seconds": 1.0, "stats": stats,
+                                  "omega": [1.0] * filaments}, costs)
+
+    assert (split("bdf", 2)["jacobian"], split("bdf", 2)["lu"]) == pytest.approx((0.1, 0.05))
+    assert (split("ros34pw2", 2)["jacobian"], split("ros34pw2", 2)["lu"]) == pytest.approx(
+        (0.2, 0.2))
+    assert (split("ros34pw2", 3)["jacobian"], split("ros34pw2", 3)["lu"]) == pytest.approx(
+        (0.1, 0.05))
 
 
 def test_block_costs_are_measured_for_a_pair():
