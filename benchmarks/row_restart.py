@@ -34,7 +34,6 @@ step of one filament more than 0.05 after an event at the same rtol (its smooth 
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import sys
 import time
@@ -43,12 +42,10 @@ from pathlib import Path
 import numpy as np
 
 from stokesfil.integrators import integrate, registry
-from stokesfil.integrators.bdf import BDF
-from stokesfil.integrators.driver import integrate_native
-from stokesfil.integrators.result import DEFAULTS, resolve_settings
 from stokesfil.integrators.rosenbrock import ROS34PW2, RosenbrockW
 from stokesfil.model.scene import row_scene
-from stokesfil.observables import frequency
+from stokesfil.studies.bench.analysis import cheapest_meeting
+from stokesfil.studies.bench.workprecision import omega_error, omegas
 from stokesfil.studies.engine.provenance import Provenance
 
 N_ROW = 16
@@ -57,7 +54,7 @@ TARGET = 1e-3
 RTOLS = (1e-4, 3.16e-5, 1e-5, 3.16e-6)
 VARIANTS = ("bdf", "bdf-keep", "ros34pw2-block")
 LABELS = {"bdf": "bdf", "bdf-keep": "bdf, history kept", "ros34pw2-block": "ros34pw2, block W"}
-KEEP_AVAILABLE = "keep_at_events" in inspect.signature(BDF).parameters
+KEEP_AVAILABLE = "bdf-keep" in registry.METHODS  # registered by the patch
 
 
 def run(scene, variant: str, rtol: float, t_end: float):
@@ -74,8 +71,6 @@ def w_comparison(sizes: list[int], repeats: int) -> list[dict]:
     the median of repeats interleaved runs (T = 0.5, rtol 3.16e-6)."""
     dense, block = RosenbrockW(ROS34PW2.info), RosenbrockW(ROS34PW2.info)
     dense.min_blocks, block.min_blocks = None, 2
-    settings = resolve_settings(ROS34PW2.info, 0.5, None, 3.16e-6, None, "located", 1e-3)
-    settings.update(adaptive=True, max_strain=DEFAULTS["max_strain"], max_steps=10**7)
     out = []
     for n in sizes:
         scene = row_scene(n, 0.7, 0.1, 2.0).validate()
@@ -84,7 +79,7 @@ def w_comparison(sizes: list[int], repeats: int) -> list[dict]:
         for _ in range(repeats):
             for name, method in (("dense", dense), ("block", block)):
                 t0 = time.perf_counter()
-                result = integrate_native(scene, method, settings)
+                result = integrate(scene, method, 0.5, rtol=3.16e-6)
                 walls[name].append(time.perf_counter() - t0)
                 stats[name] = result.stats
         row = {"n": n}
@@ -98,16 +93,6 @@ def w_comparison(sizes: list[int], repeats: int) -> list[dict]:
               f"({row['block']['steps']} steps): {row['speedup']:.2f}x", flush=True)
         out.append(row)
     return out
-
-
-def omegas(result) -> list[float]:
-    """omega of every filament over the second half of the run."""
-    window = 0.5 * result.t_end
-    return [frequency(result, k, window) for k in range(result.scene.n_filaments)]
-
-
-def omega_error(omega, reference) -> float:
-    return float(max(abs(w - r) / abs(r) for w, r in zip(omega, reference, strict=True)))
 
 
 def smooth_step(rtol: float) -> float:
@@ -124,14 +109,13 @@ def smooth_step(rtol: float) -> float:
 
 
 def trusted(rows: list[dict], variant: str) -> dict | None:
-    """The cheapest setting of variant meeting TARGET from which every tighter one does."""
-    mine = sorted((r for r in rows if r["variant"] == variant), key=lambda r: -r["rtol"])
-    best = None
-    for i, r in enumerate(mine):
-        if all(s["omega_error"] <= TARGET for s in mine[i:]):
-            if best is None or r["wall_median"] < best["wall_median"]:
-                best = r
-    return best
+    """The cheapest setting of variant meeting TARGET from which every tighter one does (the
+    work-precision study's rule, :func:`cheapest_meeting`, on these rows)."""
+    records = [{"case": "row", "status": "ok", "integrator": r["variant"], "rtol": r["rtol"],
+                "error_omega": r["omega_error"], "wall_seconds": r["wall_median"], "row": r}
+               for r in rows]
+    best = cheapest_meeting(records, "row", TARGET).get(variant)
+    return None if best is None else best["row"]
 
 
 def figure(rows: list[dict], n: int, t_end: float, path: Path) -> None:
@@ -255,8 +239,6 @@ def main() -> int:
         print("row_restart: 'bdf-keep' needs benchmarks/experiments/keep_history.patch; "
               "skipped", file=sys.stderr)
         variants.remove("bdf-keep")
-    if KEEP_AVAILABLE:
-        registry.METHODS["bdf-keep"] = BDF(name="bdf-keep", keep_at_events=True)
     rtols = [float(x) for x in args.rtols.split(",")]
     prov = Provenance.start(" ".join(["python", "benchmarks/row_restart.py", *sys.argv[1:]]))
     scene = row_scene(args.n, 0.7, 0.1, 2.0).validate()
@@ -264,11 +246,12 @@ def main() -> int:
         run(scene, v, 1e-4, 0.01)
     print("reference: bdf at 1e-8 and 1e-7, ros34pw2 block W at 1e-7", flush=True)
     ref, ref_wall = run(scene, "bdf", 1e-8, args.T)
-    reference = omegas(ref)
+    window = 0.5 * args.T  # omega over the second half of the run
+    reference = omegas(ref, window)
     checks = {}
     for name, variant in (("bdf 1e-7", "bdf"), ("ros34pw2 block W 1e-7", "ros34pw2-block")):
         check, wall = run(scene, variant, 1e-7, args.T)
-        checks[name] = {"omega_error": omega_error(omegas(check), reference), "wall": wall}
+        checks[name] = {"omega_error": omega_error(omegas(check, window), reference), "wall": wall}
         print(f"  {name}: differs from the reference by {checks[name]['omega_error']:.2e} "
               f"({wall:.0f} s)", flush=True)
     w_table = w_comparison([int(x) for x in args.w_sizes.split(",") if x], 3)
@@ -284,7 +267,7 @@ def main() -> int:
                     "steps": s["steps"], "rhs_evals": s["rhs_evals"],
                     "jacobians": s["jacobian_evals"], "lu": s["lu_decompositions"],
                     "rejected": s["rejected_steps"], "events": int(result.event_t.size),
-                    "omega_error": omega_error(omegas(result), reference)})
+                    "omega_error": omega_error(omegas(result, window), reference)})
                 row["walls"].append(wall)
                 print(f"[{rep + 1}/{args.repeats}] {LABELS[v]:20s} rtol={rtol:<8g} "
                       f"{wall:7.2f} s  steps={s['steps']} rhs={s['rhs_evals']} "

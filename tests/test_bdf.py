@@ -19,17 +19,13 @@ from stokesfil import problem
 from stokesfil.errors import ParameterError
 from stokesfil.integrators import integrate
 from stokesfil.integrators.bdf import BDF, rescale_differences
-from stokesfil.integrators.driver import integrate_native
-from stokesfil.integrators.result import DEFAULTS, resolve_settings
 from stokesfil.model.scene import Filament, Scene, pair_scene, single_scene
 
 SOFT = single_scene(**SOFT_OPTIONS)  # switch_free_reference (conftest.py) is its state
 
 
 def _run(method: BDF, scene, t_end: float, rtol: float):
-    settings = resolve_settings(method.info, t_end, None, rtol, None, "located", 1e-3)
-    settings.update(adaptive=True, max_strain=DEFAULTS["max_strain"], max_steps=10**7)
-    return integrate_native(scene, method, settings)
+    return integrate(scene, method, t_end, rtol=rtol, max_steps=10**7)
 
 
 def _differences(values: np.ndarray, k: int) -> np.ndarray:

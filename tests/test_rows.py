@@ -13,8 +13,6 @@ from clihelpers import one_error_line, run_cli
 from stokesfil import problem
 from stokesfil.errors import ParameterError
 from stokesfil.integrators import integrate, registry
-from stokesfil.integrators.driver import integrate_native
-from stokesfil.integrators.result import DEFAULTS, resolve_settings
 from stokesfil.integrators.rosenbrock import RosenbrockW
 from stokesfil.kernels.mobility import AllPairs, Blakelet, ThreadedPairs, planar_mobility_product
 from stokesfil.model.scene import pair_scene, row_scene, scene_to_json
@@ -197,10 +195,8 @@ def test_rosenbrock_w_is_block_diagonal_from_three_filaments_and_agrees_with_the
         assert work.blocks.size - 1 == parts
     dense = RosenbrockW(ros.info)
     dense.min_blocks = None
-    settings = resolve_settings(ros.info, 0.6, None, 1e-6, None, "located", 1e-3)
-    settings.update(adaptive=True, max_strain=DEFAULTS["max_strain"], max_steps=10**7)
-    by_blocks = integrate_native(row, ros, settings)
-    whole = integrate_native(row, dense, settings)
+    by_blocks = integrate(row, ros, 0.6, rtol=1e-6)
+    whole = integrate(row, dense, 0.6, rtol=1e-6)
     assert by_blocks.event_t.size == whole.event_t.size > 10
     np.testing.assert_array_equal(by_blocks.event_filament, whole.event_filament)
     np.testing.assert_allclose(by_blocks.event_t, whole.event_t, rtol=0, atol=3e-4)

@@ -15,7 +15,7 @@ from .result import DEFAULTS, RunResult, default_method, resolve_settings
 
 def integrate(
     scene: Any,
-    method: str | None = None,
+    method: Any = None,
     t_end: float = DEFAULTS["T"],
     *,
     dt: float | None = None,
@@ -36,9 +36,11 @@ def integrate(
 
     scene : a :class:`~stokesfil.model.scene.Scene` (or any scene whose ``system()`` is a
         registered problem, e.g. an oscillator scene)
-    method : a registered integrator name (``stokesfil integrators``); None: the default for
-        the scene's size (:func:`~stokesfil.integrators.result.default_method`), with its
-        default rtol unless rtol is given
+    method : a registered integrator name (``stokesfil integrators``), or a method object
+        such as a variant ``BDF(jacobian="dense")`` (what the registry holds: a native
+        method or a peer); None: the default for the scene's size
+        (:func:`~stokesfil.integrators.result.default_method`), with its default rtol unless
+        rtol is given
     dt : step (fixed-step methods) or first step (adaptive); default the method's own
     rtol, atol : tolerances of adaptive methods (atol defaults to rtol; positions are O(l));
         refused for a run without step-size control, where they would do nothing
@@ -59,7 +61,7 @@ def integrate(
         method, default_rtol = default_method(getattr(scene, "n_filaments", 1))
         if rtol is None:
             rtol = default_rtol
-    method_obj = registry.get(method)
+    method_obj = registry.get(method) if isinstance(method, str) else method
     info = method_obj.info
     settings = resolve_settings(info, t_end, dt, rtol, atol, events, sample_dt,
                                 adaptive if info.kind == "native" else None)
