@@ -28,6 +28,7 @@ from collections import Counter
 from pathlib import Path
 
 from stokesfil.studies.defaults import compare
+from stokesfil.studies.fidelity.maps import latest_cells
 from stokesfil.sweep.store import Store
 
 OMEGA_TOLERANCE, Q_TOLERANCE = 1e-3, 0.01
@@ -48,12 +49,6 @@ def region_map(cells: list[dict], title: str) -> list[str]:
     lines += ["", "Cells per region: " + ", ".join(f"{r} {counts.get(r, 0)}"
                                                     for r in LETTER) + "."]
     return lines
-
-
-def latest_cells(summary: dict) -> list[dict]:
-    """Each cell at its longest horizon (the main one where no longer run exists)."""
-    longer = {(c["Mb"], c["d"]): c for c in summary["longer_horizon_cells"]}
-    return [longer.get((c["Mb"], c["d"]), c) for c in summary["cells"]]
 
 
 def mean(values) -> float:
@@ -130,6 +125,7 @@ def accuracy(store: Path, check: Path, check_rtol: float | None = None) -> list[
     lines = ["| M_b | d | dphi0 | T | Q (map) | Q (tight) | \\|dQ\\| | omega error | meets |",
              "|---|---|---|---|---|---|---|---|---|"]
     met = total = excluded = 0
+    sampled = []
     for c in sorted(checks, key=key):
         m = main_runs.get(key(c))
         if m is None:
@@ -140,6 +136,7 @@ def accuracy(store: Path, check: Path, check_rtol: float | None = None) -> list[
             continue
         met += graded["meets"]
         total += 1
+        sampled.append(key(c))
         fmt = lambda q: "-" if q is None else f"{q:+.4f}"  # noqa: E731
         dq, omega = graded["dq"], graded["omega_error"]
         lines.append(f"| {key(c)[0]:g} | {key(c)[1]:g} | {key(c)[2]:g} | {key(c)[3]:g} | "
@@ -147,10 +144,16 @@ def accuracy(store: Path, check: Path, check_rtol: float | None = None) -> list[
                      f"{'-' if dq is None else f'{dq:.1e}'} | "
                      f"{'-' if omega is None else f'{omega:.1e}'} | "
                      f"{'yes' if graded['meets'] else '**no** (' + graded['why'] + ')'} |")
+    rows = sorted({k[0] for k in sampled})
+    per_row = Counter(k[0] for k in sampled)
     head = [f"{met} of {total} sampled runs meet omega error <= {OMEGA_TOLERANCE:g} and "
             f"|dQ| <= {Q_TOLERANCE:g} against the same run at rtol = atol 100x tighter "
-            "(the fixed starts dphi0 = 0.01, 0.49 at d = 0.5 and 1.1 of every M_b row, at "
-            f"every horizon; {excluded} excluded where the tight run failed).", ""]
+            f"(dphi0 = {', '.join(f'{v:g}' for v in sorted({k[2] for k in sampled}))} at "
+            f"d = {', '.join(f'{v:g}' for v in sorted({k[1] for k in sampled}))} of the M_b "
+            f"rows {', '.join(f'{v:g}' for v in rows)}, {min(per_row.values(), default=0)} "
+            f"to {max(per_row.values(), default=0)} runs a row, at the horizons "
+            f"{', '.join(f'{v:g}' for v in sorted({k[3] for k in sampled}))}; {excluded} "
+            "excluded where the tight run failed).", ""]
     return head + lines
 
 
@@ -168,7 +171,10 @@ def main() -> int:
     s = summary["setting"]
     latest = latest_cells(summary)
     t_long = sorted({c["T"] for c in summary["longer_horizon_cells"]})
-    lines = ["# The paper's grids: literal model, two horizons", "",
+    model = s.get("hydrodynamics", "stokeslets")
+    title = "literal model" if model == "stokeslets" else \
+        f"the literal mechanics under {model} (a = {s['a']:g})"
+    lines = [f"# The paper's grids: {title}, two horizons", "",
              f"Setting: N = {s['N']}, K = {s['K']:g}, eps = {s['eps']:g}, "
              f"{s['integrator']} rtol {s.get('rtol')}, T = {s['T']:g}, T* = {s['Tstar']:g}; "
              f"{summary['runs']} runs at T = {s['T']:g} "

@@ -117,6 +117,45 @@ def test_a_model_row_is_labelled_with_its_model_and_n():
     assert "the `literal` mechanics with the `sbt` hydrodynamic model" in text
 
 
+def _summary(regions: dict[tuple[float, float], str], longer=None) -> dict:
+    cells = [{"Mb": mb, "d": d, "mc_count": 20, "region": r} for (mb, d), r in regions.items()]
+    return {"cells": cells, "longer_horizon_cells": [
+        {"Mb": mb, "d": d, "mc_count": 20, "region": r, "T": 80.0}
+        for (mb, d), r in (longer or {}).items()]}
+
+
+def test_map_comparison_counts_areas_and_disagreements_cell_by_cell():
+    """Two models on a 2 x 2 grid plus an extra d of one row (the figure-6c-d kind): every
+    cell is compared, the area counts only the two-dimensional grid (0.1 x 0.2 a cell), a
+    longer horizon replaces its cell, and the paper enters by its M_b band."""
+    from stokesfil.studies.fidelity import maps
+
+    a = {(2.0, 0.5): "anti-phase", (2.0, 0.6): "anti-phase", (2.0, 0.55): "anti-phase",
+         (2.2, 0.5): "bistable", (2.2, 0.6): "anti-phase"}
+    b = {**a, (2.2, 0.5): "anti-phase", (3.0, 0.5): "in-phase"}  # a cell only b has
+    out = maps.compare({"x": _summary(a), "y": _summary(b, {(2.2, 0.5): "in-phase"})})
+    at_t = out["horizons"]["paper's T"]
+    assert len(at_t["cells"]) == 5 and len(at_t["grid"]) == 4
+    assert at_t["cell_area"] == pytest.approx(0.02)
+    assert at_t["areas"]["x"]["anti-phase"] == pytest.approx(0.06)
+    assert at_t["areas"]["y"]["anti-phase"] == pytest.approx(0.08)
+    assert at_t["differ"] == [(2.2, 0.5)]
+    assert out["horizons"]["longest"]["regions"]["y"][(2.2, 0.5)] == "in-phase"
+    assert [maps.paper_band(m) for m in (0.6, 2.2, 3.0)] == ["I, then A *", "B", "I"]
+    text = "\n".join(maps.markdown(out, {"x": "dir_x", "y": "dir_y"}))
+    assert "| 2.2 | B / A |   | A / A | B |" in text
+    assert "Cells where the models disagree: 1 of 5: (M_b 2.2, d 0.5: bistable / anti-phase)" \
+        in text
+
+
+def test_fidelity_maps_option_refuses_a_directory_without_a_summary(tmp_path, capsys):
+    from clihelpers import one_error_line, run_cli
+
+    assert run_cli(["fidelity", "--report-only", "--maps", f"x={tmp_path}", f"y={tmp_path}",
+                    "--out", str(tmp_path)]) == 2
+    assert "--maps takes MODEL=DIR with DIR/pair_summary.json" in one_error_line(capsys)
+
+
 @pytest.mark.slow
 def test_chord_switch_removes_the_drift_of_omega_between_n_20_and_40():
     """At eps = 0.05 fixed, M_b = 1: literal omega moves by 3.2e-2 from N = 20 to 40, the

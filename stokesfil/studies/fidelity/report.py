@@ -7,7 +7,7 @@ import math
 from typing import Any
 
 from ...model import presets
-from . import n_cause
+from . import maps, n_cause
 from .study import PAIRS, row_name
 
 
@@ -98,7 +98,10 @@ def _pair_paragraph(report) -> str:
             + " ".join(lines) + " " + verdict)
 
 
-def markdown(report: dict[str, Any], command: str) -> str:
+def markdown(report: dict[str, Any], command: str,
+             compared: tuple[dict, dict] | None = None) -> str:
+    """The report. ``compared``: (comparison, sources) of :mod:`.maps` for its map section
+    (``stokesfil fidelity --maps``)."""
     paper = report["paper"]
     out = [
         "# Fidelity: where the readings of the paper move the results",
@@ -174,7 +177,10 @@ def markdown(report: dict[str, Any], command: str) -> str:
                 *[f"| {r['N']} | {r['eps/ds']:g} | {r['R free space']:.4f} | "
                   f"{r['R damped wall']:.4f} |" for r in rows], "",
                 "Command: `stokesfil.studies.fidelity.n_cause.resistance_table()`.", ""]
-    out += STATIC_NOTES + [_default_paragraph(report), "", "## The presets", ""]
+    out += STATIC_NOTES + [_default_paragraph(report), ""]
+    if compared is not None:
+        out += maps.markdown(*compared)
+    out += ["## The presets", ""]
     for r in report["rows"]:
         name = r["preset"]
         p = presets.get(name)
