@@ -12,6 +12,7 @@ import argparse
 import importlib
 import math
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -78,7 +79,7 @@ def _add_run_parser(sub, help_text: str) -> None:
                    "replaced")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="write trajectory.npz and "
-                   "summary.json only (scripts and loops: the figures cost about a second)")
+                   "summary.json only (scripts and loops: the figures add 1 to 2 s)")
     p.set_defaults(handler=cmd_run)
 
 
@@ -246,6 +247,36 @@ def _build_scene(args: argparse.Namespace):
     return scene.validate()
 
 
+#: the modules `stokesfil run` draws its figures with (matplotlib among their imports)
+_FIGURE_MODULES = ("stokesfil.plotting", "stokesfil.plotting.pair", "stokesfil.plotting.row")
+
+
+class _BackgroundImport:
+    """Import ``modules`` in a daemon thread from :meth:`start` on; :meth:`join` waits for
+    it (an import error surfaces when the caller imports the module itself)."""
+
+    def __init__(self, modules: tuple[str, ...]):
+        self.modules = modules
+        self.thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        if self.modules and self.thread is None:
+            self.thread = threading.Thread(target=self._run, name="stokesfil-import",
+                                           daemon=True)
+            self.thread.start()
+
+    def _run(self) -> None:
+        for name in self.modules:
+            try:
+                importlib.import_module(name)
+            except Exception:  # noqa: S110 - reported where the module is imported again
+                return
+
+    def join(self) -> None:
+        if self.thread is not None:
+            self.thread.join()
+
+
 def _save_trajectory(path: Path, result) -> None:
     from . import observables as obs
 
@@ -279,6 +310,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     start_info = {"integrator": method, "T": t_end, "Tstar": t_star,
                   "options": {k: v for k, v in opts.items() if k not in ("T", "Tstar")},
                   "scene": scene_dict(scene)}
+    # matplotlib's import (about a second) runs on the other core while the compiled loop
+    # runs without the GIL: started once that code is loaded, not before, where the import
+    # and the loading would take turns at the GIL
+    plotting = _BackgroundImport(() if args.no_figures else _FIGURE_MODULES)
     wall0 = time.perf_counter()
     try:
         result = integrate(
@@ -286,7 +321,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             atol=opts.get("atol"), events=opts.get("events", DEFAULTS["events"]),
             sample_dt=opts.get("sample_dt", DEFAULTS["sample_dt"]), progress=not args.quiet,
             max_strain=opts.get("max_strain", DEFAULTS["max_strain"]),
-            on_start=lambda: run_dir.begin(start_info))
+            on_start=lambda: run_dir.begin(start_info), on_running=plotting.start)
         total = time.perf_counter() - wall0
         summary = obs.summarize(result, t_star)
         summary.update(
@@ -297,18 +332,19 @@ def cmd_run(args: argparse.Namespace) -> int:
             atol=result.settings.get("atol"), events=result.settings["events"],
             T=t_end, Tstar=t_star,
         )
-        run_dir.write("trajectory.npz", lambda path: _save_trajectory(path, result))
+        jobs = [("trajectory.npz", lambda path: _save_trajectory(path, result))]
         if not args.no_figures:  # matplotlib is imported only to draw
+            plotting.join()
             from .plotting import beat_figure
             from .plotting.pair import pair_figure
+            from .plotting.row import row_figure
 
-            run_dir.write("beat.png", lambda path: beat_figure(result, path, t_star))
+            jobs.append(("beat.png", lambda path: beat_figure(result, path, t_star)))
             if scene.n_filaments == 2:
-                run_dir.write("pair.png", lambda path: pair_figure(result, path, t_star))
+                jobs.append(("pair.png", lambda path: pair_figure(result, path, t_star)))
             if scene.n_filaments >= 3:
-                from .plotting.row import row_figure
-
-                run_dir.write("row.png", lambda path: row_figure(result, path, t_star))
+                jobs.append(("row.png", lambda path: row_figure(result, path, t_star)))
+        run_dir.write_all(jobs)  # each figure in a process of its own, the trajectory here
         run_dir.finish(summary)
     except BaseException as exc:
         run_dir.fail(exc)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import datetime
 import json
 import os
+import signal
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -80,6 +81,26 @@ def atomic_path(final: str | Path) -> Iterator[Path]:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def _fork_writer(final: Path, writer: Callable[[Path], Any]) -> int | None:
+    """Fork a child that writes ``final`` atomically and exits 0, or 1 on any error (which
+    the parent reproduces by writing the file itself); the child's pid, None if fork fails."""
+    try:
+        pid = os.fork()
+    except OSError:
+        return None
+    if pid:
+        return pid
+    code = 1
+    try:
+        with atomic_path(final) as tmp:
+            writer(tmp)
+        code = 0
+    except BaseException:  # noqa: S110 - the parent writes the file again and raises
+        pass
+    finally:
+        os._exit(code)
 
 
 def _now() -> str:
@@ -155,6 +176,47 @@ class RunDirectory:
             writer(tmp)
         self.files.append(name)
         return final
+
+    def write_all(self, jobs: list[tuple[str, Callable[[Path], Any]]]) -> list[Path]:
+        """Write several outputs at once, as :meth:`write` would one after the other: where
+        ``os.fork`` exists and more than one core is free, each job but the first runs in a
+        forked child (drawing a figure is CPU-bound Python; a child inherits the modules
+        this process imported), at most one child per core, and the rest here. A child
+        that fails, and every job where forking is not possible, is written here, so an
+        error is raised as :meth:`write` raises it. Children still running when this
+        process is interrupted are killed."""
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+            (os.cpu_count() or 1)
+        children: dict[int, tuple[str, Callable[[Path], Any]]] = {}
+        here = list(jobs)
+        try:
+            if hasattr(os, "fork") and cores > 1:
+                for name, writer in jobs[1:][:cores]:
+                    pid = _fork_writer(self.path / name, writer)
+                    if pid is None:  # fork refused (no memory, process limit): write here
+                        break
+                    children[pid] = (name, writer)
+                    here.remove((name, writer))
+            for name, writer in here:
+                with atomic_path(self.path / name) as tmp:
+                    writer(tmp)
+            while children:
+                pid = next(iter(children))
+                _, status = os.waitpid(pid, 0)  # only our children: others are not ours
+                name, writer = children.pop(pid)
+                if os.waitstatus_to_exitcode(status) != 0:
+                    with atomic_path(self.path / name) as tmp:  # its error is raised here
+                        writer(tmp)
+        finally:
+            for pid in children:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                    os.waitpid(pid, 0)
+                except OSError:
+                    pass
+            # listed even after an error, so that fail() removes what was written
+            self.files.extend(name for name, _ in jobs)
+        return [self.path / name for name, _ in jobs]
 
     def finish(self, summary: dict[str, Any]) -> Path:
         """Last: summary.json with status ok and the list of files written."""

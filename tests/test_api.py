@@ -72,3 +72,13 @@ def test_a_pair_scene_runs_through_the_same_api():
     assert result.alpha.shape[1] == 2 and result.y.shape[1] == 4 * scene.n_segments
     q = sf.observables.sync_order_parameter(result, t_from=0.1)
     assert -1.0 <= q <= 1.0
+
+
+@pytest.mark.parametrize("method", ["bdf", "scipy-lsoda"])
+def test_on_running_is_called_once_after_on_start(method):
+    """integrate(on_running=...) is called once, after on_start: for a native method after
+    its first compiled chunk (the CLI imports matplotlib then), for a peer at its start."""
+    calls = []
+    sf.integrate(sf.single_scene(2.0), method, 0.05, on_start=lambda: calls.append("start"),
+                 on_running=lambda: calls.append("running"))
+    assert calls == ["start", "running"]

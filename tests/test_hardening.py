@@ -347,6 +347,42 @@ def test_failure_while_writing_leaves_no_partial_result(tmp_path, monkeypatch, c
     assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
 
 
+def test_outputs_written_side_by_side_are_listed_in_order_and_a_failed_child_is_redone(
+        tmp_path):
+    """write_all: the first job here, the others in forked children (with two cores or
+    more); a job that fails in its child is written again here, and an error there is
+    raised; the files are listed in the jobs' order either way."""
+    parent = os.getpid()
+
+    def writes_pid(path):
+        path.write_text(str(os.getpid()))
+
+    def fails_in_a_child(path):
+        if os.getpid() != parent:
+            raise OSError("only in the child")
+        path.write_text(str(os.getpid()))
+
+    run_dir = RunDirectory(tmp_path / "out").check()
+    run_dir.begin({})
+    run_dir.write_all([("a.txt", writes_pid), ("b.txt", writes_pid),
+                       ("c.txt", fails_in_a_child)])
+    assert run_dir.files == ["a.txt", "b.txt", "c.txt"]
+    pids = {n: int((tmp_path / "out" / n).read_text()) for n in run_dir.files}
+    assert pids["a.txt"] == parent and pids["c.txt"] == parent
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+        os.cpu_count()
+    forks = hasattr(os, "fork") and cores > 1
+    assert (pids["b.txt"] != parent) == forks
+    assert not [p for p in (tmp_path / "out").iterdir() if ".partial-" in p.name]
+
+    def always_fails(path):
+        raise OSError(28, "No space left on device", str(path))
+
+    with pytest.raises(OSError, match="No space left"):
+        run_dir.write_all([("d.txt", writes_pid), ("e.txt", always_fails)])
+    assert run_dir.files[-2:] == ["d.txt", "e.txt"]  # listed, so fail() removes d.txt
+
+
 KILL_DURING_WRITE = """
 import os, signal, sys
 import stokesfil.plotting
@@ -373,8 +409,10 @@ def test_kill_during_the_write_phase_leaves_a_marked_directory(tmp_path):
     assert summary["status"] == "running"
     names = sorted(p.name for p in out.iterdir())
     assert "beat.png" not in names
+    # the figure is drawn in a forked child, and written again here when the child dies:
+    # each attempt leaves its partial file
     partial = [n for n in names if ".partial-" in n]
-    assert len(partial) == 1 and partial[0].endswith(".png")
+    assert 1 <= len(partial) <= 2 and all(n.endswith(".png") for n in partial)
     with np.load(out / "trajectory.npz") as traj:  # complete (renamed into place whole)
         assert traj["t"][-1] == pytest.approx(0.3)
     assert run_cli(["run", "--T", "0.3", "--quiet", "--out", str(out)]) == 0

@@ -389,7 +389,7 @@ def run_segment(system, work, method_work, alpha, t, y, t_end, h, adaptive, tols
 
 def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
                      progress: bool = False, stop_after_events: int | None = None,
-                     on_start=None) -> RunResult:
+                     on_start=None, on_running=None) -> RunResult:
     """Run a native method on a scene with resolved ``settings`` (see :func:`stokesfil.integrate`).
 
     scene : anything with ``system()`` and ``initial_state()`` (a filament Scene, an
@@ -461,6 +461,9 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
                 compiling = False
                 bar.reset(total=t_end)
                 bar.set_description(info.name)
+            if on_running is not None:  # the compiled code is loaded and running
+                on_running()
+                on_running = None
             if bar is not None:
                 bar.update(t - bar.n)
             if status in (DONE, EVENTS_DONE):

@@ -133,7 +133,7 @@ def _sample_times(t_start: float, t_stop: float, sample_dt: float,
 
 def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=None,
                    progress: bool = False, stop_after_events: int | None = None,
-                   on_start=None) -> RunResult:
+                   on_start=None, on_running=None) -> RunResult:
     """Integrate a scene with a peer library (module docstring); same result as the driver.
 
     method : a registered peer ("scipy-bdf", "scipy-radau", "scipy-lsoda", "cvode");
@@ -156,6 +156,8 @@ def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=N
     events = EventLog()
     if on_start is not None:
         on_start()
+    if on_running is not None:
+        on_running()
     bar = progress_bar(progress, settings["T"], name)
     runner.bar = bar
     t = 0.0

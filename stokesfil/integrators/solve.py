@@ -31,6 +31,7 @@ def integrate(
     adaptive: bool | None = None,
     max_strain: float = DEFAULTS["max_strain"],
     on_start: Callable[[], None] | None = None,
+    on_running: Callable[[], None] | None = None,
 ) -> RunResult:
     """Integrate a scene from t = 0 to t_end (units of T = l^4 mu / B).
 
@@ -56,6 +57,9 @@ def integrate(
         adaptive methods, an IntegrationError otherwise)
     on_start : called once every check has passed, right before the first step (the CLI
         marks its output directory then, so refused input touches nothing)
+    on_running : called once the run is under way: for a native method after its first
+        compiled chunk, when the compiled code is loaded and the loop runs without the GIL
+        (the CLI imports matplotlib then, on the other core); for a peer after on_start
     """
     if method is None:
         method, default_rtol = default_method(getattr(scene, "n_filaments", 1))
@@ -76,7 +80,7 @@ def integrate(
 
         return integrate_peer(scene, method_obj, settings, y0=y0, alpha0=alpha0,
                               progress=progress, stop_after_events=stop_after_events,
-                              on_start=on_start)
+                              on_start=on_start, on_running=on_running)
     if adaptive is not None and adaptive and not info.adaptive:
         raise ParameterError(f"{info.name} has no error estimate: it cannot adapt its step")
     if adaptive is not None and not adaptive and not info.constant_step:
@@ -87,4 +91,4 @@ def integrate(
 
     return integrate_native(scene, method_obj, settings, y0=y0, alpha0=alpha0,
                             progress=progress, stop_after_events=stop_after_events,
-                              on_start=on_start)
+                            on_start=on_start, on_running=on_running)
