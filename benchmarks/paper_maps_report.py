@@ -108,7 +108,8 @@ def statements(cells: list[dict], label: str) -> list[str]:
     return lines
 
 
-def accuracy(store: Path, check: Path, check_rtol: float | None = None) -> list[str]:
+def accuracy(stores: list[Path], checks_in: list[Path], check_rtol: float | None = None
+             ) -> list[str]:
     """Each check run against the map run of the same (M_b, d, dphi0, T), graded by the rule
     of ``stokesfil study defaults`` (:func:`stokesfil.studies.defaults.compare`: an omega or
     Q not measured is a miss; a failed check run is excluded)."""
@@ -116,12 +117,16 @@ def accuracy(store: Path, check: Path, check_rtol: float | None = None) -> list[
         p = r["params"]
         return (p["Mb"], p["d"], p["dphi0"], p["T"])
 
-    with Store(store, readonly=True) as db:
-        main_runs = {key(r): r for r in db.rows("filament-pair") if r["mc_index"] is None}
-    with Store(check, readonly=True) as db:
-        checks = [r for r in db.rows("filament-pair")
-                  if check_rtol is None or math.isclose(r["params"].get("rtol") or 0.0,
-                                                        check_rtol, rel_tol=1e-9)]
+    main_runs, checks = {}, []
+    for store in stores:
+        with Store(store, readonly=True) as db:
+            main_runs.update({key(r): r for r in db.rows("filament-pair")
+                              if r["mc_index"] is None})
+    for check in checks_in:
+        with Store(check, readonly=True) as db:
+            checks += [r for r in db.rows("filament-pair")
+                       if check_rtol is None or math.isclose(r["params"].get("rtol") or 0.0,
+                                                             check_rtol, rel_tol=1e-9)]
     lines = ["| M_b | d | dphi0 | T | Q (map) | Q (tight) | \\|dQ\\| | omega error | meets |",
              "|---|---|---|---|---|---|---|---|---|"]
     met = total = excluded = 0
@@ -161,8 +166,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("plots", help="directory of `stokesfil sweep plot` (pair_summary.json)")
     ap.add_argument("--out", required=True)
-    ap.add_argument("--store", help="the map store (with --check)")
-    ap.add_argument("--check", help="a store of the same points at a tighter tolerance")
+    ap.add_argument("--store", nargs="+", help="the map store(s) (with --check)")
+    ap.add_argument("--check", nargs="+", help="store(s) of the same points at a tighter "
+                    "tolerance")
     ap.add_argument("--check-rtol", type=float, help="only the check store's runs at this "
                     "rtol (a store of several settings, e.g. the defaults study's)")
     a = ap.parse_args()
@@ -172,10 +178,12 @@ def main() -> int:
     latest = latest_cells(summary)
     t_long = sorted({c["T"] for c in summary["longer_horizon_cells"]})
     model = s.get("hydrodynamics", "stokeslets")
+    resolution = f"N = {s['N']}" if "N" in s else "N per M_b row (" + ", ".join(
+        f"{mb}: {'/'.join(map(str, v))}" for mb, v in summary["per_row"]["N"].items()) + ")"
     title = "literal model" if model == "stokeslets" else \
         f"the literal mechanics under {model} (a = {s['a']:g})"
     lines = [f"# The paper's grids: {title}, two horizons", "",
-             f"Setting: N = {s['N']}, K = {s['K']:g}, eps = {s['eps']:g}, "
+             f"Setting: {resolution}, K = {s['K']:g}, eps = {s['eps']:g}, "
              f"{s['integrator']} rtol {s.get('rtol')}, T = {s['T']:g}, T* = {s['Tstar']:g}; "
              f"{summary['runs']} runs at T = {s['T']:g} "
              f"({summary['run_seconds'] / 60:.1f} min of run time). Longer horizons "
@@ -205,7 +213,7 @@ def main() -> int:
                      f"{d['drifting']} | {share} |")
     if a.store and a.check:
         lines += ["", "## Accuracy of the map cells", ""] + accuracy(
-            Path(a.store), Path(a.check), a.check_rtol)
+            [Path(p) for p in a.store], [Path(p) for p in a.check], a.check_rtol)
     lines += ["", "## The paper's statements", "", f"At T = {s['T']:g}:", ""]
     lines += statements(summary["cells"], f"T = {s['T']:g}")
     lines += ["", "At each cell's longest horizon:", ""]

@@ -442,3 +442,33 @@ def test_the_summary_lists_region_changes_between_horizons_and_drifting_q(tmp_pa
     assert drift[20.0] == {"T": 20.0, "runs": 4, "runs_with_quarters": 2, "drifting": 2,
                            "share_drifting": 1.0}
     assert drift[80.0]["drifting"] == 0 and drift[80.0]["runs_with_quarters"] == 3
+
+
+def test_plot_per_row_combines_rows_that_differ_only_in_n_and_states_n_per_row(tmp_path):
+    """`sweep plot --per-row N`: rows at N = 40 (M_b 2) and N = 60 (M_b 2.2, 2.4) form one
+    setting, the summary and the figures' note give N per M_b row; without it the most
+    common N alone is drawn."""
+    from stokesfil.sweep.cli import per_row
+    from stokesfil.sweep.figures import pair_sweep_figures, per_row_text, per_row_values
+
+    def row(mb, n, index):
+        params = {"Mb": mb, "d": 0.7, "dphi0": 0.1 * index, "T": 20.0, "Tstar": 15.0,
+                  "N": n, "K": 5000.0, "eps": 0.05, "integrator": "bdf", "rtol": 1e-4}
+        return {"kind": "filament-pair", "status": "ok", "params": params,
+                "results": {"Q": 1.0, "omega_1": 5.0, "omega_2": 5.0}, "mc_index": index,
+                "wall_seconds": 1.0}
+
+    rows = [row(2.0, 40, i) for i in range(3)] + [row(mb, 60, i) for mb in (2.2, 2.4)
+                                                  for i in range(3)]
+    for sub in ("plain", "merged"):
+        (tmp_path / sub).mkdir()
+    pair_sweep_figures(rows, tmp_path / "plain")
+    plain = json.loads((tmp_path / "plain" / "pair_summary.json").read_text())
+    assert plain["setting"]["N"] == 60 and {c["Mb"] for c in plain["cells"]} == {2.2, 2.4}
+    merged = per_row(rows, ["N"])
+    assert "N" not in merged[0]["params"] and merged[0]["per_row"] == {"N": 40}
+    pair_sweep_figures(merged, tmp_path / "merged")
+    summary = json.loads((tmp_path / "merged" / "pair_summary.json").read_text())
+    assert {c["Mb"] for c in summary["cells"]} == {2.0, 2.2, 2.4}
+    assert summary["per_row"] == {"N": {"2": [40], "2.2": [60], "2.4": [60]}}
+    assert per_row_text(per_row_values(merged)) == "N = 40 (M_b 2), 60 (M_b 2.2 .. 2.4)"

@@ -149,9 +149,14 @@ def register(sub, help_text: str) -> None:
     show.add_argument("--format", choices=("table", "csv", "json"), default="table")
     show.add_argument("--kind", dest="show_kind", help="only rows of this kind")
     show.set_defaults(handler=cmd_show)
-    plot = ssub.add_parser("plot", help="draw the figures of a store")
-    plot.add_argument("store_path", metavar="STORE")
+    plot = ssub.add_parser("plot", help="draw the figures of a store (or of several)")
+    plot.add_argument("store_path", metavar="STORE", nargs="+",
+                      help="one store, or several whose rows are drawn together")
     plot.add_argument("--out", default="sweep-figures", help="output directory")
+    plot.add_argument("--per-row", choices=PER_ROW_PARAMS, action="append", default=[],
+                      metavar="PARAM",
+                      help="combine rows that differ only in PARAM, chosen per M_b row (N: "
+                           "a resolution converged per row); the figures state its values")
     plot.set_defaults(handler=cmd_plot)
     kinds = ssub.add_parser("kinds", help="list the run kinds and their parameters")
     kinds.set_defaults(handler=cmd_kinds)
@@ -291,11 +296,28 @@ def _fmt(value: Any, fmt: str) -> str:
         return str(value)
 
 
+#: parameters ``sweep plot --per-row`` may combine over
+PER_ROW_PARAMS = ("N",)
+
+
+def per_row(rows: list[dict[str, Any]], params: list[str]) -> list[dict[str, Any]]:
+    """The rows with ``params`` moved from each row's params to its ``per_row`` field, so
+    that rows differing only in them combine in the figures (which state the values)."""
+    if not params:
+        return rows
+    return [{**r, "params": {k: v for k, v in r["params"].items() if k not in params},
+             "per_row": {k: r["params"][k] for k in params if k in r["params"]}}
+            for r in rows]
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from .kinds import load_kinds
 
-    with _open_readonly(args.store_path) as store:
-        rows = store.rows()
+    rows = []
+    for path in args.store_path:
+        with _open_readonly(path) as store:
+            rows += store.rows()
+    rows = per_row(rows, args.per_row)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     written = []

@@ -67,10 +67,39 @@ def main_setting(rows: list[dict[str, Any]], kind: str = "filament-pair") -> dic
     return json.loads(counts.most_common(1)[0][0]) if counts else None
 
 
-def setting_text(s: dict[str, Any]) -> str:
+def per_row_values(rows: list[dict[str, Any]]) -> dict[str, dict[float, list]]:
+    """Of rows drawn with ``sweep plot --per-row``: per parameter, M_b -> its values."""
+    out: dict[str, dict[float, set]] = defaultdict(lambda: defaultdict(set))
+    for r in rows:
+        for name, value in r.get("per_row", {}).items():
+            out[name][r["params"]["Mb"]].add(value)
+    return {name: {mb: sorted(v) for mb, v in sorted(by_mb.items())}
+            for name, by_mb in out.items()}
+
+
+def per_row_text(values: dict[str, dict[float, list]]) -> str:
+    """'N = 40 (M_b 0.6 .. 2), 60 (M_b 2.2 .. 3)': each value with the M_b rows it holds."""
+    parts = []
+    for name, by_mb in values.items():
+        runs: list[tuple[Any, list[float]]] = []
+        for mb, vals in by_mb.items():
+            v = "/".join(f"{x:g}" if isinstance(x, float) else str(x) for x in vals)
+            if runs and runs[-1][0] == v:
+                runs[-1][1].append(mb)
+            else:
+                runs.append((v, [mb]))
+        parts.append(f"{name} = " + ", ".join(
+            f"{v} (M_b {m[0]:g}" + (f" .. {m[-1]:g})" if len(m) > 1 else ")") for v, m in runs))
+    return "; ".join(parts)
+
+
+def setting_text(s: dict[str, Any], per_row: dict[str, dict[float, list]] | None = None
+                 ) -> str:
     tol = f", rtol {s['rtol']:g}" if s.get("rtol") is not None else f", dt {s['dt']:g}"
     model = f", {s['hydrodynamics']} a = {s['a']:g}" if "hydrodynamics" in s else ""
-    return (f"N = {s['N']}, K = {s['K']:g}, eps = {s['eps']:g}{model}, "
+    resolution = per_row_text({"N": per_row["N"]}) if per_row and "N" in per_row else \
+        f"N = {s['N']}"
+    return (f"{resolution}, K = {s['K']:g}, eps = {s['eps']:g}{model}, "
             f"{'wall' if s.get('wall', True) else 'free space'}, T = {s['T']:g}, "
             f"T* = {s['Tstar']:g}, {s['integrator']}{tol}")
 
@@ -195,7 +224,9 @@ def pair_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path) -> list[
             and setting_of(r["params"]) == json.dumps(setting, sort_keys=True)]
     run_seconds = sum(r["wall_seconds"] or 0.0 for r in used)
     n_mc = Counter(len(c["mc"]) for c in table.values())
-    note = (f"{setting_text(setting)}; {len(used)} runs, {run_seconds / 60:.1f} min of run "
+    by_row = per_row_values(used)
+    note = (f"{setting_text(setting, by_row)}; {len(used)} runs, {run_seconds / 60:.1f} min "
+            f"of run "
             f"time; Monte Carlo draws per cell: "
             + ", ".join(f"{k}" for k in sorted(n_mc)))
     d_main = _longest_line(table, along="Mb")
@@ -212,6 +243,8 @@ def pair_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path) -> list[
                                      out_dir / "fig6_longer_horizon.png"))
     summary = {
         "setting": setting, "runs": len(used), "run_seconds": run_seconds,
+        **({"per_row": {name: {f"{mb:g}": v for mb, v in by_mb.items()}
+                        for name, by_mb in by_row.items()}} if by_row else {}),
         "cells": [{"Mb": mb, "d": d, "Q_by_dphi0": {str(k): v for k, v in c["starts"].items()},
                    "omega_by_dphi0": {str(k): v for k, v in c["omega"].items()},
                    "mc_count": len(c["mc"]), "mc_mean": c["mc_mean"], "mc_sd": c["mc_sd"],
