@@ -13,7 +13,13 @@
 # (reports/converge_N_sbt_Mb3_r1.5: 24, 36, 54), so the rows M_b >= 2.2 need N = 60 (about
 # 0.9 % at M_b = 3, from the N^-2 error there) and are a store of their own,
 # sbt_maps_N60.sqlite, run last. Run from the repository root; then
-#   python -m stokesfil sweep plot reports/sweep/sbt_maps.sqlite --out reports/sweep/sbt_maps
+#   python -m stokesfil sweep plot reports/sweep/sbt_maps.sqlite reports/sweep/sbt_maps_N60.sqlite \
+#       --per-row N --out reports/sweep/sbt_maps
+#   python benchmarks/paper_maps_report.py reports/sweep/sbt_maps --out reports/sweep/sbt_maps.md \
+#       --store reports/sweep/sbt_maps.sqlite reports/sweep/sbt_maps_N60.sqlite \
+#       --check reports/sweep/sbt_maps_check.sqlite
+#   stokesfil fidelity --report-only --maps literal=reports/sweep/paper_maps \
+#       sbt=reports/sweep/sbt_maps --out reports
 set -euo pipefail
 OUT=reports/sweep
 SETTING="--hydrodynamics sbt --integrator bdf --rtol 3.16e-6 --atol 3.16e-6"
