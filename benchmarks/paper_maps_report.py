@@ -27,6 +27,7 @@ import os
 from collections import Counter
 from pathlib import Path
 
+from stokesfil.model.scene import HYDRODYNAMIC_MODELS
 from stokesfil.studies.defaults import compare
 from stokesfil.studies.fidelity.maps import latest_cells
 from stokesfil.sweep.store import Store
@@ -178,12 +179,13 @@ def main() -> int:
     latest = latest_cells(summary)
     t_long = sorted({c["T"] for c in summary["longer_horizon_cells"]})
     model = s.get("hydrodynamics", "stokeslets")
+    eps = "" if model in HYDRODYNAMIC_MODELS else f", eps = {s['eps']:g}"  # sbt: regularized by a
     resolution = f"N = {s['N']}" if "N" in s else "N per M_b row (" + ", ".join(
         f"{mb}: {'/'.join(map(str, v))}" for mb, v in summary["per_row"]["N"].items()) + ")"
     title = "literal model" if model == "stokeslets" else \
         f"the literal mechanics under {model} (a = {s['a']:g})"
     lines = [f"# The paper's grids: {title}, two horizons", "",
-             f"Setting: {resolution}, K = {s['K']:g}, eps = {s['eps']:g}, "
+             f"Setting: {resolution}, K = {s['K']:g}{eps}, "
              f"{s['integrator']} rtol {s.get('rtol')}, T = {s['T']:g}, T* = {s['Tstar']:g}; "
              f"{summary['runs']} runs at T = {s['T']:g} "
              f"({summary['run_seconds'] / 60:.1f} min of run time). Longer horizons "

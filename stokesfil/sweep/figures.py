@@ -31,6 +31,7 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 
 from ..jsonio import write_json  # noqa: E402
+from ..model.scene import HYDRODYNAMIC_MODELS  # noqa: E402
 
 SWEPT = ("Mb", "d", "dphi0")
 DETERMINISTIC_STARTS = (0.0, 0.01, 0.49, 0.5)
@@ -99,7 +100,9 @@ def setting_text(s: dict[str, Any], per_row: dict[str, dict[float, list]] | None
     model = f", {s['hydrodynamics']} a = {s['a']:g}" if "hydrodynamics" in s else ""
     resolution = per_row_text({"N": per_row["N"]}) if per_row and "N" in per_row else \
         f"N = {s['N']}"
-    return (f"{resolution}, K = {s['K']:g}, eps = {s['eps']:g}{model}, "
+    # the slender-body models regularize by their radius a, not by the Stokeslet eps
+    eps = "" if s.get("hydrodynamics") in HYDRODYNAMIC_MODELS else f", eps = {s['eps']:g}"
+    return (f"{resolution}, K = {s['K']:g}{eps}{model}, "
             f"{'wall' if s.get('wall', True) else 'free space'}, T = {s['T']:g}, "
             f"T* = {s['Tstar']:g}, {s['integrator']}{tol}")
 
