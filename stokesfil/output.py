@@ -178,8 +178,8 @@ class RunDirectory:
         return final
 
     def write_all(self, jobs: list[tuple[str, Callable[[Path], Any]]]) -> list[Path]:
-        """Write several outputs at once, as :meth:`write` would one after the other: where
-        ``os.fork`` exists and more than one core is free, each job but the first runs in a
+        """Write several outputs at once, as :meth:`write` would one after the other: on
+        Linux with more than one core free, each job but the first runs in a
         forked child (drawing a figure is CPU-bound Python; a child inherits the modules
         this process imported), at most one child per core, and the rest here. A child
         that fails, and every job where forking is not possible, is written here, so an
@@ -190,7 +190,9 @@ class RunDirectory:
         children: dict[int, tuple[str, Callable[[Path], Any]]] = {}
         here = list(jobs)
         try:
-            if hasattr(os, "fork") and cores > 1:
+            # Linux only: on macOS a forked child of a process that has loaded system
+            # frameworks may crash (why multiprocessing spawns there)
+            if sys.platform.startswith("linux") and cores > 1:
                 for name, writer in jobs[1:][:cores]:
                     pid = _fork_writer(self.path / name, writer)
                     if pid is None:  # fork refused (no memory, process limit): write here

@@ -371,7 +371,7 @@ def test_outputs_written_side_by_side_are_listed_in_order_and_a_failed_child_is_
     assert pids["a.txt"] == parent and pids["c.txt"] == parent
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
         os.cpu_count()
-    forks = hasattr(os, "fork") and cores > 1
+    forks = sys.platform.startswith("linux") and cores > 1
     assert (pids["b.txt"] != parent) == forks
     assert not [p for p in (tmp_path / "out").iterdir() if ".partial-" in p.name]
 
