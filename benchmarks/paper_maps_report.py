@@ -196,6 +196,12 @@ def main() -> int:
     lines += region_map(summary["cells"], f"At T = {s['T']:g}") + [""]
     lines += region_map(latest, "At each cell's longest horizon (>= 50 beats of one "
                                 "filament)") + [""]
+    partial = summary.get("incomplete_longer_cells", [])
+    if partial:
+        lines += [f"Left out at the longer horizon, its Monte Carlo runs not all computed "
+                  f"yet (the store resumes): {len(partial)} cells, " + ", ".join(
+                      f"(M_b {c['Mb']:g}, d {c['d']:g}, T = {c['T']:g}: {c['tried']} of "
+                      f"{c['of']})" for c in partial) + ".", ""]
     changes = summary["region_changes"]
     lines += [f"## Cells whose region changes with the horizon ({len(changes)})", ""]
     if changes:

@@ -433,15 +433,19 @@ def test_the_summary_lists_region_changes_between_horizons_and_drifting_q(tmp_pa
 
     rows = [row(20.0, -0.95 + 0.01 * i, i, (-0.6, -0.9) if i < 2 else None)
             for i in range(4)]
-    rows += [row(80.0, 0.97 - 0.01 * i, i, (0.96, 0.97)) for i in range(3)]
+    rows += [row(80.0, 0.97 - 0.01 * i, i, (0.96, 0.97)) for i in range(4)]
+    # a longer horizon still being computed (2 of its 4 draws): left out, and listed
+    rows += [row(120.0, -0.9, i, (-0.9, -0.9)) for i in range(2)]
     pair_sweep_figures(rows, tmp_path)
     summary = json.loads((tmp_path / "pair_summary.json").read_text())
+    assert summary["incomplete_longer_cells"] == [{"Mb": 1.0, "d": 0.7, "T": 120.0,
+                                                   "tried": 2, "of": 4}]
     assert summary["region_changes"] == [{"Mb": 1.0, "d": 0.7, "region_at_T": "in-phase",
                                           "T": 80.0, "region_at_longest_T": "anti-phase"}]
     drift = {d["T"]: d for d in summary["q_drift"]}
     assert drift[20.0] == {"T": 20.0, "runs": 4, "runs_with_quarters": 2, "drifting": 2,
                            "share_drifting": 1.0}
-    assert drift[80.0]["drifting"] == 0 and drift[80.0]["runs_with_quarters"] == 3
+    assert drift[80.0]["drifting"] == 0 and drift[80.0]["runs_with_quarters"] == 4
 
 
 def test_plot_per_row_combines_rows_that_differ_only_in_n_and_states_n_per_row(tmp_path):

@@ -142,16 +142,50 @@ def _same_but_horizon(row: dict[str, Any], base: dict[str, Any]) -> bool:
             and _without_horizon(json.loads(setting_of(row["params"]))) == base)
 
 
-def longer_horizon_cells(rows: list[dict[str, Any]], setting: dict[str, Any]) -> dict:
-    """Cells of runs with the main setting except a longer T (and its T*): per (M_b, d) the
-    longest such T, with the cells() fields and "T", "Tstar"."""
+def _attempted(rows: list[dict[str, Any]], base: dict[str, Any]) -> Counter:
+    """Monte Carlo runs tried (ok or failed) per (M_b, d, T) of the setting ``base`` (a
+    setting without T and T*)."""
+    return Counter((r["params"]["Mb"], r["params"]["d"], r["params"]["T"]) for r in rows
+                   if r["kind"] == "filament-pair" and r["mc_index"] is not None
+                   and _without_horizon(json.loads(setting_of(r["params"]))) == base)
+
+
+def _longest_horizons(rows: list[dict[str, Any]], setting: dict[str, Any]
+                      ) -> tuple[dict[tuple, float], list[dict[str, Any]]]:
+    """Per (M_b, d): the longest T above the main one whose Monte Carlo runs are complete
+    (as many tried as at the main T), and the longer horizons of a cell that are not
+    complete yet (a sweep stopped in that grid): {"Mb", "d", "T", "tried", "of"}."""
     base = _without_horizon(setting)
-    longest: dict[tuple, float] = {}
+    tried = _attempted(rows, base)
+    horizons: dict[tuple, set] = defaultdict(set)
     for r in rows:
         p = r["params"]
         if p["T"] > setting["T"] and _same_but_horizon(r, base):
-            cell = (p["Mb"], p["d"])
-            longest[cell] = max(longest.get(cell, 0.0), p["T"])
+            horizons[(p["Mb"], p["d"])].add(p["T"])
+    complete, incomplete = {}, []
+    for (mb, d), ts in horizons.items():
+        of = tried[(mb, d, setting["T"])]
+        for t_end in sorted(ts, reverse=True):
+            if tried[(mb, d, t_end)] >= of:
+                complete[(mb, d)] = t_end
+                break
+            incomplete.append({"Mb": mb, "d": d, "T": t_end,
+                               "tried": tried[(mb, d, t_end)], "of": of})
+    return complete, sorted(incomplete, key=lambda c: (c["Mb"], c["d"], c["T"]))
+
+
+def incomplete_longer_cells(rows: list[dict[str, Any]], setting: dict[str, Any]
+                            ) -> list[dict[str, Any]]:
+    """Cells left out of :func:`longer_horizon_cells` because the longer horizon has fewer
+    Monte Carlo runs than the main one (:func:`_longest_horizons`)."""
+    return _longest_horizons(rows, setting)[1]
+
+
+def longer_horizon_cells(rows: list[dict[str, Any]], setting: dict[str, Any]) -> dict:
+    """Cells of runs with the main setting except a longer T (and its T*): per (M_b, d) the
+    longest such T whose Monte Carlo runs are all there, with the cells() fields and "T",
+    "Tstar"."""
+    longest = _longest_horizons(rows, setting)[0]
     out = {}
     for cell, t_end in longest.items():
         sample = next(r["params"] for r in rows if r["kind"] == "filament-pair"
@@ -267,6 +301,7 @@ def pair_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path) -> list[
         for (mb, d), c in sorted(longer.items())
         if (mb, d) in table and c["region"] != table[(mb, d)]["region"]]
     summary["q_drift"] = q_drift(rows, setting)
+    summary["incomplete_longer_cells"] = incomplete_longer_cells(rows, setting)
     paths.append(write_json(out_dir / "pair_summary.json", summary, indent=1))
     note = left_out_note(rows, setting)
     if note:
