@@ -43,12 +43,23 @@ def region_map(cells: list[dict], title: str) -> list[str]:
     lines = [f"**{title}** (I in-phase, A anti-phase, B bistable, . unclassified; rows M_b, "
              "columns d)", "", "| M_b \\ d | " + " | ".join(f"{d:g}" for d in ds) + " |",
              "|---" * (len(ds) + 1) + "|"]
+    # a cell still at the main T in a row where others have a longer one: its longer
+    # horizon is not computed (yet)
+    longest_in_row = {mb: max(c.get("T") or 0.0 for c in cells if c["Mb"] == mb) for mb in mbs}
+    behind = {k for k, c in at.items() if (c.get("T") or 0.0) < longest_in_row[k[0]]}
+
+    def letter(key):
+        return LETTER[at[key]["region"]] + ("*" if key in behind else "")
+
     for mb in mbs:
         lines.append(f"| {mb:g} | " + " | ".join(
-            LETTER[at[(mb, d)]["region"]] if (mb, d) in at else " " for d in ds) + " |")
+            letter((mb, d)) if (mb, d) in at else " " for d in ds) + " |")
     counts = Counter(c["region"] for c in cells)
     lines += ["", "Cells per region: " + ", ".join(f"{r} {counts.get(r, 0)}"
                                                     for r in LETTER) + "."]
+    if behind:
+        lines += ["", f"\\* {len(behind)} cells at T = 20 only: the longer horizon of their "
+                  "M_b row is not computed there yet."]
     return lines
 
 

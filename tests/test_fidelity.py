@@ -119,7 +119,7 @@ def test_a_model_row_is_labelled_with_its_model_and_n():
 
 def _summary(regions: dict[tuple[float, float], str], longer=None) -> dict:
     cells = [{"Mb": mb, "d": d, "mc_count": 20, "region": r} for (mb, d), r in regions.items()]
-    return {"cells": cells, "longer_horizon_cells": [
+    return {"setting": {"T": 20.0}, "cells": cells, "longer_horizon_cells": [
         {"Mb": mb, "d": d, "mc_count": 20, "region": r, "T": 80.0}
         for (mb, d), r in (longer or {}).items()]}
 
@@ -140,7 +140,9 @@ def test_map_comparison_counts_areas_and_disagreements_cell_by_cell():
     assert at_t["areas"]["x"]["anti-phase"] == pytest.approx(0.06)
     assert at_t["areas"]["y"]["anti-phase"] == pytest.approx(0.08)
     assert at_t["differ"] == [(2.2, 0.5)]
-    assert out["horizons"]["longest"]["regions"]["y"][(2.2, 0.5)] == "in-phase"
+    # at the longest horizon (2.2, 0.5) is at T = 80 for y and at 20 for x: left out
+    assert out["horizons"]["longest"]["unequal_horizons"] == 1
+    assert (2.2, 0.5) not in out["horizons"]["longest"]["regions"]["y"]
     assert [maps.paper_band(m) for m in (0.6, 2.2, 3.0)] == ["I, then A *", "B", "I"]
     text = "\n".join(maps.markdown(out, {"x": "dir_x", "y": "dir_y"}))
     assert "| 2.2 | B / A |   | A / A | B |" in text

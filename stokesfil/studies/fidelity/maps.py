@@ -49,6 +49,11 @@ def _map_cells(cells: list[dict[str, Any]]) -> dict[tuple[float, float], dict[st
             if c.get("mc_count", 0) >= MIN_DRAWS}
 
 
+def main_t(summary: dict[str, Any]) -> float:
+    """The main horizon T of a summary (the paper's 20 for the map stores)."""
+    return float(summary["setting"]["T"])
+
+
 def paper_band(mb: float) -> str:
     """What the paper reports at base moment ``mb``, short (:data:`PAPER_BANDS`)."""
     return next(short for low, high, short, _ in PAPER_BANDS if low <= mb < high)
@@ -83,7 +88,12 @@ def compare(summaries: dict[str, dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {"models": list(summaries), "horizons": {}}
     for horizon, pick in (("paper's T", lambda s: s["cells"]), ("longest", latest_cells)):
         per_model = {label: _map_cells(pick(s)) for label, s in summaries.items()}
-        common = sorted(set.intersection(*(set(m) for m in per_model.values())))
+        mapped = sorted(set.intersection(*(set(m) for m in per_model.values())))
+        # at the longest horizon a cell is compared where every model reached the same T
+        # (a store still computing a row's longer horizon has that cell at the main T)
+        common = [k for k in mapped
+                  if len({per_model[lb][k].get("T", main_t(s)) for lb, s in summaries.items()})
+                  == 1]
         grid, area = map_grid(common)
         regions = {label: {k: per_model[label][k]["region"] for k in common}
                    for label in summaries}
@@ -94,7 +104,8 @@ def compare(summaries: dict[str, dict[str, Any]]) -> dict[str, Any]:
         differ = [k for k in common if len({regions[lb][k] for lb in summaries}) > 1]
         horizons = {label: {k: per_model[label][k].get("T") for k in common}
                     for label in summaries}
-        out["horizons"][horizon] = {"cells": common, "grid": grid, "cell_area": area,
+        out["horizons"][horizon] = {"cells": common, "unequal_horizons": len(mapped) - len(common),
+                                    "grid": grid, "cell_area": area,
                                     "regions": regions, "counts": counts, "areas": areas,
                                     "differ": differ, "T": horizons}
     return out
@@ -118,6 +129,10 @@ def markdown(comparison: dict[str, Any], sources: dict[str, str]) -> list[str]:
         title = ("At the paper's T = 20" if horizon == "paper's T" else
                  "At each cell's longest horizon (>= 50 beats of one filament)")
         lines += [f"### {title}", ""]
+        if h.get("unequal_horizons"):
+            lines += [f"{h['unequal_horizons']} cells mapped by every model are left out here: "
+                      "their longest horizons differ between the models (one store has not "
+                      "computed that row's longer horizon yet).", ""]
         if not cells:
             lines += ["No cell is mapped by every model.", ""]
             continue
