@@ -30,13 +30,16 @@ from pathlib import Path
 from stokesfil.model.scene import HYDRODYNAMIC_MODELS
 from stokesfil.studies.defaults import compare
 from stokesfil.studies.fidelity.maps import latest_cells
+from stokesfil.sweep.figures import per_row_text
 from stokesfil.sweep.store import Store
 
 OMEGA_TOLERANCE, Q_TOLERANCE = 1e-3, 0.01
 LETTER = {"in-phase": "I", "anti-phase": "A", "bistable": "B", "unclassified": "."}
 
 
-def region_map(cells: list[dict], title: str) -> list[str]:
+def region_map(cells: list[dict], title: str, main_t: float) -> list[str]:
+    """One letter per cell; a cell at ``main_t`` in a row where others reached a longer
+    horizon is starred."""
     ds = sorted({c["d"] for c in cells})
     mbs = sorted({c["Mb"] for c in cells}, reverse=True)
     at = {(c["Mb"], c["d"]): c for c in cells}
@@ -58,8 +61,8 @@ def region_map(cells: list[dict], title: str) -> list[str]:
     lines += ["", "Cells per region: " + ", ".join(f"{r} {counts.get(r, 0)}"
                                                     for r in LETTER) + "."]
     if behind:
-        lines += ["", f"\\* {len(behind)} cells at T = 20 only: the longer horizon of their "
-                  "M_b row is not computed there yet."]
+        lines += ["", f"\\* {len(behind)} cells at T = {main_t:g} only: the longer horizon of "
+                  "their M_b row is not computed there yet."]
     return lines
 
 
@@ -191,8 +194,8 @@ def main() -> int:
     t_long = sorted({c["T"] for c in summary["longer_horizon_cells"]})
     model = s.get("hydrodynamics", "stokeslets")
     eps = "" if model in HYDRODYNAMIC_MODELS else f", eps = {s['eps']:g}"  # sbt: regularized by a
-    resolution = f"N = {s['N']}" if "N" in s else "N per M_b row (" + ", ".join(
-        f"{mb}: {'/'.join(map(str, v))}" for mb, v in summary["per_row"]["N"].items()) + ")"
+    resolution = f"N = {s['N']}" if "N" in s else per_row_text(
+        {"N": {float(mb): v for mb, v in summary["per_row"]["N"].items()}})
     title = "literal model" if model == "stokeslets" else \
         f"the literal mechanics under {model} (a = {s['a']:g})"
     lines = [f"# The paper's grids: {title}, two horizons", "",
@@ -204,9 +207,9 @@ def main() -> int:
              f"![maps]({plots}/fig8_maps.png)", "",
              f"![figure 6]({plots}/fig6_q_vs_mb_and_d.png)", "",
              f"![the longer horizon]({plots}/fig6_longer_horizon.png)", ""]
-    lines += region_map(summary["cells"], f"At T = {s['T']:g}") + [""]
+    lines += region_map(summary["cells"], f"At T = {s['T']:g}", s["T"]) + [""]
     lines += region_map(latest, "At each cell's longest horizon (>= 50 beats of one "
-                                "filament)") + [""]
+                                "filament)", s["T"]) + [""]
     partial = summary.get("incomplete_longer_cells", [])
     if partial:
         lines += [f"Left out at the longer horizon, its Monte Carlo runs not all computed "

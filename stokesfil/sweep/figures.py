@@ -142,59 +142,42 @@ def _same_but_horizon(row: dict[str, Any], base: dict[str, Any]) -> bool:
             and _without_horizon(json.loads(setting_of(row["params"]))) == base)
 
 
-def _attempted(rows: list[dict[str, Any]], base: dict[str, Any]) -> Counter:
-    """Monte Carlo runs tried (ok or failed) per (M_b, d, T) of the setting ``base`` (a
-    setting without T and T*)."""
-    return Counter((r["params"]["Mb"], r["params"]["d"], r["params"]["T"]) for r in rows
-                   if r["kind"] == "filament-pair" and r["mc_index"] is not None
-                   and _without_horizon(json.loads(setting_of(r["params"]))) == base)
-
-
-def _longest_horizons(rows: list[dict[str, Any]], setting: dict[str, Any]
-                      ) -> tuple[dict[tuple, float], list[dict[str, Any]]]:
-    """Per (M_b, d): the longest T above the main one whose Monte Carlo runs are complete
-    (as many tried as at the main T), and the longer horizons of a cell that are not
-    complete yet (a sweep stopped in that grid): {"Mb", "d", "T", "tried", "of"}."""
+def longer_horizon_cells(rows: list[dict[str, Any]], setting: dict[str, Any]
+                         ) -> tuple[dict, list[dict[str, Any]]]:
+    """Cells of runs with the main setting except a longer T (and its T*): per (M_b, d) the
+    longest such T whose Monte Carlo runs are all there (as many tried, ok or failed, as at
+    the main T), with the cells() fields and "T", "Tstar"; and the longer horizons left out
+    because they are not complete yet (a sweep stopped in that grid), as {"Mb", "d", "T",
+    "tried", "of"}."""
     base = _without_horizon(setting)
-    tried = _attempted(rows, base)
-    horizons: dict[tuple, set] = defaultdict(set)
+    tried: Counter = Counter()  # Monte Carlo runs per (M_b, d, T), ok or failed
+    horizons: dict[tuple, dict[float, float]] = defaultdict(dict)  # cell -> {T: T*}
     for r in rows:
         p = r["params"]
-        if p["T"] > setting["T"] and _same_but_horizon(r, base):
-            horizons[(p["Mb"], p["d"])].add(p["T"])
-    complete, incomplete = {}, []
+        if r["kind"] != "filament-pair" or \
+                _without_horizon(json.loads(setting_of(p))) != base:
+            continue
+        if r["mc_index"] is not None:
+            tried[(p["Mb"], p["d"], p["T"])] += 1
+        if r["status"] == "ok" and p["T"] > setting["T"]:
+            horizons[(p["Mb"], p["d"])].setdefault(p["T"], p["Tstar"])
+    out, incomplete = {}, []
+    by_horizon: dict[tuple, dict] = {}  # cells() of each longer horizon, computed once
     for (mb, d), ts in horizons.items():
         of = tried[(mb, d, setting["T"])]
         for t_end in sorted(ts, reverse=True):
-            if tried[(mb, d, t_end)] >= of:
-                complete[(mb, d)] = t_end
-                break
-            incomplete.append({"Mb": mb, "d": d, "T": t_end,
-                               "tried": tried[(mb, d, t_end)], "of": of})
-    return complete, sorted(incomplete, key=lambda c: (c["Mb"], c["d"], c["T"]))
-
-
-def incomplete_longer_cells(rows: list[dict[str, Any]], setting: dict[str, Any]
-                            ) -> list[dict[str, Any]]:
-    """Cells left out of :func:`longer_horizon_cells` because the longer horizon has fewer
-    Monte Carlo runs than the main one (:func:`_longest_horizons`)."""
-    return _longest_horizons(rows, setting)[1]
-
-
-def longer_horizon_cells(rows: list[dict[str, Any]], setting: dict[str, Any]) -> dict:
-    """Cells of runs with the main setting except a longer T (and its T*): per (M_b, d) the
-    longest such T whose Monte Carlo runs are all there, with the cells() fields and "T",
-    "Tstar"."""
-    longest = _longest_horizons(rows, setting)[0]
-    out = {}
-    for cell, t_end in longest.items():
-        sample = next(r["params"] for r in rows if r["kind"] == "filament-pair"
-                      and (r["params"]["Mb"], r["params"]["d"]) == cell
-                      and r["params"]["T"] == t_end)
-        c = cells(rows, {**setting, "T": t_end, "Tstar": sample["Tstar"]}).get(cell)
-        if c is not None:
-            out[cell] = {**c, "T": t_end, "Tstar": sample["Tstar"]}
-    return out
+            if tried[(mb, d, t_end)] < of:
+                incomplete.append({"Mb": mb, "d": d, "T": t_end,
+                                   "tried": tried[(mb, d, t_end)], "of": of})
+                continue
+            key = (t_end, ts[t_end])
+            if key not in by_horizon:
+                by_horizon[key] = cells(rows, {**setting, "T": t_end, "Tstar": ts[t_end]})
+            c = by_horizon[key].get((mb, d))
+            if c is not None:
+                out[(mb, d)] = {**c, "T": t_end, "Tstar": ts[t_end]}
+            break
+    return out, sorted(incomplete, key=lambda c: (c["Mb"], c["d"], c["T"]))
 
 
 #: |Q over the window's 3rd quarter - Q over its 4th| above this: Q still drifts
@@ -263,13 +246,12 @@ def pair_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path) -> list[
     n_mc = Counter(len(c["mc"]) for c in table.values())
     by_row = per_row_values(used)
     note = (f"{setting_text(setting, by_row)}; {len(used)} runs, {run_seconds / 60:.1f} min "
-            f"of run "
-            f"time; Monte Carlo draws per cell: "
+            "of run time; Monte Carlo draws per cell: "
             + ", ".join(f"{k}" for k in sorted(n_mc)))
     d_main = _longest_line(table, along="Mb")
     mb_main = _longest_line(table, along="d")
     singles = single_omegas(rows, setting)
-    longer = longer_horizon_cells(rows, setting)
+    longer, incomplete = longer_horizon_cells(rows, setting)
     paths = [
         _fig6(table, d_main, mb_main, note, out_dir / "fig6_q_vs_mb_and_d.png"),
         _fig7(table, singles, d_main, mb_main, note, out_dir / "fig7_omega.png"),
@@ -301,7 +283,7 @@ def pair_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path) -> list[
         for (mb, d), c in sorted(longer.items())
         if (mb, d) in table and c["region"] != table[(mb, d)]["region"]]
     summary["q_drift"] = q_drift(rows, setting)
-    summary["incomplete_longer_cells"] = incomplete_longer_cells(rows, setting)
+    summary["incomplete_longer_cells"] = incomplete
     paths.append(write_json(out_dir / "pair_summary.json", summary, indent=1))
     note = left_out_note(rows, setting)
     if note:

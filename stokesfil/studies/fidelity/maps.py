@@ -102,12 +102,10 @@ def compare(summaries: dict[str, dict[str, Any]]) -> dict[str, Any]:
                          Counter(regions[label][k] for k in grid).items()}
                  for label in summaries}
         differ = [k for k in common if len({regions[lb][k] for lb in summaries}) > 1]
-        horizons = {label: {k: per_model[label][k].get("T") for k in common}
-                    for label in summaries}
         out["horizons"][horizon] = {"cells": common, "unequal_horizons": len(mapped) - len(common),
                                     "grid": grid, "cell_area": area,
                                     "regions": regions, "counts": counts, "areas": areas,
-                                    "differ": differ, "T": horizons}
+                                    "differ": differ}
     return out
 
 
