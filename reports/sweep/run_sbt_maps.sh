@@ -65,6 +65,12 @@ stamp "single filament, N = 60, M_b 2.2 .. 3"
 timed $SW60 --kind filament --Mb 2.2:3.0:0.2 --T 20 --Tstar 15
 stamp "figure 6a-b, T = 20 (>= 50 beats): d = 0.7, M_b 2.2 .. 3, N = 60"
 timed $SW60 --Mb 2.2:3.0:0.2 --d 0.7 $STARTS --T 20 --Tstar 15 $MC
+# the accuracy sample of the N = 60 rows (T = 20 holds >= 50 beats there: one horizon)
+CHECK60="${CHECK/--N 40/--N 60}"
+for run in "$SW60" "$CHECK60"; do
+  stamp "accuracy sample at T = 20, N = 60: ${run##*--store }"
+  timed $run --Mb 2.2:3.0:0.2 --d 0.5,1.1 --dphi0 0.01,0.49 --T 20 --Tstar 15
+done
 stamp "figure 8, T = 20: M_b 2.2 .. 3, N = 60"
 timed $SW60 --Mb 2.2:3.0:0.2 --d 0.5:1.1:0.1 --dphi0 0.01,0.49 --T 20 --Tstar 15 $MC
 stamp done
