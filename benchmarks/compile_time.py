@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from stokesfil.studies.engine.provenance import cpu_model
+from stokesfil.studies.engine.provenance import cpu_model, cpu_target
 
 DEFAULT_COMMAND = "run --Mb 1 --quiet"
 
@@ -67,8 +67,9 @@ def main() -> int:
         "# First run after a fresh install (compile time)",
         "",
         f"`stokesfil {a.command}` in a fresh process with an empty compile cache, whole "
-        f"process, {a.repeats} interleaved repeats per checkout. CPU: {cpu_model()}, "
-        f"{os.cpu_count()} cores; load {load0[0]:.2f} before, {load1[0]:.2f} after.",
+        f"process, {a.repeats} interleaved repeats per checkout. CPU: {cpu_model()} "
+        f"({cpu_target()}), {os.cpu_count()} cores; load {load0[0]:.2f} before, "
+        f"{load1[0]:.2f} after.",
         f"Command: `python benchmarks/compile_time.py --repeats {a.repeats} "
         f"{' '.join(a.checkouts)}`",
         "",

@@ -26,7 +26,7 @@ from benchhelpers import in_compiled_loop, per_call
 from numba import njit
 
 from stokesfil import problem
-from stokesfil.kernels.mobility import planar_mobility_matrix, planar_mobility_product
+from stokesfil.kernels.mobility import _PRODUCTS, planar_mobility_matrix, planar_mobility_product
 from stokesfil.model.scene import pair_scene, single_scene
 from stokesfil.studies.engine.provenance import Provenance, cpu_model, cpu_target
 
@@ -35,18 +35,20 @@ HEADER = ("| CPU | numba target | commit | load | one filament RHS (us) | pair R
           "xmm, scalar | matrix sqrt: ymm/zmm, xmm, scalar |")
 
 
-def sqrt_widths(dispatcher, args) -> tuple[int, int, int]:
-    """(wide, xmm, scalar): counts of packed 256/512-bit, packed 128-bit and scalar double
-    square roots in the machine code of ``dispatcher`` for ``args``, compiled afresh with
-    its own options (numba does not keep the machine code of a version loaded from its
-    disk cache)."""
+def sqrt_widths(dispatcher, args) -> tuple[str, int, int]:
+    """(wide, xmm, scalar): the count of packed 256/512-bit double square roots with the
+    register kind they use (``2 ymm``: 4 wide, ``2 zmm``: 8 wide), and the counts of packed
+    128-bit and scalar ones, in the machine code of ``dispatcher`` for ``args``, compiled
+    afresh with its own options (numba does not keep the machine code of a version loaded
+    from its disk cache)."""
     options = {k: v for k, v in dispatcher.targetoptions.items() if k != "cache"}
     fresh = njit(**options)(dispatcher.py_func)
     fresh(*args)
     asm = "\n".join(fresh.inspect_asm().values())
     packed = re.findall(r"\bv?sqrtpd\s+[^\n]*", asm)
-    wide = sum(1 for line in packed if "ymm" in line or "zmm" in line)
-    return wide, len(packed) - wide, len(re.findall(r"\bv?sqrtsd\b", asm))
+    kinds = [reg for line in packed for reg in ("zmm", "ymm") if reg in line]
+    wide = f"{len(kinds)} {'/'.join(sorted(set(kinds)))}".strip()
+    return wide, len(packed) - len(kinds), len(re.findall(r"\bv?sqrtsd\b", asm))
 
 
 def rhs_cost(scene) -> tuple[float, float]:
@@ -77,7 +79,9 @@ def main() -> int:
     product, product_spread = per_call(planar_mobility_product, product_args)
     dense, dense_spread = per_call(planar_mobility_matrix, matrix_args)
     prov.finish()
-    widths_p = sqrt_widths(planar_mobility_product, product_args)
+    # planar_mobility_product dispatches by the coupling's type to a compiled loop: read
+    # that loop's machine code
+    widths_p = sqrt_widths(_PRODUCTS[type(system.coupling)], product_args)
     widths_m = sqrt_widths(planar_mobility_matrix, matrix_args)
     load = "/".join(f"{v:.2f}" for v in (prov.load_start or [])[:1] + (prov.load_end or [])[:1])
     commit = (prov.commit or "?")[:12] + (" (dirty)" if prov.dirty else "")

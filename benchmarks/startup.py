@@ -33,7 +33,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from stokesfil.studies.engine.provenance import cpu_model
+from stokesfil.studies.engine.provenance import cpu_model, cpu_target
 
 PAIR = ["run", "--filaments", "2", "--Mb", "3", "--d", "0.7", "--dphi0", "0.49", "--T", "20",
         "--quiet"]
@@ -111,7 +111,7 @@ def main() -> int:
         f"{' (after a verification run)' if a.after_verification else ''}, "
         f"{a.repeats} interleaved rounds (every command "
         "of every checkout per round); median (spread = max - min) in seconds. "
-        f"CPU: {cpu_model()}, {os.cpu_count()} cores; load {load0[0]:.2f} before, "
+        f"CPU: {cpu_model()} ({cpu_target()}), {os.cpu_count()} cores; load {load0[0]:.2f} before, "
         f"{load1[0]:.2f} after.",
         f"Command: `python benchmarks/startup.py --repeats {a.repeats} "
         f"{'--after-verification ' if a.after_verification else ''}"
@@ -121,8 +121,8 @@ def main() -> int:
         "`import numpy` |",
         "|---|---|---|---|---|",
     ]
-    record: dict = {"cpu": cpu_model(), "load": [load0[0], load1[0]], "repeats": a.repeats,
-                    "checkouts": {}}
+    record: dict = {"cpu": cpu_model(), "cpu_target": cpu_target(),
+                    "load": [load0[0], load1[0]], "repeats": a.repeats, "checkouts": {}}
     for c in a.checkouts:
         numpy_s = statistics.median(whole[(c, "import numpy")])
         lines.append(f"| {labels[c]} | {stats(whole[(c, 'import numpy')])} | "

@@ -27,6 +27,8 @@ from pathlib import Path
 
 import pytest
 
+from stokesfil.studies.engine.provenance import cpu_model, cpu_target
+
 REPO = Path(__file__).resolve().parents[1]
 #: the paper's figure 6a grid at T = 20
 FIG6A_GRID = "--Mb 0.6:3.0:0.2 --d 0.7 --dphi0 0,0.01,0.49,0.5 --T 20 --Tstar 15"
@@ -65,7 +67,8 @@ def measure(grid: str, workers: tuple[int, ...] = (1, 2), repeats: int = 2,
     return {"grid": grid, "order": order, "seconds": times, "median_seconds": med,
             "spread_seconds": {w: max(v) - min(v) for w, v in times.items()},
             "speedup_vs_first": {w: med[base] / med[w] for w in workers},
-            "load_before": load_before, "load_after": _load(), "cores": os.cpu_count()}
+            "load_before": load_before, "load_after": _load(), "cores": os.cpu_count(),
+            "cpu": cpu_model(), "cpu_target": cpu_target()}
 
 
 @pytest.mark.slow

@@ -15,7 +15,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -559,8 +559,6 @@ def entry() -> None:
     compiled code without the GIL, and interpreter shutdown under it crashed the process
     with SIGSEGV (seen at N = 2000) instead of exiting with 130.
     """
-    import os
-
     try:
         command = subcommand_of(sys.argv[1:])
         if command is not None and command not in LISTING_SUBCOMMANDS:
@@ -573,11 +571,27 @@ def entry() -> None:
     except KeyboardInterrupt:  # during start-up (imports, the parser), before main's own
         print("stokesfil: interrupted", file=sys.stderr)
         code = INTERRUPTED
-    if code == INTERRUPTED:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
-    sys.exit(code)
+    leave(code)
+
+
+def leave(code: int) -> NoReturn:
+    """End the process with ``code`` now: the exit functions registered with ``atexit`` run
+    and stdout and stderr are flushed, but the interpreter's teardown of every module is
+    skipped. That teardown costs about 0.3 s once numba's compiled code is loaded
+    (reports/startup.md) and is only a cost here: the commands close their files and
+    stores, wait for their child processes and shut their pools down before they return.
+    It also makes an interrupted command leave at once (see :func:`entry`)."""
+    import atexit
+    import os
+
+    if code != INTERRUPTED:  # after Ctrl-C a worker thread may still be in compiled code
+        atexit._run_exitfuncs()  # the public atexit API has no "run them now"
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a reader that went away, a closed stream
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":

@@ -510,8 +510,9 @@ def test_chunks_are_bounded_in_cost():
     # about a minute of compiled work, run in a worker thread while the main thread waits
     ["--N", "2000", "--T", "1"],
     # forward Euler in chunks of ~0.25 s (at N = 200 it is stable below dt = 3.6e-9; at
-    # N = 2000 only below ~4e-13, so it cannot run there at all)
-    ["--N", "200", "--integrator", "euler", "--dt", "3e-9", "--T", "1e-4"],
+    # N = 2000 only below ~4e-13, so it cannot run there at all); 3.3e5 steps: on a fast
+    # CPU (AMD Zen 5) 3.3e4 of them ended before the signal came
+    ["--N", "200", "--integrator", "euler", "--dt", "3e-9", "--T", "1e-3"],
 ], ids=["default-N2000", "euler-N200"])
 def test_ctrl_c_is_honoured_in_long_compiled_work(flags, tmp_path):
     """SIGINT once the progress bar shows: exit 130, one line, summary status interrupted.
@@ -617,6 +618,38 @@ def test_version_and_python_dash_m():
     proc = subprocess.run([sys.executable, "-m", "stokesfil", "run", "--N", "1"],
                           env=subprocess_env(), capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2 and proc.stderr.strip().startswith("stokesfil: error: N ")
+
+
+def test_leave_runs_the_exit_functions_flushes_and_keeps_the_exit_code(tmp_path):
+    """Commands and pool workers exit without the interpreter's teardown (cli.leave,
+    executors._exit_at_once) but lose nothing: a buffered write to a pipe, what an exit
+    function prints, the exit code, and the workers' results."""
+    code = ("import atexit, sys\n"
+            "from stokesfil.cli import leave\n"
+            "atexit.register(lambda: print('exit function ran'))\n"
+            "sys.stdout.write('buffered, no newline')\n"
+            "leave(3)\n"
+            "print('not reached')\n")
+    proc = subprocess.run([sys.executable, "-c", code], env=subprocess_env(),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 3, proc.stderr
+    assert proc.stdout == "buffered, no newlineexit function ran\n"
+    script = tmp_path / "pool_probe.py"
+    script.write_text(
+        "from stokesfil.sweep.executors import LocalPool\n"
+        "if __name__ == '__main__':\n"
+        "    pool = LocalPool(2)\n"
+        "    futures = [pool.submit(dict, {'i': i}, '1') for i in range(6)]\n"
+        "    print(sorted(pool.outcome(f)['results']['i'] for f in futures))\n"
+        "    workers = list(pool._pool._processes.values())\n"
+        "    pool.close()\n"
+        "    print(sorted(w.exitcode for w in workers))\n")
+    proc = subprocess.run([sys.executable, str(script)], env=subprocess_env(),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    results, exitcodes = proc.stdout.splitlines()
+    assert results == "[0, 1, 2, 3, 4, 5]"
+    assert set(eval(exitcodes)) == {0}  # every worker ended, and ended normally
 
 
 def test_license_and_citation_match_the_project():

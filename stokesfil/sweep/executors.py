@@ -13,6 +13,7 @@ once its parent process is gone, so killing a sweep with SIGKILL leaves no orpha
 
 from __future__ import annotations
 
+import atexit
 import concurrent.futures as cf
 import ctypes
 import gc
@@ -59,11 +60,26 @@ def _start_worker(parent_pid: int, warm_fn=None, warm_params=None) -> None:
     compile) the kernels of the sweep's runs once, so the first run a worker takes is not
     slowed by it and no warm-up runs in the parent (:meth:`LocalPool.warm`)."""
     _die_with_parent(parent_pid)
+    atexit.register(_exit_at_once)
     if warm_fn is not None:
         try:
             warm_fn(warm_params)
         except Exception:  # noqa: S110 - the runs themselves record what fails
             pass
+
+
+def _exit_at_once() -> None:
+    """A worker's last exit function: leave without the interpreter's teardown of every
+    module (about 0.3 s with numba's compiled code loaded, paid by each worker at the end of
+    every sweep, before the pool's shutdown returns). It runs after multiprocessing has
+    flushed the worker's result queue; the exit functions registered after it (by the
+    modules the runs imported) run before it, as atexit calls them last-in, first-out."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(0)
 
 
 def _die_with_parent(parent_pid: int) -> None:
