@@ -448,12 +448,44 @@ def test_the_summary_lists_region_changes_between_horizons_and_drifting_q(tmp_pa
     assert drift[80.0]["drifting"] == 0 and drift[80.0]["runs_with_quarters"] == 4
 
 
+@pytest.mark.parametrize("model", ["rft", "sbt"])
+def test_a_slender_models_setting_has_no_eps_because_its_rhs_never_reads_it(model):
+    """The sweep stores eps = 1/N for every row, but a slender-body model regularizes by its
+    radius: the RHS is the same bit for bit at another eps, so the figures' setting leaves
+    eps out for those models (N = 40 and 60 rows then combine under --per-row N) and keeps
+    it for the Stokeslet model, where it matters."""
+    from stokesfil.model.system import make_system_work, system_rhs
+    from stokesfil.sweep.figures import setting_of
+
+    rhs = []
+    for eps in (1 / 20, 1 / 30):
+        # (rft has no coupling between filaments: a pair of it must say so)
+        scene = pair_scene(0.7, 0.3, 2.0, n_segments=10, hydrodynamics=model, eps=eps,
+                           coupled=model != "rft")
+        system = scene.system()
+        y, alpha = scene.initial_state()
+        out = np.empty_like(y)
+        system_rhs(system, make_system_work(system), alpha, np.ascontiguousarray(y), out)
+        rhs.append(out)
+    assert np.array_equal(rhs[0], rhs[1])
+    params = {"Mb": 2.0, "d": 0.7, "dphi0": 0.1, "K": 5000.0, "T": 20.0, "rtol": 1e-4}
+    assert setting_of({**params, "hydrodynamics": model, "eps": 0.025}) == \
+        setting_of({**params, "hydrodynamics": model, "eps": 1 / 60})
+    assert setting_of({**params, "hydrodynamics": "stokeslets", "eps": 0.025}) != \
+        setting_of({**params, "hydrodynamics": "stokeslets", "eps": 1 / 60})
+
+
 def test_plot_per_row_combines_rows_that_differ_only_in_n_and_states_n_per_row(tmp_path):
     """`sweep plot --per-row N`: rows at N = 40 (M_b 2) and N = 60 (M_b 2.2, 2.4) form one
     setting, the summary and the figures' note give N per M_b row; without it the most
     common N alone is drawn."""
     from stokesfil.sweep.cli import per_row
-    from stokesfil.sweep.figures import pair_sweep_figures, per_row_text, per_row_values
+    from stokesfil.sweep.figures import (
+        left_out_note,
+        pair_sweep_figures,
+        per_row_text,
+        per_row_values,
+    )
 
     def row(mb, n, index):
         params = {"Mb": mb, "d": 0.7, "dphi0": 0.1 * index, "T": 20.0, "Tstar": 15.0,
@@ -476,3 +508,12 @@ def test_plot_per_row_combines_rows_that_differ_only_in_n_and_states_n_per_row(t
     assert {c["Mb"] for c in summary["cells"]} == {2.0, 2.2, 2.4}
     assert summary["per_row"] == {"N": {"2": [40], "2.2": [60], "2.4": [60]}}
     assert per_row_text(per_row_values(merged)) == "N = 40 (M_b 2), 60 (M_b 2.2 .. 2.4)"
+    # a failed row and one of another integrator setting are left out, and the note that
+    # says so states N per row (the merged rows have no N of their own)
+    failed = {**row(2.2, 60, 3), "status": "failed", "results": {}}
+    other = row(2.4, 60, 4)
+    other["params"]["rtol"] = 1e-6
+    note = left_out_note(per_row(rows + [failed, other], ["N"]), summary["setting"])
+    assert note.startswith("left out 2 of 11 filament-pair rows: 1 failed; 1 of another "
+                           "setting (N = 40 (M_b 2), 60 (M_b 2.2 .. 2.4), K = 5000"), note
+    assert "rtol 1e-06" in note and note.endswith("bdf, rtol 0.0001")

@@ -58,8 +58,14 @@ def classify(mean: float, sd: float) -> str:
 
 
 def setting_of(params: dict[str, Any]) -> str:
-    """The non-swept parameters of a row as canonical JSON (rows of one setting combine)."""
-    return json.dumps({k: v for k, v in params.items() if k not in SWEPT}, sort_keys=True)
+    """The non-swept parameters of a row as canonical JSON (rows of one setting combine).
+
+    A slender-body model's rows leave out the Stokeslet eps: the sweep resolves it from N
+    (1/N) and stores it, but those models regularize by their radius a and never read it,
+    so rows that differ only in N (``sweep plot --per-row N``) are one setting."""
+    inert = ("eps",) if params.get("hydrodynamics") in HYDRODYNAMIC_MODELS else ()
+    return json.dumps({k: v for k, v in params.items() if k not in SWEPT + inert},
+                      sort_keys=True)
 
 
 def main_setting(rows: list[dict[str, Any]], kind: str = "filament-pair") -> dict | None:
@@ -298,6 +304,8 @@ def left_out_note(rows: list[dict[str, Any]], setting: dict[str, Any]) -> str | 
     base = {k: v for k, v in setting.items() if k not in ("T", "Tstar")}
     pair = [r for r in rows if r["kind"] == "filament-pair"]
     failed = sum(1 for r in pair if r["status"] != "ok")
+    # rows combined by `sweep plot --per-row` carry those parameters beside their setting
+    by_row = per_row_values([r for r in pair if r["status"] == "ok"])
     others: Counter = Counter()
     for r in pair:
         if r["status"] != "ok":
@@ -305,13 +313,13 @@ def left_out_note(rows: list[dict[str, Any]], setting: dict[str, Any]) -> str | 
         own = json.loads(setting_of(r["params"]))
         if {k: v for k, v in own.items() if k not in ("T", "Tstar")} != base or (
                 own["T"] < setting["T"]):
-            others[setting_text(own)] += 1
+            others[setting_text(own, by_row)] += 1
     if not failed and not others:
         return None
     parts = [f"{failed} failed"] if failed else []
     parts += [f"{n} of another setting ({text})" for text, n in others.most_common()]
     return (f"left out {failed + sum(others.values())} of {len(pair)} filament-pair rows: "
-            + "; ".join(parts) + f". Drawn: {setting_text(setting)}")
+            + "; ".join(parts) + f". Drawn: {setting_text(setting, by_row)}")
 
 
 def _region_bands(ax) -> None:
