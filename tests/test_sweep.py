@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from clihelpers import run_cli
+from clihelpers import one_error_line, run_cli
 
 from stokesfil import observables as obs
 from stokesfil.integrators import integrate
@@ -217,6 +217,42 @@ def test_grown_grid_reruns_nothing_it_has(tmp_path):
         assert rows_after[key] == row  # reused, not rewritten
     again = run_sweep(grown, path, workers=0, progress=False, log=None)
     assert (again.skipped, again.computed) == (8, 0)
+
+
+def test_merge_copies_what_a_store_lacks_and_replaces_its_failed_runs(tmp_path, capsys):
+    """`sweep merge STORE SOURCE...`: rows STORE lacks are copied field for field, a failed
+    row there gives way to an ok row of the same point, rows it has are kept; a second
+    merge adds nothing; a store is not merged into itself, and a missing source is refused
+    before STORE is touched."""
+    first, second = tmp_path / "a.sqlite", tmp_path / "b.sqlite"
+    failing = {"dphi0": (0.1,), "integrator": ("euler",), "dt": (0.05,), **TINY}
+    run_sweep(Grid("filament-pair", {"dphi0": (0.1, 0.2), **TINY}), first, workers=0,
+              progress=False, log=None)
+    run_sweep(Grid("filament-pair", failing), first, workers=0, progress=False, log=None)
+    run_sweep(Grid("filament-pair", {"dphi0": (0.2, 0.3), **TINY}), second, workers=0,
+              progress=False, log=None)
+    [point] = Grid("filament-pair", failing).points()
+    with Store(second) as db:  # the same point, ok in the second store
+        db.record(point, {"status": "ok", "results": {"Q": 0.5}, "model_version": "1",
+                          "wall_seconds": 1.0}, "0", None)
+    a, b = by_key(Store(first, readonly=True).rows()), by_key(Store(second, readonly=True).rows())
+    assert len(a) == 3 and a[point.key]["status"] == "failed" and len(b) == 3
+    assert run_cli(["sweep", "merge", str(first), str(second)]) == 0
+    assert "1 added, 1 replacing failed runs, 1 already in" in capsys.readouterr().err
+    merged = by_key(Store(first, readonly=True).rows())
+    assert set(merged) == set(a) | set(b)
+    for key, row in merged.items():  # kept where both have it ok, copied otherwise
+        assert row == (a[key] if key in a and a[key]["status"] == "ok" else b[key])
+    union = tmp_path / "union.sqlite"
+    assert run_cli(["sweep", "merge", str(union), str(first), str(second)]) == 0
+    assert by_key(Store(union, readonly=True).rows()) == merged  # a new store, same rows
+    assert run_cli(["sweep", "merge", str(union), str(first)]) == 0
+    assert "0 added, 0 replacing failed runs, 4 already in" in capsys.readouterr().err
+    assert run_cli(["sweep", "merge", str(first), str(first)]) == 2
+    assert "cannot merge store" in one_error_line(capsys)
+    before = first.read_bytes()
+    assert run_cli(["sweep", "merge", str(first), str(tmp_path / "missing.sqlite")]) == 2
+    assert "does not exist" in one_error_line(capsys) and first.read_bytes() == before
 
 
 def test_dry_run_counts_what_a_store_lacks(tmp_path, capsys):

@@ -11,13 +11,14 @@
 # reports/converge_N_sbt (M_b = 1) 0.2 %. At M_b = 3 N = 40 has 2.0 %
 # (reports/converge_N_sbt_Mb3, levels 20, 40, 80) and N = 54 1.12 %
 # (reports/converge_N_sbt_Mb3_r1.5: 24, 36, 54), so the rows M_b >= 2.2 need N = 60 (about
-# 0.9 % at M_b = 3, from the N^-2 error there) and are a store of their own,
-# sbt_maps_N60.sqlite, run last. Run from the repository root; then
-#   python -m stokesfil sweep plot reports/sweep/sbt_maps.sqlite reports/sweep/sbt_maps_N60.sqlite \
-#       --per-row N --out reports/sweep/sbt_maps
+# 0.9 % at M_b = 3, from the N^-2 error there), run last, in the same store (the rows of the
+# two resolutions differ in N, so they are different runs of one store; session 13 computed
+# them in a store of their own and merged it in with `stokesfil sweep merge`). Run from the
+# repository root; then
+#   python -m stokesfil sweep plot reports/sweep/sbt_maps.sqlite --per-row N \
+#       --out reports/sweep/sbt_maps
 #   python benchmarks/paper_maps_report.py reports/sweep/sbt_maps --out reports/sweep/sbt_maps.md \
-#       --store reports/sweep/sbt_maps.sqlite reports/sweep/sbt_maps_N60.sqlite \
-#       --check reports/sweep/sbt_maps_check.sqlite
+#       --store reports/sweep/sbt_maps.sqlite --check reports/sweep/sbt_maps_check.sqlite
 #   stokesfil fidelity --report-only --maps literal=reports/sweep/paper_maps \
 #       sbt=reports/sweep/sbt_maps --out reports
 set -euo pipefail
@@ -25,7 +26,7 @@ OUT=reports/sweep
 SETTING="--hydrodynamics sbt --integrator bdf --rtol 3.16e-6 --atol 3.16e-6"
 SW="python -m stokesfil sweep --quiet --workers ${WORKERS:-2} $SETTING"
 SW40="$SW --store $OUT/sbt_maps.sqlite --N 40"
-SW60="$SW --store $OUT/sbt_maps_N60.sqlite --N 60"
+SW60="$SW --store $OUT/sbt_maps.sqlite --N 60"
 MC="--mc 20 --seed 1"
 STARTS="--dphi0 0,0.01,0.49,0.5"
 . "$(dirname "$0")/lib.sh"  # stamp, timed, HORIZONS

@@ -134,7 +134,7 @@ def register(sub, help_text: str) -> None:
         "sweep", help=help_text,
         description="Compute every run of a grid that the store lacks, each written in its own "
         "transaction as it finishes (kill and rerun to resume). Lists are comma-separated, "
-        "ranges start:stop:step with stop included. Subcommands: show, plot, kinds.")
+        "ranges start:stop:step with stop included. Subcommands: show, plot, merge, kinds.")
     p.__class__ = OneLineParser  # one-line errors for this subcommand's tree
     p.add_argument("--kind", default="filament-pair", help="run kind (default filament-pair; "
                    "`stokesfil sweep kinds` lists them)")
@@ -158,6 +158,16 @@ def register(sub, help_text: str) -> None:
                       help="combine rows that differ only in PARAM, chosen per M_b row (N: "
                            "a resolution converged per row); the figures state its values")
     plot.set_defaults(handler=cmd_plot)
+    merge = ssub.add_parser(
+        "merge", help="copy the runs of other stores into a store",
+        description="Copy into STORE every run of each SOURCE that STORE lacks (a failed run "
+        "in STORE is replaced by an ok run of the same point), row for row, one transaction "
+        "per source: stores computed apart (other machines, other grids) become one. Refused "
+        "while a sweep writes STORE.")
+    merge.add_argument("store_path", metavar="STORE", help="the store to add to (created "
+                       "when missing)")
+    merge.add_argument("sources", metavar="SOURCE", nargs="+", help="stores to copy from")
+    merge.set_defaults(handler=cmd_merge)
     kinds = ssub.add_parser("kinds", help="list the run kinds and their parameters")
     kinds.set_defaults(handler=cmd_kinds)
 
@@ -236,6 +246,26 @@ def flat_row(row: dict[str, Any]) -> dict[str, Any]:
                  "git_commit", "worker", "finished_at", "model_version"):
         out[name] = row[name]
     return out
+
+
+def cmd_merge(args: argparse.Namespace) -> int:
+    from .store import Store, check_writable
+
+    dest = _store_path(args.store_path)
+    sources = [_open_readonly(text) for text in args.sources]  # every source checked first
+    try:
+        check_writable(dest)
+        with Store(dest) as store:
+            for source in sources:
+                c = store.merge(source)
+                print(f"sweep merge: {source.path}: {c['added']} added, "
+                      f"{c['replaced_failed']} replacing failed runs, {c['present']} already "
+                      f"in {dest}", file=sys.stderr)
+            print(f"sweep merge: {dest} has {store.count()} rows", file=sys.stderr)
+    finally:
+        for source in sources:
+            source.close()
+    return 0
 
 
 def cmd_show(args: argparse.Namespace) -> int:

@@ -276,6 +276,33 @@ class Store:
     def count(self) -> int:
         return int(self.conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
 
+    def merge(self, source: Store) -> dict[str, int]:
+        """Copy into this store every row of ``source`` (opened read-only) that it lacks,
+        field for field (times, workers and commits as recorded), in one transaction; a
+        failed row here is replaced by an ok row of the same key there, as a rerun would.
+        Returns the counts {"added", "replaced_failed", "present"} (present: the key is here
+        already and was kept)."""
+        if source.path.resolve() == self.path.resolve():
+            raise StoreError(f"cannot merge store {self.path} into itself")
+        have = self.statuses()
+        counts = {"added": 0, "replaced_failed": 0, "present": 0}
+        names = ", ".join(ROW_FIELDS)
+        insert = (f"INSERT OR REPLACE INTO runs ({names}) VALUES "
+                  f"({', '.join('?' * len(ROW_FIELDS))})")
+        with self.transaction():
+            for row in source.conn.execute(f"SELECT {names} FROM runs ORDER BY rowid"):
+                key, status = row[0], row[4]
+                if key not in have:
+                    counts["added"] += 1
+                elif have[key] == "failed" and status == "ok":
+                    counts["replaced_failed"] += 1
+                else:
+                    counts["present"] += 1
+                    continue
+                self.conn.execute(insert, row)
+                have[key] = status
+        return counts
+
 
 def _take_writer_lock(path: Path):
     """An open descriptor of ``path`` holding an exclusive ``flock``: one writing sweep per
