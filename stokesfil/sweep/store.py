@@ -71,6 +71,9 @@ ROW_FIELDS = ("key", "kind", "model_version", "params", "status", "error", "resu
               "finished_at")
 
 
+_KEY, _STATUS = ROW_FIELDS.index("key"), ROW_FIELDS.index("status")
+
+
 class StoreError(StokesfilError):
     """A file that cannot be used as a store (the CLI prints it on one line, exit 2)."""
 
@@ -291,7 +294,7 @@ class Store:
                   f"({', '.join('?' * len(ROW_FIELDS))})")
         with self.transaction():
             for row in source.conn.execute(f"SELECT {names} FROM runs ORDER BY rowid"):
-                key, status = row[0], row[4]
+                key, status = row[_KEY], row[_STATUS]
                 if key not in have:
                     counts["added"] += 1
                 elif have[key] == "failed" and status == "ok":
