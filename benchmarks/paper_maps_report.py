@@ -37,9 +37,12 @@ OMEGA_TOLERANCE, Q_TOLERANCE = 1e-3, 0.01
 LETTER = {"in-phase": "I", "anti-phase": "A", "bistable": "B", "unclassified": "."}
 
 
-def region_map(cells: list[dict], title: str, main_t: float) -> list[str]:
+def region_map(cells: list[dict], title: str, main_t: float,
+               pending: set[tuple[float, float]] = frozenset()) -> list[str]:
     """One letter per cell; a cell at ``main_t`` in a row where others reached a longer
-    horizon is starred."""
+    horizon is starred, and the note says why: its longer horizon is not all computed yet
+    (``pending``: (M_b, d) of the incomplete longer cells) or too few of its runs there
+    ended to classify it."""
     ds = sorted({c["d"] for c in cells})
     mbs = sorted({c["Mb"] for c in cells}, reverse=True)
     at = {(c["Mb"], c["d"]): c for c in cells}
@@ -60,9 +63,17 @@ def region_map(cells: list[dict], title: str, main_t: float) -> list[str]:
     counts = Counter(c["region"] for c in cells)
     lines += ["", "Cells per region: " + ", ".join(f"{r} {counts.get(r, 0)}"
                                                     for r in LETTER) + "."]
-    if behind:
-        lines += ["", f"\\* {len(behind)} cells at T = {main_t:g} only: the longer horizon of "
+    waiting = sorted(k for k in behind if k in pending)
+    stopped = sorted(k for k in behind if k not in pending)
+    if waiting:
+        lines += ["", f"\\* {len(waiting)} cells at T = {main_t:g} only: the longer horizon of "
                   "their M_b row is not computed there yet."]
+    if stopped:
+        lines += ["", f"\\* {len(stopped)} cells at T = {main_t:g} only ("
+                  + ", ".join(f"M_b {mb:g}, d {d:g}" for mb, d in stopped)
+                  + "): their longer horizon was computed, but too few of its runs ended to "
+                  "classify them (the failed runs and their errors: `stokesfil sweep show "
+                  "STORE`)."]
     return lines
 
 
@@ -208,9 +219,9 @@ def main() -> int:
              f"![figure 6]({plots}/fig6_q_vs_mb_and_d.png)", "",
              f"![the longer horizon]({plots}/fig6_longer_horizon.png)", ""]
     lines += region_map(summary["cells"], f"At T = {s['T']:g}", s["T"]) + [""]
-    lines += region_map(latest, "At each cell's longest horizon (>= 50 beats of one "
-                                "filament)", s["T"]) + [""]
     partial = summary.get("incomplete_longer_cells", [])
+    lines += region_map(latest, "At each cell's longest horizon (>= 50 beats of one "
+                                "filament)", s["T"], {(c["Mb"], c["d"]) for c in partial}) + [""]
     if partial:
         lines += [f"Left out at the longer horizon, its Monte Carlo runs not all computed "
                   f"yet (the store resumes): {len(partial)} cells, " + ", ".join(

@@ -509,6 +509,20 @@ def test_a_slender_models_setting_has_no_eps_because_its_rhs_never_reads_it(mode
         setting_of({**params, "hydrodynamics": model, "eps": 1 / 60})
     assert setting_of({**params, "hydrodynamics": "stokeslets", "eps": 0.025}) != \
         setting_of({**params, "hydrodynamics": "stokeslets", "eps": 1 / 60})
+    # the single-filament rows of such a store match its pairs (figure 7, omega ratios)
+    from stokesfil.sweep.cli import per_row
+    from stokesfil.sweep.figures import main_setting, single_omegas
+
+    common = {"K": 5000.0, "T": 20.0, "rtol": 1e-4, "hydrodynamics": model}
+    rows = [{"kind": kind, "status": "ok", "mc_index": None, "params": {**p, **common},
+             "results": results}
+            for n, mb in ((40, 2.0), (60, 2.2))
+            for kind, p, results in (
+                ("filament-pair", {"Mb": mb, "d": 0.7, "dphi0": 0.1, "N": n, "eps": 1 / n,
+                                   "coupled": True}, {"Q": 1.0}),
+                ("filament", {"Mb": mb, "N": n, "eps": 1 / n}, {"omega": mb + 3.0}))]
+    merged = per_row(rows, ["N"])
+    assert single_omegas(merged, main_setting(merged)) == {2.0: 5.0, 2.2: 5.2}
 
 
 def test_plot_per_row_combines_rows_that_differ_only_in_n_and_states_n_per_row(tmp_path):

@@ -224,8 +224,7 @@ def single_omegas(rows: list[dict[str, Any]], setting: dict[str, Any]) -> dict[f
     for r in rows:
         if r["kind"] == "filament" and r["status"] == "ok":
             p = r["params"]
-            if {k: v for k, v in p.items() if k != "Mb"} == want and \
-                    r["results"].get("omega") is not None:
+            if json.loads(setting_of(p)) == want and r["results"].get("omega") is not None:
                 out[p["Mb"]] = r["results"]["omega"]
     return out
 

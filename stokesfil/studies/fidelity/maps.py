@@ -129,8 +129,9 @@ def markdown(comparison: dict[str, Any], sources: dict[str, str]) -> list[str]:
         lines += [f"### {title}", ""]
         if h.get("unequal_horizons"):
             lines += [f"{h['unequal_horizons']} cells mapped by every model are left out here: "
-                      "their longest horizons differ between the models (one store has not "
-                      "computed that row's longer horizon yet).", ""]
+                      "their longest horizons differ between the models (a store has not "
+                      "computed that row's longer horizon yet, or too few of the cell's runs "
+                      "there ended to classify it).", ""]
         if not cells:
             lines += ["No cell is mapped by every model.", ""]
             continue
