@@ -29,7 +29,7 @@ from pathlib import Path
 
 from stokesfil.model.scene import HYDRODYNAMIC_MODELS
 from stokesfil.studies.defaults import compare
-from stokesfil.studies.fidelity.maps import latest_cells
+from stokesfil.studies.fidelity.maps import MIN_DRAWS, latest_cells
 from stokesfil.sweep.figures import per_row_text
 from stokesfil.sweep.store import Store
 
@@ -54,8 +54,13 @@ def region_map(cells: list[dict], title: str, main_t: float,
     longest_in_row = {mb: max(c.get("T") or 0.0 for c in cells if c["Mb"] == mb) for mb in mbs}
     behind = {k for k, c in at.items() if (c.get("T") or 0.0) < longest_in_row[k[0]]}
 
+    # a cell classified from fewer Monte Carlo starts than a map cell needs (the others
+    # failed): marked, since the paper's rule is meant for its 20
+    few = {k for k, c in at.items() if c.get("mc_count", MIN_DRAWS) < MIN_DRAWS}
+
     def letter(key):
-        return LETTER[at[key]["region"]] + ("*" if key in behind else "")
+        return LETTER[at[key]["region"]] + ("*" if key in behind else "") + (
+            "†" if key in few else "")
 
     for mb in mbs:
         lines.append(f"| {mb:g} | " + " | ".join(
@@ -63,6 +68,11 @@ def region_map(cells: list[dict], title: str, main_t: float,
     counts = Counter(c["region"] for c in cells)
     lines += ["", "Cells per region: " + ", ".join(f"{r} {counts.get(r, 0)}"
                                                     for r in LETTER) + "."]
+    if few:
+        lines += ["", f"† {len(few)} cells classified from fewer than {MIN_DRAWS} Monte Carlo "
+                  "starts, the others having failed (" + ", ".join(
+                      f"M_b {mb:g}, d {d:g}: {at[(mb, d)]['mc_count']}"
+                      for mb, d in sorted(few)) + "); the fidelity report leaves them out."]
     waiting = sorted(k for k in behind if k in pending)
     stopped = sorted(k for k in behind if k not in pending)
     if waiting:
