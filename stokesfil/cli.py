@@ -575,23 +575,17 @@ def entry() -> None:
 
 
 def leave(code: int) -> NoReturn:
-    """End the process with ``code`` now: the exit functions registered with ``atexit`` run
-    and stdout and stderr are flushed, but the interpreter's teardown of every module is
-    skipped. That teardown costs about 0.3 s once numba's compiled code is loaded
-    (reports/startup.md) and is only a cost here: the commands close their files and
-    stores, wait for their child processes and shut their pools down before they return.
-    It also makes an interrupted command leave at once (see :func:`entry`)."""
+    """End the process with ``code`` now: the exit functions registered with ``atexit`` run,
+    then :func:`stokesfil.exiting.exit_now` (stdio flushed, the interpreter's teardown of
+    every module skipped). It also makes an interrupted command leave at once (see
+    :func:`entry`)."""
     import atexit
-    import os
+
+    from .exiting import exit_now
 
     if code != INTERRUPTED:  # after Ctrl-C a worker thread may still be in compiled code
         atexit._run_exitfuncs()  # the public atexit API has no "run them now"
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):  # a reader that went away, a closed stream
-            pass
-    os._exit(code)
+    exit_now(code)
 
 
 if __name__ == "__main__":

@@ -249,13 +249,12 @@ def flat_row(row: dict[str, Any]) -> dict[str, Any]:
 
 
 def cmd_merge(args: argparse.Namespace) -> int:
-    from .store import Store, check_writable
+    from .store import Store
 
     dest = _store_path(args.store_path)
     sources = [_open_readonly(text) for text in args.sources]  # every source checked first
     try:
-        check_writable(dest)
-        with Store(dest) as store:
+        with Store(dest) as store:  # checks that dest can be written, and locks it
             for source in sources:
                 c = store.merge(source)
                 print(f"sweep merge: {source.path}: {c['added']} added, "

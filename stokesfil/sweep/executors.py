@@ -28,6 +28,8 @@ import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
+from ..exiting import exit_now
+
 PR_SET_PDEATHSIG = 1
 #: how often a worker's watchdog checks that its parent is alive (seconds)
 WATCHDOG_SECONDS = 0.5
@@ -69,17 +71,12 @@ def _start_worker(parent_pid: int, warm_fn=None, warm_params=None) -> None:
 
 
 def _exit_at_once() -> None:
-    """A worker's last exit function: leave without the interpreter's teardown of every
-    module (about 0.3 s with numba's compiled code loaded, paid by each worker at the end of
-    every sweep, before the pool's shutdown returns). It runs after multiprocessing has
-    flushed the worker's result queue; the exit functions registered after it (by the
-    modules the runs imported) run before it, as atexit calls them last-in, first-out."""
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):
-            pass
-    os._exit(0)
+    """A worker's last exit function: :func:`stokesfil.exiting.exit_now` (each worker would
+    otherwise pay the interpreter's teardown at the end of every sweep, before the pool's
+    shutdown returns). It runs after multiprocessing has flushed the worker's result queue;
+    the exit functions registered after it (by the modules the runs imported) run before
+    it, as atexit calls them last-in, first-out."""
+    exit_now(0)
 
 
 def _die_with_parent(parent_pid: int) -> None:
