@@ -17,7 +17,7 @@ from stokesfil.integrators.rosenbrock import RosenbrockW
 from stokesfil.kernels.mobility import AllPairs, Blakelet, ThreadedPairs, planar_mobility_product
 from stokesfil.model.scene import pair_scene, row_scene, scene_to_json
 from stokesfil.observables import left_switch_times
-from stokesfil.observables.row import event_phases, row_observables
+from stokesfil.observables.row import circular_spread, event_phases, phase_lag, row_observables
 
 
 def test_row_scene_places_filaments_d_apart_each_dphi0_ahead():
@@ -71,6 +71,29 @@ def test_lags_that_keep_drifting_never_lock_and_too_few_switches_are_not_measure
     assert one["note"].startswith("not measured")
     phi = event_phases(np.array([0.5, 1.5, 2.5]), [np.array([1.0, 2.0])])
     assert np.isnan(phi[0, 0]) and phi[1, 0] == pytest.approx(0.5) and np.isnan(phi[2, 0])
+
+
+def test_the_locked_lag_of_a_pair_is_its_circular_mean_and_a_drifting_lag_is_not_locked():
+    """Filament 2 switches 0.3 of a period after filament 1: lag -0.3 (it lags), spread 0,
+    locked from the start; a lag straddling +-0.5 averages on the circle (not to 0); two
+    frequencies drift and are not locked; one switch in the window is not measured."""
+    one = np.arange(0.0, 20.0, 1.0)
+    lag = phase_lag(one, one + 0.3, 10.0, 20.0)
+    assert lag["lag_mean"] == pytest.approx(-0.3, abs=1e-12) and lag["lag_spread"] < 1e-6
+    assert lag["lag_locked"] is True and lag["lag_locked_from_t"] <= 10.0
+    assert lag["lag_note"] is None and lag["lag_drift"] == pytest.approx(0.0, abs=1e-12)
+    anti = phase_lag(one, one + 0.5, 10.0, 20.0)
+    assert abs(anti["lag_mean"]) == pytest.approx(0.5, abs=1e-9)
+    # a lag alternating between +0.45 and -0.45: its circular mean is -0.5, not 0
+    wobble = phase_lag(one, one + np.where(np.arange(one.size) % 2, 0.45, 0.55), 10.0, 20.0)
+    assert abs(wobble["lag_mean"]) == pytest.approx(0.5, abs=0.01)
+    drift = phase_lag(one, np.arange(0.0, 20.0, 0.93), 10.0, 20.0)
+    assert drift["lag_locked"] is False and abs(drift["lag_drift"]) > 0.02
+    none = phase_lag(one, np.array([3.0, 12.0]), 10.0, 20.0)
+    assert none["lag_mean"] is None and none["lag_locked"] is None
+    assert none["lag_note"].startswith("lag not measured")
+    assert circular_spread(np.array([0.1, 0.1])) == pytest.approx(0.0, abs=1e-7)
+    assert circular_spread(np.array([0.0, 0.25, 0.5, 0.75])) > 1.0  # evenly spread
 
 
 def test_a_row_run_writes_its_wave_and_its_figure(tmp_path):

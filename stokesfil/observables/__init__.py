@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..model.scene import phase_of
-from .row import row_observables
+from .row import phase_lag, row_observables
 
 
 def node_positions(result, filament: int) -> np.ndarray:
@@ -292,7 +292,10 @@ def summarize(result, t_from: float) -> dict[str, Any]:
         "length_error_max": length_error_max(result),
         "n_switches": int(result.event_t.size),
     }
-    if sc.n_filaments >= 3:  # a row: its wave (a pair's relation is Q)
+    if sc.n_filaments == 2:  # a pair: its locked phase lag, beside Q
+        out["lag"] = phase_lag(left_switch_times(result, 0), left_switch_times(result, 1),
+                               t_from, result.t_end)
+    if sc.n_filaments >= 3:  # a row: its wave
         out["row"] = row_observables(
             [left_switch_times(result, k) for k in range(sc.n_filaments)],
             np.array([f.base_x for f in sc.filaments]), t_from, result.t_end)

@@ -14,7 +14,12 @@ beat, so lags between it would oscillate within every beat). Conventions:
 - the Kuramoto order parameter R(t) = |mean_k exp(2 pi i phi_k(t))| is 1 when all filaments
   have one phase and 0 for phases spread evenly (a wave of a whole number of wavelengths);
 - the row has locked at the earliest sample after which every lag stays within
-  ``LOCK_TOLERANCE`` cycles of its circular mean over the window.
+  ``LOCK_TOLERANCE`` cycles of its circular mean over the window;
+- a pair's *locked phase lag* (:func:`phase_lag`) is the same lag phi_2 - phi_1 of its two
+  filaments: its circular mean and circular standard deviation over the window, the means
+  over the window's third and fourth quarters (their difference is the drift), and whether
+  it is locked: spread and drift both below ``LAG_LOCK_SPREAD``. Unlike Q it tells a lag of
+  0.3 cycles from a mixture of in- and anti-phase beats that happens to give the same Q.
 """
 
 from __future__ import annotations
@@ -26,6 +31,10 @@ import numpy as np
 
 #: a lag that stays within this many cycles of its window mean counts as locked
 LOCK_TOLERANCE = 0.02
+#: a pair's lag is locked when its circular standard deviation over the window and its drift
+#: (the change of its circular mean from the window's third to its fourth quarter) are both
+#: below this many cycles
+LAG_LOCK_SPREAD = 0.02
 
 
 def wrap(x: np.ndarray) -> np.ndarray:
@@ -37,6 +46,15 @@ def circular_mean(x: np.ndarray, axis: int = 0) -> np.ndarray:
     """Circular mean of phases x (cycles) along axis, in [-0.5, 0.5)."""
     z = np.exp(2j * np.pi * np.asarray(x, dtype=float)).mean(axis=axis)
     return wrap(np.angle(z) / (2 * np.pi))
+
+
+def circular_spread(x: np.ndarray) -> float:
+    """Circular standard deviation sqrt(-2 ln R) / (2 pi) of phases x (cycles), R the length
+    of their mean resultant: 0 for identical phases, about the ordinary standard deviation
+    for a narrow spread, infinite for phases spread evenly round the circle."""
+    r = float(np.abs(np.exp(2j * np.pi * np.asarray(x, dtype=float)).mean()))
+    return math.inf if r <= 0.0 else math.sqrt(max(0.0, -2.0 * math.log(min(r, 1.0)))) / (
+        2 * math.pi)
 
 
 def neighbour_lags(phases: np.ndarray) -> np.ndarray:
@@ -135,3 +153,35 @@ def row_observables(switch_times: list[np.ndarray], bases: np.ndarray, t_from: f
         "phase": "event phase (linear between left switches)",
         "window": [float(t[window][0]), float(t[window][-1])],
     }
+
+
+def phase_lag(first: np.ndarray, second: np.ndarray, t_from: float,
+              t_end: float) -> dict[str, Any]:
+    """The locked phase lag of two filaments over the window [t_from, t_end] (module
+    docstring): ``first``, ``second`` their left-switch times. Keys: ``lag_mean`` (circular
+    mean of phi_2 - phi_1, cycles in [-0.5, 0.5); 0 in phase, -0.5 anti-phase), ``lag_spread``
+    (circular standard deviation, cycles), ``lag_q3`` / ``lag_q4`` (circular means over the
+    window's third and fourth quarters), ``lag_drift`` (their wrapped difference),
+    ``lag_locked`` (spread and |drift| below LAG_LOCK_SPREAD), ``lag_locked_from_t`` (earliest
+    time after which the lag stays within LOCK_TOLERANCE of its window mean, or None). With a
+    note and every value None when the two filaments do not both switch twice in a common
+    span reaching into the window: nothing is reported that was not measured."""
+    t, ph, window = phase_grid([first, second], t_from, t_end)
+    keys = ("lag_mean", "lag_spread", "lag_q3", "lag_q4", "lag_drift", "lag_locked",
+            "lag_locked_from_t")
+    quarter = 0.25 * (t_end - t_from)
+    q3 = window & (t >= t_from + 2 * quarter) & (t < t_from + 3 * quarter)
+    q4 = window & (t >= t_from + 3 * quarter)
+    if window.sum() < 2 or q3.sum() < 2 or q4.sum() < 2:
+        return {**dict.fromkeys(keys), "lag_note": (
+            "lag not measured: both filaments must switch at least twice, with a common span "
+            f"of event phases covering the last half of [T*, T] = [{t_from:.4g}, {t_end:.4g}]")}
+    lag = neighbour_lags(ph)[:, 0]
+    mean = float(circular_mean(lag[window]))
+    spread = circular_spread(lag[window])
+    lag_q3, lag_q4 = float(circular_mean(lag[q3])), float(circular_mean(lag[q4]))
+    drift = float(wrap(lag_q4 - lag_q3))
+    return {"lag_mean": mean, "lag_spread": spread, "lag_q3": lag_q3, "lag_q4": lag_q4,
+            "lag_drift": drift,
+            "lag_locked": bool(spread < LAG_LOCK_SPREAD and abs(drift) < LAG_LOCK_SPREAD),
+            "lag_locked_from_t": lock_time(t, lag[:, None], window), "lag_note": None}

@@ -257,7 +257,7 @@ def event_phase_difference(result, first: int = 0, second: int = 1):
 
 def run_pair(p: dict[str, Any]) -> dict[str, Any]:
     """One pair run: Q over [T*, T] and over its last two quarters, omega of each
-    filament, dphi at T, work."""
+    filament, the locked phase lag over [T*, T] (observables.phase_lag), dphi at T, work."""
     from .. import observables as obs
 
     result = _integrate(p, p["T"])
@@ -267,6 +267,8 @@ def run_pair(p: dict[str, Any]) -> dict[str, Any]:
     # Q is None where obs.q_note says it is not measured (obs.measured_q), and so are Q over
     # the window's third and fourth quarters: a Q still drifting between them is a transient
     unmeasured = obs.q_note(result, p["Tstar"]) is not None
+    lag = obs.phase_lag(obs.left_switch_times(result, 0), obs.left_switch_times(result, 1),
+                        p["Tstar"], p["T"])
     return {"Q": None if unmeasured else obs.sync_order_parameter(result, p["Tstar"]),
             "Q_q3": None if unmeasured else obs.sync_order_parameter(result, late[0],
                                                                      t_to=late[1]),
@@ -275,7 +277,7 @@ def run_pair(p: dict[str, Any]) -> dict[str, Any]:
             "omega_1": obs.frequency(result, 0, p["Tstar"]),
             "omega_2": obs.frequency(result, 1, p["Tstar"]),
             "dphi_end": wrapped_phase_difference(float(phi[0]), float(phi[1])),
-            "length_error_max": obs.length_error_max(result), **_work(result)}
+            **lag, "length_error_max": obs.length_error_max(result), **_work(result)}
 
 
 def run_filament(p: dict[str, Any]) -> dict[str, Any]:
@@ -314,6 +316,10 @@ PAIR_KIND = register_kind(RunKind(
     columns=(Column("Q", "order parameter over [T*, T] (-1 in phase, +1 anti-phase)", ".4f"),
              Column("omega_1", "filament 1 omega (cycles / T)", ".5g"),
              Column("omega_2", "filament 2 omega (cycles / T)", ".5g"),
+             Column("lag_mean", "locked lag: circular mean of phi_2 - phi_1 (event phase) "
+                    "over [T*, T], cycles in [-0.5, 0.5)", ".4f"),
+             Column("lag_spread", "its circular standard deviation (cycles)", ".3g"),
+             Column("lag_locked", "spread and drift below 0.02 cycle", ""),
              Column("dphi_end", "phi_2 - phi_1 at T, wrapped to [-0.5, 0.5)", ".4f"))
     + WORK_COLUMNS,
     model_version=MODEL_VERSION,
