@@ -1,8 +1,24 @@
-"""Helpers the CLI tests share: run a command in this process, read its one error line."""
+"""Helpers the CLI tests share: run a command in this process, read its one error line,
+start a child process that a test will signal."""
 
 from __future__ import annotations
 
+import signal
+
 from stokesfil.cli import main
+
+#: the signals the CLI ends its work on; a child that a test signals gets them at default
+HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def default_signal_dispositions() -> None:
+    """``preexec_fn`` of a child process that a test will signal: the dispositions the
+    child would have in a terminal, whatever this process inherited. A job started in the
+    background by a non-interactive shell (a CI runner, ``cmd &``, ``nohup``) inherits
+    SIGINT (and under nohup SIGHUP) as ignored, and an ignored disposition is inherited
+    again by every child: Python then installs no KeyboardInterrupt handler at all."""
+    for signum in HANDLED_SIGNALS:
+        signal.signal(signum, signal.SIG_DFL)
 
 
 def run_cli(argv: list[str]) -> int:

@@ -11,14 +11,16 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import sqlite3
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 
 import pytest
-from clihelpers import one_error_line, run_cli
+from clihelpers import default_signal_dispositions, one_error_line, run_cli
 
 from stokesfil.errors import ParameterError
 from stokesfil.model.scene import Filament, load_scene_file, scene_from_json, scene_to_json
@@ -472,20 +474,18 @@ def test_q_of_a_pair_that_does_not_switch_in_the_window_is_not_measured():
     assert obs.summarize(result, 0.01)["Q"] is None
 
 
+@pytest.mark.signals
 def test_ctrl_c_of_a_pool_sweep_leaves_no_resource_warning(tmp_path):
     """SIGINT while the pool computes: exit 130, one line, no traceback, and no "leaked
     semaphore" warning of multiprocessing's resource tracker (the pool is joined and its
     queues released before the CLI leaves). It leaves within 0.15 s here; the 60 s timeout
     only guards against a hang (no timing is asserted)."""
-    import signal
-    import time
-
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     proc = subprocess.Popen(
         [sys.executable, "-m", "stokesfil", "sweep", "--Mb", "3", "--dphi0", "0.1,0.2,0.3",
          "--N", "8", "--T", "200", "--store", str(tmp_path / "s.sqlite"), "--workers", "2"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        preexec_fn=default_signal_dispositions)
     seen = b""
     while b"0/3" not in seen:  # the bar is up: the workers are computing
         chunk = proc.stderr.read1(4096)

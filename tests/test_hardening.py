@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from clihelpers import one_error_line, run_cli
+from clihelpers import default_signal_dispositions, one_error_line, run_cli
 
 from stokesfil.cli import join_negative_values, main
 from stokesfil.errors import IntegrationError, ParameterError
@@ -510,19 +510,23 @@ def test_chunks_are_bounded_in_cost():
     # about a minute of compiled work, run in a worker thread while the main thread waits
     ["--N", "2000", "--T", "1"],
     # forward Euler in chunks of ~0.25 s (at N = 200 it is stable below dt = 3.6e-9; at
-    # N = 2000 only below ~4e-13, so it cannot run there at all); 3.3e5 steps: on a fast
-    # CPU (AMD Zen 5) 3.3e4 of them ended before the signal came
-    ["--N", "200", "--integrator", "euler", "--dt", "3e-9", "--T", "1e-3"],
+    # N = 2000 only below ~4e-13, so it cannot run there at all); 3.3e7 steps, about 1000 s
+    # on a fast CPU (AMD Zen 5, where 3.3e4 of them end before the signal comes): the run
+    # cannot end before the signal on any CPU, so no race decides the test
+    ["--N", "200", "--integrator", "euler", "--dt", "3e-9", "--T", "0.1"],
 ], ids=["default-N2000", "euler-N200"])
+@pytest.mark.signals
 def test_ctrl_c_is_honoured_in_long_compiled_work(flags, tmp_path):
     """SIGINT once the progress bar shows: exit 130, one line, summary status interrupted.
-    The 120 s timeout only guards against a hang."""
+    The child starts with the signals at their defaults (a background job inherits SIGINT
+    as ignored: tests/test_launch.py runs this test so). The 120 s timeout only guards
+    against a hang."""
     out = tmp_path / "out"
     method = (flags[flags.index("--integrator") + 1] if "--integrator" in flags
               else DEFAULTS["integrator"])
     proc = subprocess.Popen([sys.executable, "-m", "stokesfil", "run", *flags, "--out",
                              str(out)], env=subprocess_env(), stderr=subprocess.PIPE,
-                            stdout=subprocess.PIPE)
+                            stdout=subprocess.PIPE, preexec_fn=default_signal_dispositions)
     seen = b""
     while method.encode() not in seen:  # the progress bar is up: the loop is running
         chunk = proc.stderr.read1(4096)

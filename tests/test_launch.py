@@ -1,0 +1,62 @@
+"""The suite passes however it is launched: the tests that signal a child process (marked
+``signals``) run again here in a pytest launched as a background job is, with SIGINT and
+SIGHUP inherited as ignored (what ``cmd &`` in a non-interactive shell, ``nohup`` and many
+CI runners give a job). Only those tests run twice, not the whole suite."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def ignore_sigint_and_sighup() -> None:
+    """``preexec_fn``: the dispositions of a background job started by ``nohup cmd &``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+
+
+def test_the_signal_tests_pass_with_sigint_inherited_as_ignored():
+    """A pytest whose SIGINT and SIGHUP are ignored from birth runs every ``signals`` test
+    (each starts its child with the dispositions of a terminal) and they all pass: the
+    summary line counts passed and deselected tests only, so none selected was skipped."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTEST_XDIST_WORKER"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "pytest", "-m", "signals", "-n", "0", "-p", "no:cacheprovider",
+         "-q", "tests"], cwd=REPO, env=env, stdin=subprocess.DEVNULL, capture_output=True,
+        text=True, timeout=900, preexec_fn=ignore_sigint_and_sighup)
+    report = proc.stdout[-3000:] + proc.stderr[-2000:]
+    assert proc.returncode == 0, report
+    summary = proc.stdout.strip().splitlines()[-1]
+    outcomes = dict((word, int(n)) for n, word in re.findall(r"(\d+) (\w+)", summary))
+    assert set(outcomes) == {"passed", "deselected"}, report
+    assert outcomes["passed"] >= 3, report  # the two Ctrl-C cases and the pool sweep at least
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGHUP])
+def test_a_child_started_for_signalling_gets_the_default_disposition(signum):
+    """The helper the signal tests start their children with undoes an inherited
+    SIG_IGN: the child reports SIG_DFL although its parent ignored the signal."""
+    # Python replaces a default SIGINT by its KeyboardInterrupt handler, an ignored one not
+    probe = (f"import signal; h = signal.getsignal({int(signum)}); "
+             "print(h == signal.SIG_DFL or h is signal.default_int_handler)")
+    script = ("import signal, subprocess, sys\n"
+              "sys.path.insert(0, 'tests')\n"
+              "from clihelpers import default_signal_dispositions\n"
+              f"signal.signal({int(signum)}, signal.SIG_IGN)\n"
+              f"plain = subprocess.run([sys.executable, '-c', {probe!r}], capture_output=True,"
+              " text=True).stdout.strip()\n"
+              f"reset = subprocess.run([sys.executable, '-c', {probe!r}], capture_output=True,"
+              " text=True, preexec_fn=default_signal_dispositions).stdout.strip()\n"
+              "print(plain, reset)\n")
+    proc = subprocess.run([sys.executable, "-c", script], cwd=REPO, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["False", "True"], proc.stdout
