@@ -352,7 +352,7 @@ def test_sigkill_mid_sweep_then_resume_matches_an_uninterrupted_sweep(tmp_path, 
     proc = subprocess.Popen([sys.executable, "-m", "stokesfil", "sweep", *grid_args,
                              "--workers", "2", "--quiet", "--store", str(killed)],
                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 600  # only a guard: a loaded CPU may take minutes
     while _row_count(killed) < 2 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     workers = _descendants(proc.pid)

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..model.forces import planar_forces
 from ..model.scene import phase_of
 from .row import phase_lag, row_observables
 
@@ -266,6 +267,59 @@ def measured_q(result, t_from: float, first: int = 0, second: int = 1) -> float 
     return sync_order_parameter(result, t_from, first, second)
 
 
+#: below this share of the mean |sum_n f_x,n z_n| a beat is said to pump in no direction
+PUMPING_RESOLUTION = 0.01
+
+
+def pumping(result, filament: int = 0, t_from: float | None = None) -> dict[str, Any]:
+    """The direction a filament's beat pumps fluid along the wall, which names its effective
+    stroke: P = < sum_n f_x,n z_n >, the force each node exerts on the fluid along x times
+    its height, averaged over the whole beats between the first and last left switches in
+    [t_from, T] (trapezoid rule on the samples; t_from defaults to 3/4 of the run). Above a
+    no-slip wall a force f_x at height z carries a far-field volume flux along x in
+    proportion to f_x z, so P > 0 pumps towards +x: the effective stroke points to +x.
+
+    Keys: ``pumping`` (P, in units of B / l), ``pumping_scale`` (the mean of |sum f_x z|),
+    ``stroke`` ("+x", "-x", or None when |P| is below PUMPING_RESOLUTION of the scale),
+    ``pumping_window`` [t_a, t_b], ``pumping_note``; the values are None
+    with a note when not measured (fewer than two left switches in the window, fewer than
+    10 samples a beat, or the constraint tension model, whose tensions are not the penalty
+    forces)."""
+    sc = result.scene
+    if t_from is None:
+        t_from = 0.75 * result.t_end
+    empty = {"pumping": None, "pumping_scale": None, "stroke": None, "pumping_window": None}
+    if sc.tension != "penalty":
+        return {**empty, "pumping_note": "pumping not measured: the constraint tension model"}
+    ts = left_switch_times(result, filament)
+    ts = ts[ts >= t_from]
+    if ts.size < 2:
+        return {**empty, "pumping_note": "pumping not measured: fewer than two left switches "
+                f"in [{t_from:.4g}, {result.t_end:.4g}]"}
+    inside = (result.t >= ts[0]) & (result.t <= ts[-1])
+    if inside.sum() < 10 * (ts.size - 1):
+        return {**empty, "pumping_note": "pumping not measured: fewer than 10 samples a beat "
+                "(a smaller sample_dt)"}
+    nodes = node_positions(result, filament)[inside]
+    alpha = result.alpha[inside, filament]
+    fil = sc.filaments[filament]
+    forces = np.empty((sc.n_segments, 2))
+    moment = np.empty(nodes.shape[0])
+    for i in range(nodes.shape[0]):
+        planar_forces(np.ascontiguousarray(nodes[i]), float(alpha[i]), fil.base_moment,
+                      sc.stiffness, sc.ds, forces)
+        moment[i] = float(np.dot(forces[:, 0], nodes[i, 1:, 1]))
+    t = result.t[inside]
+    value = float(np.trapezoid(moment, t) / (t[-1] - t[0]))
+    scale = float(np.trapezoid(np.abs(moment), t) / (t[-1] - t[0]))
+    # a symmetric beat pumps nothing: below 1 % of the mean |f_x z| no direction is named
+    stroke = None if abs(value) < PUMPING_RESOLUTION * scale else ("+x" if value > 0 else "-x")
+    return {"pumping": value, "pumping_scale": scale, "stroke": stroke,
+            "pumping_window": [float(t[0]), float(t[-1])],
+            "pumping_note": None if stroke else "no effective stroke: |P| below 1 % of the "
+                                                "mean |sum f_x z| (a symmetric beat)"}
+
+
 def summarize(result, t_from: float) -> dict[str, Any]:
     """The numbers ``stokesfil run`` writes to summary.json."""
     sc = result.scene
@@ -292,6 +346,8 @@ def summarize(result, t_from: float) -> dict[str, Any]:
         "length_error_max": length_error_max(result),
         "n_switches": int(result.event_t.size),
     }
+    if sc.n_filaments == 1:  # which way the beat pumps: its effective stroke
+        out["pumping"] = pumping(result, 0, t_from)
     if sc.n_filaments == 2:  # a pair: its locked phase lag, beside Q
         out["lag"] = phase_lag(left_switch_times(result, 0), left_switch_times(result, 1),
                                t_from, result.t_end)

@@ -35,6 +35,9 @@ LOCK_TOLERANCE = 0.02
 #: (the change of its circular mean from the window's third to its fourth quarter) are both
 #: below this many cycles
 LAG_LOCK_SPREAD = 0.02
+#: locked lags of one (d, M_b) from different starts belong to one cluster when they are
+#: joined by gaps of at most this many cycles round the circle (2.5 times the lock bound)
+LAG_CLUSTER_GAP = 0.05
 
 
 def wrap(x: np.ndarray) -> np.ndarray:
@@ -185,3 +188,25 @@ def phase_lag(first: np.ndarray, second: np.ndarray, t_from: float,
             "lag_drift": drift,
             "lag_locked": bool(spread < LAG_LOCK_SPREAD and abs(drift) < LAG_LOCK_SPREAD),
             "lag_locked_from_t": lock_time(t, lag[:, None], window), "lag_note": None}
+
+
+def lag_clusters(lags: np.ndarray, gap: float = LAG_CLUSTER_GAP) -> list[dict[str, Any]]:
+    """The distinct lags among ``lags`` (cycles, e.g. the locked lags of one (d, M_b) from
+    many starts): sorted round the circle, split wherever two neighbours are more than
+    ``gap`` apart (single linkage on the circle). Each cluster as {"lag": circular mean,
+    "count", "spread": circular standard deviation}, most populated first; [] for none.
+    Two clusters of two or more starts each mean more than one lag is stable there."""
+    x = np.sort(wrap(np.asarray(lags, dtype=float).ravel()))
+    if x.size == 0:
+        return []
+    gaps = np.diff(np.concatenate([x, [x[0] + 1.0]]))  # the last gap wraps round
+    cuts = np.flatnonzero(gaps > gap)
+    if cuts.size == 0:
+        groups = [x]
+    else:  # start after the first cut so that no cluster straddles the wrap
+        start = int(cuts[0]) + 1
+        order, after = np.roll(x, -start), np.roll(gaps, -start)  # after[i]: gap after order[i]
+        groups = np.split(order, np.flatnonzero(after[:-1] > gap) + 1)
+    out = [{"lag": float(circular_mean(g)), "count": int(g.size),
+            "spread": circular_spread(g)} for g in groups if g.size]
+    return sorted(out, key=lambda c: (-c["count"], c["lag"]))

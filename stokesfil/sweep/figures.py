@@ -6,8 +6,11 @@
   (rows of kind ``filament`` with the same settings) overlaid;
 - ``fig8_maps.png``: Q over (d, M_b) from dphi0 = 0.01 and 0.49, mean and SD over the
   Monte Carlo draws, and the regions by the paper's rule (:func:`classify`);
+- ``fig8_lag_maps.png``: the locked phase lag over (d, M_b) on a cyclic colour map, from
+  both starts and the lag most Monte Carlo starts lock to, the number of distinct lags two
+  or more starts lock to (:func:`lag_states`), next to the Monte Carlo mean of Q;
 - ``pair_summary.json``: the numbers behind them (per (M_b, d): Q of each start, Monte Carlo
-  mean, SD, count, region).
+  mean, SD, count, region, the locked lags and their clusters).
 
 Only rows of one setting are combined: the most common (N, K, eps, switch targets, wall,
 coupling, T, T*, integrator, tolerances) among the pair rows; the figures state it, with the
@@ -32,6 +35,7 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 
 from ..jsonio import write_json  # noqa: E402
 from ..model.scene import HYDRODYNAMIC_MODELS  # noqa: E402
+from ..observables.row import lag_clusters  # noqa: E402
 
 SWEPT = ("Mb", "d", "dphi0")
 DETERMINISTIC_STARTS = (0.0, 0.01, 0.49, 0.5)
@@ -116,7 +120,8 @@ def setting_text(s: dict[str, Any], per_row: dict[str, dict[float, list]] | None
 def cells(rows: list[dict[str, Any]], setting: dict[str, Any]) -> dict[tuple, dict]:
     """Per (M_b, d): the Q (and omegas) of each deterministic start, the Monte Carlo Qs."""
     key = json.dumps(setting, sort_keys=True)
-    out: dict[tuple, dict] = defaultdict(lambda: {"starts": {}, "mc": [], "omega": {}})
+    out: dict[tuple, dict] = defaultdict(lambda: {"starts": {}, "mc": [], "omega": {},
+                                                  "lag": {}, "mc_lag": []})
     for r in rows:
         if r["kind"] != "filament-pair" or r["status"] != "ok" or \
                 setting_of(r["params"]) != key:
@@ -124,18 +129,32 @@ def cells(rows: list[dict[str, Any]], setting: dict[str, Any]) -> dict[tuple, di
         p, res = r["params"], r["results"]
         cell = out[(p["Mb"], p["d"])]
         q = res.get("Q")
+        # the locked lag (cycles); NaN where it was not measured or did not lock
+        lag = res["lag_mean"] if res.get("lag_locked") else np.nan
         if r["mc_index"] is not None:
             cell["mc"].append(np.nan if q is None else q)
             cell.setdefault("mc_omega", []).append(_pair_omega(res))
+            cell["mc_lag"].append(lag)
         else:
             cell["starts"][p["dphi0"]] = np.nan if q is None else q
             cell["omega"][p["dphi0"]] = _pair_omega(res)
+            cell["lag"][p["dphi0"]] = lag
     for cell in out.values():
         mc = np.array(cell["mc"], dtype=float)
         cell["mc_mean"] = float(np.mean(mc)) if mc.size else math.nan
         cell["mc_sd"] = float(np.std(mc, ddof=1)) if mc.size > 1 else math.nan
         cell["region"] = classify(cell["mc_mean"], cell["mc_sd"])
+        locked = np.array(cell["mc_lag"], dtype=float)
+        locked = locked[np.isfinite(locked)]
+        cell["mc_locked"] = int(locked.size)
+        cell["lag_clusters"] = lag_clusters(locked)
     return dict(out)
+
+
+def lag_states(cell: dict) -> list[dict[str, Any]]:
+    """The lags a cell's Monte Carlo starts lock to, each held by two or more starts (a
+    lag reached once may be a slow transient): more than one means multistable lags."""
+    return [c for c in cell["lag_clusters"] if c["count"] >= 2]
 
 
 def _without_horizon(setting: dict[str, Any]) -> dict[str, Any]:
@@ -261,6 +280,7 @@ def pair_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path) -> list[
         _fig6(table, d_main, mb_main, note, out_dir / "fig6_q_vs_mb_and_d.png"),
         _fig7(table, singles, d_main, mb_main, note, out_dir / "fig7_omega.png"),
         _fig8(table, note, out_dir / "fig8_maps.png", longer),
+        _lag_maps(table, note, out_dir / "fig8_lag_maps.png", longer),
     ]
     if longer:
         paths.append(_horizon_figure(table, longer, d_main, setting["T"], note,
@@ -272,13 +292,13 @@ def pair_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path) -> list[
         "cells": [{"Mb": mb, "d": d, "Q_by_dphi0": {str(k): v for k, v in c["starts"].items()},
                    "omega_by_dphi0": {str(k): v for k, v in c["omega"].items()},
                    "mc_count": len(c["mc"]), "mc_mean": c["mc_mean"], "mc_sd": c["mc_sd"],
-                   "region": c["region"], "single_omega": singles.get(mb)}
+                   "region": c["region"], "single_omega": singles.get(mb), **lag_summary(c)}
                   for (mb, d), c in sorted(table.items())],
         "longer_horizon_cells": [
             {"Mb": mb, "d": d, "T": c["T"], "Tstar": c["Tstar"],
              "Q_by_dphi0": {str(k): v for k, v in c["starts"].items()},
              "mc_count": len(c["mc"]), "mc_mean": c["mc_mean"], "mc_sd": c["mc_sd"],
-             "region": c["region"],
+             "region": c["region"], **lag_summary(c),
              "region_at_T": table[(mb, d)]["region"] if (mb, d) in table else None}
             for (mb, d), c in sorted(longer.items())],
     }
@@ -562,3 +582,88 @@ def _fig8(table, note, path: Path, longer: dict | None = None) -> Path | None:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def _lag_maps(table, note, path: Path, longer: dict | None = None) -> Path | None:
+    """The locked phase lag over (d, M_b) next to Q, at the main horizon and (with
+    ``longer``) at each cell's longest one: the lag from dphi0 = 0.01 and 0.49, the lag most
+    Monte Carlo starts lock to, how many lags two or more starts lock to (2 or more:
+    multistable lags), and the Monte Carlo mean of Q. Lags on a cyclic colour map
+    (0 in phase, +-0.5 anti-phase); grey where the run's lag did not lock (or was not
+    measured: too few beats in the window)."""
+    ds, mbs = map_grid(table)
+    if ds.size < 2 or mbs.size < 2 or not any(
+            np.isfinite(list(c["lag"].values()) + c["mc_lag"]).any() for c in table.values()):
+        return None
+    table = {c: v for c, v in table.items() if c[0] in mbs and c[1] in ds}
+    longer = {c: v for c, v in (longer or {}).items() if c in table}
+    horizons = [("", table)]
+    if longer:
+        horizons.append((", longest T", {c: longer.get(c, v) for c, v in table.items()}))
+
+    def grid(fn, cells):
+        g = np.full((mbs.size, ds.size), np.nan)
+        for (mb, d), c in cells.items():
+            g[np.searchsorted(mbs, mb), np.searchsorted(ds, d)] = fn(c)
+        return g
+
+    def main_lag(c):
+        return c["lag_clusters"][0]["lag"] if c["lag_clusters"] else np.nan
+
+    fig, axes = plt.subplots(len(horizons), 5, figsize=(17, 4.6 * len(horizons)),
+                             layout="constrained", squeeze=False)
+    xe, ye = _edges(ds), _edges(mbs)
+    lag_cmap = plt.get_cmap("twilight_shifted").with_extremes(bad="0.78")
+    for row, (suffix, cells_) in zip(axes, horizons, strict=True):
+        panels = [
+            (f"(a) locked lag from dphi0 = 0.01{suffix}",
+             grid(lambda c: c["lag"].get(0.01, np.nan), cells_), "lag"),
+            (f"(b) locked lag from dphi0 = 0.49{suffix}",
+             grid(lambda c: c["lag"].get(0.49, np.nan), cells_), "lag"),
+            (f"(c) lag most Monte Carlo starts lock to{suffix}", grid(main_lag, cells_), "lag"),
+            (f"(d) lags held by >= 2 starts{suffix}",
+             grid(lambda c: len(lag_states(c)) if c["mc"] else np.nan, cells_), "count"),
+            (f"(e) Monte Carlo mean of Q{suffix}", grid(lambda c: c["mc_mean"], cells_), "q"),
+        ]
+        for ax, (title, g, what) in zip(row, panels, strict=True):
+            if what == "lag":
+                m = ax.pcolormesh(xe, ye, np.ma.masked_invalid(g), cmap=lag_cmap,
+                                  vmin=-0.5, vmax=0.5)
+                fig.colorbar(m, ax=ax, label="lag phi_2 - phi_1 (cycles; grey: not locked)",
+                             location="bottom", shrink=0.8, ticks=[-0.5, -0.25, 0, 0.25, 0.5])
+                for (i, j) in zip(*np.nonzero(np.isfinite(g)), strict=True):
+                    ax.text(ds[j], mbs[i], f"{g[i, j]:+.2f}", ha="center", va="center",
+                            fontsize=5.5, color="black" if abs(g[i, j]) < 0.25 else "white")
+            elif what == "count":
+                m = ax.pcolormesh(xe, ye, g, cmap=ListedColormap(
+                    ["0.9", "tab:green", "tab:orange", "tab:purple"]), vmin=-0.5, vmax=3.5)
+                fig.colorbar(m, ax=ax, label="number of lags (0: none locked twice)",
+                             location="bottom", shrink=0.8, ticks=[0, 1, 2, 3])
+            else:
+                m = ax.pcolormesh(xe, ye, g, cmap="coolwarm", vmin=-1, vmax=1)
+                fig.colorbar(m, ax=ax, label="Q", location="bottom", shrink=0.8)
+            ax.set_title(title, fontsize=9)
+            ax.set_xlabel("d / l")
+            ax.set_ylabel("M_b")
+            ax.set_xticks(ds)
+            ax.set_yticks(mbs)
+            ax.tick_params(labelsize=7)
+    n_mc = sorted({len(c["mc"]) for c in table.values()})
+    fig.suptitle("Locked phase lag of the pair over (d, M_b), next to Q; lag = phi_2 - phi_1 "
+                 "(event phase), locked when its spread and drift over [T*, T] are below "
+                 f"0.02 cycle; Monte Carlo draws per cell: {', '.join(str(n) for n in n_mc)}"
+                 f"\n{note.split('; Monte Carlo')[0]}"
+                 + ("\nbottom row: each cell at its longest horizon (the main T where no "
+                    "longer run exists)" if longer else ""), fontsize=9)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def lag_summary(c: dict) -> dict[str, Any]:
+    """A cell's lags for pair_summary.json (NaN written as null)."""
+    def num(x):
+        return None if x is None or not math.isfinite(x) else float(x)
+    return {"lag_by_dphi0": {str(k): num(v) for k, v in c["lag"].items()},
+            "mc_locked": c["mc_locked"], "lag_clusters": c["lag_clusters"],
+            "lag_states": len(lag_states(c))}
