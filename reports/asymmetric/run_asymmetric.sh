@@ -4,8 +4,10 @@
 # a store computes only the runs it lacks). Run from the repository root:
 #   bash reports/asymmetric/run_asymmetric.sh [PART ...]
 # PART is one of literal-tilt literal-tilt8 literal-narrow sbt-tilt sbt-tilt8 sbt-narrow
-# rows (default: all, in that order but rows after sbt-tilt). WORKERS (default 2) sets the
-# local pool; SCHEDULER=tcp://HOST:PORT sends the runs to a dask cluster instead.
+# rows, with an optional :short (T = 20 only) or :long (the >= 50-beat horizons only)
+# (default: every map at T = 20 and the rows first, then the longer horizons). WORKERS
+# (default 2) sets the local pool; SCHEDULER=tcp://HOST:PORT sends the runs to a dask
+# cluster instead.
 # Then: bash reports/asymmetric/make_report.sh (figures and asymmetric.md from the stores).
 #
 # The asymmetries (signed targets theta_L, theta_R from the wall normal; docs/model.md §5):
@@ -44,10 +46,11 @@ SETTING="--integrator bdf --rtol 3.16e-6 --atol 3.16e-6"
 TIGHT="--integrator bdf --rtol 3.16e-8 --atol 3.16e-8"
 MC="--mc 20 --seed 1"
 
-# pair_map MODEL ASYM: singles, the figure-8 grid and its accuracy sample at both horizons
+# pair_map MODEL ASYM [short|long|all]: singles, the figure-8 grid and its accuracy sample
+# at T = 20 (short), at >= 50 beats (long) or both
 pair_map() {
   local model=$1 asym=$2 store="$OUT/$1_$2.sqlite" check="$OUT/$1_$2_check.sqlite"
-  local pair mb T Ts n res
+  local which=${3:-all} pair mb T Ts n res
   for res in low high; do
     if [ "$model" = literal ]; then
       [ $res = high ] && continue
@@ -57,6 +60,7 @@ pair_map() {
       [ $res = high ] && { n="--hydrodynamics sbt --N 60"; rows="2.2:3.0:0.2"; }
     fi
     local base="python -m stokesfil sweep --quiet $EXEC ${TARGETS[$2]} $n"
+    if [ "$which" != long ]; then
     stamp "$model $asym ($n): single filaments, T = 20"
     timed $base $SETTING --store "$store" --kind filament --Mb "$rows" --T 20 --Tstar 15
     stamp "$model $asym ($n): figure-8 grid, T = 20"
@@ -65,7 +69,8 @@ pair_map() {
     stamp "$model $asym ($n): accuracy sample, T = 20"
     timed $base $TIGHT --store "$check" --Mb "$rows" --d 0.5,1.1 --dphi0 0.01,0.49 \
       --T 20 --Tstar 15
-    [ $res = high ] && continue
+    fi
+    [ $res = high ] || [ "$which" = short ] && continue
     for pair in ${HORIZONS[$2]}; do
       mb=${pair%%:*}; T=${pair##*:}; Ts=$(echo "0.75 * $T" | bc)
       stamp "$model $asym ($n): M_b = $mb at >= 50 beats, T = $T"
@@ -95,11 +100,14 @@ rows() {
 }
 
 parts=("$@")
-[ ${#parts[@]} -eq 0 ] && parts=(literal-tilt literal-tilt8 literal-narrow sbt-tilt rows sbt-tilt8 sbt-narrow)
+[ ${#parts[@]} -eq 0 ] && parts=(literal-tilt:short sbt-tilt:short rows literal-tilt8:short
+  literal-narrow:short sbt-tilt8:short sbt-narrow:short literal-tilt:long sbt-tilt:long
+  literal-tilt8:long literal-narrow:long sbt-tilt8:long sbt-narrow:long)
 for part in "${parts[@]}"; do
+  which=all; [[ $part == *:* ]] && { which=${part##*:}; part=${part%%:*}; }
   case $part in
     rows) rows ;;
-    literal-*|sbt-*) pair_map "${part%%-*}" "${part#*-}" ;;
+    literal-*|sbt-*) pair_map "${part%%-*}" "${part#*-}" "$which" ;;
     *) echo "unknown part $part" >&2; exit 2 ;;
   esac
 done
