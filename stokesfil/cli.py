@@ -19,7 +19,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from . import __version__
+from . import __version__, signals
 from .errors import ParameterError, StokesfilError, check_int, check_range
 from .model.parameters import (
     BASE_MOMENT,
@@ -307,6 +307,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         if rtol is None:
             rtol = default_rtol
     run_dir = RunDirectory(args.out).check()
+    if run_dir.earlier_note:  # a run left "running" there: killed, or on another host
+        print(f"note: {run_dir.earlier_note}", file=sys.stderr)
     start_info = {"integrator": method, "T": t_end, "Tstar": t_star,
                   "options": {k: v for k, v in opts.items() if k not in ("T", "Tstar")},
                   "scene": scene_dict(scene)}
@@ -527,12 +529,13 @@ def main(argv: list[str] | None = None) -> int:
         remove_unused_directories()
         print(f"stokesfil: error: {_os_error_line(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("stokesfil: interrupted", file=sys.stderr)
-        return INTERRUPTED
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (signals.Terminated)
+        print(f"stokesfil: {signals.ending_line(exc)}", file=sys.stderr)
+        return signals.exit_code(exc)
 
 
-#: exit code of an interrupted command (128 + SIGINT)
+#: exit code of an interrupted command (128 + SIGINT; SIGTERM 143, SIGHUP 129:
+#: :data:`stokesfil.signals.SIGNAL_EXIT_CODES`)
 INTERRUPTED = 130
 #: exit code when the reader of the output went away (``| head``): 128 + SIGPIPE, as the
 #: shell reports a command that SIGPIPE ended
@@ -560,6 +563,7 @@ def entry() -> None:
     with SIGSEGV (seen at N = 2000) instead of exiting with 130.
     """
     try:
+        signals.install()  # SIGTERM and SIGHUP end the command as Ctrl-C does
         command = subcommand_of(sys.argv[1:])
         if command is not None and command not in LISTING_SUBCOMMANDS:
             from .blas import limit_blas_threads
@@ -568,9 +572,9 @@ def entry() -> None:
             # threads only contend (main() called from Python leaves the caller's setting)
             limit_blas_threads(1)
         code = main()
-    except KeyboardInterrupt:  # during start-up (imports, the parser), before main's own
-        print("stokesfil: interrupted", file=sys.stderr)
-        code = INTERRUPTED
+    except KeyboardInterrupt as exc:  # during start-up (imports, the parser), before main's
+        print(f"stokesfil: {signals.ending_line(exc)}", file=sys.stderr)
+        code = signals.exit_code(exc)
     leave(code)
 
 
@@ -583,7 +587,8 @@ def leave(code: int) -> NoReturn:
 
     from .exiting import exit_now
 
-    if code != INTERRUPTED:  # after Ctrl-C a worker thread may still be in compiled code
+    if code not in signals.SIGNAL_EXIT_CODES:  # after a signal a worker thread may still
+        # be in compiled code
         atexit._run_exitfuncs()  # the public atexit API has no "run them now"
     exit_now(code)
 

@@ -10,8 +10,12 @@ A run directory (``stokesfil run --out DIR``) holds ``summary.json`` and the fil
   removed and ``summary.json`` says ``"status": "running"``; it is written again **last**,
   after every other file, with ``"status": "ok"``. A run killed at any point leaves
   ``"running"``, never an earlier run's ``"ok"`` next to files of two runs;
-* a run that fails writes ``"status": "failed"`` (``"interrupted"`` for Ctrl-C) with the
-  error.
+* a run that fails writes ``"status": "failed"`` (``"interrupted"`` for Ctrl-C,
+  ``"terminated"`` for SIGTERM and SIGHUP, with ``"signal"``) with the error;
+* the ``"running"`` summary records the process (``pid``, ``host``, its start time): a
+  run killed without a word (SIGKILL, a crash, a reboot) leaves ``"running"``, and a rerun
+  into the directory says that run is gone (:meth:`RunDirectory.earlier_run`), or refuses
+  while it still runs on this host.
 
 Input refused before the run starts (exit 2) touches nothing.
 """
@@ -30,10 +34,11 @@ from typing import Any
 
 from .errors import ParameterError
 from .jsonio import write_json
+from .signals import ALIVE, GONE, Terminated, process_identity, process_state, signal_name
 
 SUMMARY = "summary.json"
-STATUS_RUNNING, STATUS_OK, STATUS_FAILED, STATUS_INTERRUPTED = (
-    "running", "ok", "failed", "interrupted")
+STATUS_RUNNING, STATUS_OK, STATUS_FAILED, STATUS_INTERRUPTED, STATUS_TERMINATED = (
+    "running", "ok", "failed", "interrupted", "terminated")
 #: files any run writes, removed with an earlier run's outputs even if its summary is lost
 RUN_FILES = (SUMMARY, "trajectory.npz", "beat.png")
 _PARTIAL = ".partial-"
@@ -122,6 +127,8 @@ class RunDirectory:
         self.files: list[str] = []
         self.info: dict[str, Any] = {}
         self.replaced: list[str] = []  # names of an earlier run's files that begin() removed
+        #: what check() found of an earlier run left "running" here (None: no such run)
+        self.earlier_note: str | None = None
 
     def check(self) -> RunDirectory:
         where = f"{self.option} {self.path}"
@@ -138,16 +145,50 @@ class RunDirectory:
             probe.unlink()
         except OSError as exc:
             raise ParameterError(f"{where} is not writable ({exc.strerror})") from None
+        self.earlier_note = self.earlier_run()
         return self
+
+    def read_summary(self) -> dict[str, Any] | None:
+        """The summary.json here as a dict, None if there is none or it is not one."""
+        try:
+            record = json.loads((self.path / SUMMARY).read_text())
+        except (OSError, ValueError):
+            return None
+        return record if isinstance(record, dict) else None
+
+    def earlier_run(self) -> str | None:
+        """A sentence about an earlier run that left ``"running"`` here and is gone (killed
+        without a word) or cannot be checked (another host, no process recorded); None when
+        there is no such run. ParameterError (one line) while that run's process is alive
+        on this host: two runs would write the same files."""
+        record = self.read_summary()
+        if record is None or record.get("status") != STATUS_RUNNING:
+            return None
+        state, why = process_state(record)
+        started = record.get("started", "at an unrecorded time")
+        where = f"{self.option} {self.path}"
+        if state == ALIVE and record.get("pid") == os.getpid():  # Python API, same process
+            return (f"the earlier run in {self.path} (started {started}) was left running by "
+                    f"this process and never finished; its outputs are replaced")
+        if state == ALIVE:
+            raise ParameterError(f"{where} is being written by a run that is still running "
+                                 f"({why}, started {started}): wait for it, stop it, or give "
+                                 f"another {self.option}")
+        if state == GONE:
+            return (f"the earlier run in {self.path} (started {started}) is gone: {why}, and "
+                    f"it never finished (killed, crashed or its machine restarted); its "
+                    f"outputs are replaced")
+        return (f"the earlier run in {self.path} (started {started}) is marked running but "
+                f"cannot be checked: {why}; its outputs are replaced")
 
     def earlier_outputs(self) -> list[Path]:
         """Files of an earlier run here: the standard names, those its summary lists, and
         temporary files a killed write left behind. Nothing else is touched."""
         names = set(RUN_FILES)
         try:
-            listed = json.loads((self.path / SUMMARY).read_text()).get("files", [])
+            listed = (self.read_summary() or {}).get("files", [])
             names.update(n for n in listed if isinstance(n, str) and Path(n).name == n)
-        except (OSError, ValueError, AttributeError):
+        except TypeError:  # files is not a list
             pass
         found = [self.path / n for n in sorted(names) if (self.path / n).is_file()]
         found += sorted(p for p in self.path.glob(f".*{_PARTIAL}*") if p.is_file())
@@ -160,9 +201,10 @@ class RunDirectory:
 
     def begin(self, info: dict[str, Any]) -> None:
         """The run starts: remove an earlier run's outputs, mark the directory running."""
-        self.info = {"command": ["stokesfil", *sys.argv[1:]], "started": _now(), **info}
+        self.info = {"command": ["stokesfil", *sys.argv[1:]], "started": _now(),
+                     **process_identity(), **info}
         earlier = self.earlier_outputs()  # before the summary that lists them is replaced
-        self._summary(STATUS_RUNNING, pid=os.getpid())  # first: the old "ok" goes at once
+        self._summary(STATUS_RUNNING)  # first: the old "ok" goes at once
         for old in earlier:
             if old.name != SUMMARY:
                 old.unlink()
@@ -226,15 +268,22 @@ class RunDirectory:
         return self.path / SUMMARY
 
     def fail(self, exc: BaseException) -> Path | None:
-        """summary.json with status failed (interrupted for Ctrl-C) and the error; the files
-        of the failed run written so far are removed (none of them is a result)."""
+        """summary.json with status failed (interrupted for Ctrl-C, terminated for SIGTERM
+        and SIGHUP) and the error; the files of the failed run written so far are removed
+        (none of them is a result)."""
         if not self.begun:
             return None
         for name in self.files:
             (self.path / name).unlink(missing_ok=True)
         self.files = []
-        interrupted = isinstance(exc, KeyboardInterrupt)
-        error = "interrupted (Ctrl-C / SIGINT)" if interrupted else str(exc) or repr(exc)
-        self._summary(STATUS_INTERRUPTED if interrupted else STATUS_FAILED, error=error,
-                      finished=_now())
+        fields: dict[str, Any] = {}
+        if isinstance(exc, Terminated):
+            status, error = STATUS_TERMINATED, f"terminated by {signal_name(exc)}"
+            fields["signal"] = signal_name(exc)
+        elif isinstance(exc, KeyboardInterrupt):
+            status, error = STATUS_INTERRUPTED, "interrupted (Ctrl-C / SIGINT)"
+            fields["signal"] = signal_name(exc)
+        else:
+            status, error = STATUS_FAILED, str(exc) or repr(exc)
+        self._summary(status, error=error, **fields, finished=_now())
         return self.path / SUMMARY

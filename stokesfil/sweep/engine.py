@@ -144,7 +144,7 @@ def _compute(todo: list[Point], db: Store, executor, counts: dict[str, int], pro
                     bar.set_postfix(failed=counts["failed"], refresh=False)
                     bar.update(1)
             fill()
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM or SIGHUP (stokesfil.signals)
         executor.close(kill=True)
         raise
     finally:

@@ -4,7 +4,10 @@
 forked child would inherit numba's and the BLAS's threads and locks). Its workers die with
 the parent: on Linux each asks the kernel for SIGKILL when its parent dies
 (``prctl(PR_SET_PDEATHSIG)``), and on every platform a watchdog thread exits the worker
-once its parent process is gone, so killing a sweep with SIGKILL leaves no orphans.
+once its parent process is gone, so killing a sweep with SIGKILL leaves no orphans. They
+start with SIGINT, SIGTERM and SIGHUP blocked and then ignore them: those are the parent's
+to handle (it kills its workers and exits 128 + the signal), also when the signal goes to
+the whole process group.
 
 :class:`DaskExecutor` sends the same calls to a ``distributed.Client`` (a running cluster,
 ``--scheduler tcp://HOST:PORT``). :class:`InlineExecutor` runs in this process
@@ -26,9 +29,11 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
+from multiprocessing import resource_tracker
 from typing import Any
 
 from ..exiting import exit_now
+from ..signals import ending_signals_blocked, ignore_in_worker
 
 PR_SET_PDEATHSIG = 1
 #: how often a worker's watchdog checks that its parent is alive (seconds)
@@ -97,7 +102,7 @@ def _die_with_parent(parent_pid: int) -> None:
                 os._exit(1)
 
     threading.Thread(target=watchdog, name="stokesfil-parent-watchdog", daemon=True).start()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    ignore_in_worker()  # Ctrl-C, SIGTERM and SIGHUP are the parent's to handle
     try:
         from ..blas import limit_blas_threads
 
@@ -118,13 +123,18 @@ class LocalPool:
 
     def _executor(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
+            with ending_signals_blocked():  # the tracker unblocks SIGINT and SIGTERM here
+                resource_tracker.ensure_running()
             self._pool = cf.ProcessPoolExecutor(
                 max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
                 initializer=_start_worker, initargs=(os.getpid(), *self._warm))
         return self._pool
 
     def submit(self, run, params, model_version):
-        return self._executor().submit(execute_point, run, params, model_version)
+        """Submit one run; the workers the pool starts for it start with the ending signals
+        blocked (:func:`stokesfil.signals.ending_signals_blocked`), until they ignore them."""
+        with ending_signals_blocked():
+            return self._executor().submit(execute_point, run, params, model_version)
 
     def wait_any(self, futures: Iterable) -> set:
         done, _ = cf.wait(list(futures), return_when=cf.FIRST_COMPLETED)
@@ -205,9 +215,12 @@ class DaskExecutor:
     def __init__(self, client):
         self.client = client
         self.workers = max(1, sum(client.nthreads().values()))
+        self._in_flight: set = set()  # submitted, outcome not yet taken
 
     def submit(self, run, params, model_version):
-        return self.client.submit(execute_point, run, params, model_version, pure=False)
+        future = self.client.submit(execute_point, run, params, model_version, pure=False)
+        self._in_flight.add(future)
+        return future
 
     def wait_any(self, futures: Iterable) -> set:
         from distributed import wait
@@ -216,6 +229,7 @@ class DaskExecutor:
         return set(done)
 
     def outcome(self, future) -> dict[str, Any]:
+        self._in_flight.discard(future)
         try:
             return future.result()
         except Exception as exc:  # a lost worker or a cancelled task
@@ -229,7 +243,16 @@ class DaskExecutor:
             self.client.run(warm_fn, params)
 
     def close(self, kill: bool = False) -> None:
-        """The client belongs to the caller: leave it open."""
+        """The client belongs to the caller: leave it open. ``kill`` (Ctrl-C, SIGTERM,
+        SIGHUP) cancels the runs this sweep submitted that have not come back, so that the
+        cluster does not compute them for nobody (a task already running on a worker
+        thread finishes there, as dask cannot stop a thread; its result is dropped)."""
+        futures, self._in_flight = list(self._in_flight), set()
+        if kill and futures:
+            try:
+                self.client.cancel(futures, force=True)
+            except Exception:  # noqa: S110 - a client that lost its scheduler: nothing runs
+                pass
 
 
 #: the address schemes of a dask scheduler (its web dashboard is http://, not one of them)
