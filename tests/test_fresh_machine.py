@@ -24,7 +24,7 @@ from stokesfil.errors import ParameterError
 from stokesfil.model.scene import Filament, load_scene_file, scene_from_json, scene_to_json
 from stokesfil.sweep import Grid, Store, StoreError
 from stokesfil.sweep.executors import check_scheduler_address
-from stokesfil.sweep.grid import DEFAULT_MAX_RUNS
+from stokesfil.sweep.grid import DEFAULT_MAX_RUNS, key_of
 from stokesfil.sweep.store import check_writable
 
 REPO = Path(__file__).resolve().parents[1]
@@ -401,10 +401,12 @@ def test_output_cut_by_head_ends_quietly(tmp_path):
     path = tmp_path / "s.sqlite"
     with Store(path) as store:
         for i in range(3000):  # more than a pipe buffer of output
+            params = {"Mb": 1.0 + i}  # keyed as a store keys it: a valid row
             store.conn.execute(
                 "INSERT INTO runs VALUES (?, 'filament', '1', ?, 'ok', NULL, ?, 0.1, '0', "
                 "NULL, NULL, NULL, NULL, '2026-01-01')",
-                (f"k{i:05d}", json.dumps({"Mb": 1.0 + i}), json.dumps({"omega": 0.5})))
+                (key_of("filament", "1", params), json.dumps(params),
+                 json.dumps({"omega": 0.5})))
     proc = subprocess.run(
         f"{sys.executable} -m stokesfil sweep show {path} --format csv | head -1; "
         "echo status ${PIPESTATUS[0]}", shell=True, executable="/bin/bash",

@@ -213,7 +213,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ParameterError(f"--max-runs must be an integer >= 1, got {args.max_runs}")
     points = grid.points(args.max_runs)
     if args.dry_run:
-        have = Store(path, readonly=True).statuses() if path.exists() else {}
+        have = {}
+        if path.exists():
+            with Store(path, readonly=True) as store:
+                have = store.statuses()
+                note_bad_rows("sweep", store, "a sweep of a grid that holds it computes "
+                              "it again")
         todo = sum(1 for p in points if p.key not in have)
         for line in grid.axis_lines():
             print(line)
@@ -228,6 +233,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if client is not None:
             client.close()
     return 0 if summary.failed == 0 else 1
+
+
+def note_bad_rows(command: str, store, fate: str) -> None:
+    """One stderr line per row the store's last read left out (:func:`.store.check_row`):
+    its key, why, and ``fate`` (what the command does with it)."""
+    for line in store.bad_row_lines():
+        print(f"{command}: {line}; {fate}", file=sys.stderr)
 
 
 def _open_readonly(text: str):
@@ -257,9 +269,13 @@ def cmd_merge(args: argparse.Namespace) -> int:
         with Store(dest) as store:  # checks that dest can be written, and locks it
             for source in sources:
                 c = store.merge(source)
+                note_bad_rows("sweep merge", store, "replaced by the source's row if it has "
+                              "a valid one, else kept (a sweep computes it again)")
+                note_bad_rows("sweep merge", source, "not copied")
+                bad = f", {c['bad']} bad rows not copied" if c["bad"] else ""
                 print(f"sweep merge: {source.path}: {c['added']} added, "
                       f"{c['replaced_failed']} replacing failed runs, {c['present']} already "
-                      f"in {dest}", file=sys.stderr)
+                      f"in {dest}{bad}", file=sys.stderr)
             print(f"sweep merge: {dest} has {store.count()} rows", file=sys.stderr)
     finally:
         for source in sources:
@@ -272,6 +288,7 @@ def cmd_show(args: argparse.Namespace) -> int:
 
     with _open_readonly(args.store_path) as store:
         rows = store.rows(args.show_kind)
+        note_bad_rows("sweep show", store, "not shown")
         if args.show_kind is not None and not rows:
             held = sorted({r["kind"] for r in store.rows()})
             print(f"sweep show: no rows of kind {args.show_kind} in {args.store_path}; it "
@@ -346,6 +363,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     for path in args.store_path:
         with _open_readonly(path) as store:
             rows += store.rows()
+            note_bad_rows("sweep plot", store, "not drawn")
     rows = per_row(rows, args.per_row)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

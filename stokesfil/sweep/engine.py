@@ -67,7 +67,12 @@ def run_sweep(grid: Grid | list[Point], store: Store | str | Path, client: Any =
     own_store = not isinstance(store, Store)
     db = Store(store) if own_store else store
     try:
-        stored = db.statuses()
+        stored = db.statuses()  # a bad row is not done: it is computed again
+        if log is not None and db.bad_rows:
+            keys = {p.key for p in points}
+            for key in db.bad_rows:
+                fate = "computed again" if key in keys else "not in this grid, left as is"
+                print(f"sweep: {db.bad_row_line(key)}; {fate}", file=log, flush=True)
         todo = [p for p in points
                 if p.key not in stored or (retry_failed and stored[p.key] == "failed")]
         skipped = len(points) - len(todo)

@@ -103,8 +103,14 @@ class Point:
 
 def run_key(kind: RunKind, params: dict[str, Any]) -> str:
     """SHA-256 (32 hex digits) of the kind, its model version and the resolved parameters."""
-    text = json.dumps({"kind": kind.name, "model_version": kind.model_version,
-                       "params": params}, sort_keys=True, separators=(",", ":"))
+    return key_of(kind.name, kind.model_version, params)
+
+
+def key_of(kind: str, model_version: str, params: dict[str, Any]) -> str:
+    """The key of a run of kind ``kind`` at ``model_version`` with ``params`` (the store
+    checks each row's key with it: :func:`stokesfil.sweep.store.check_row`)."""
+    text = json.dumps({"kind": kind, "model_version": model_version, "params": params},
+                      sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 

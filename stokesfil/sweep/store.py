@@ -21,6 +21,15 @@ change of any of them is a different run. The package version and git commit are
 in the row but are not part of the key: a commit that does not change the model keeps every
 row valid, and a change that does must bump the kind's ``model_version``.
 
+Every reader (:meth:`Store.rows`, :meth:`Store.statuses`, so a resumed sweep and ``--dry-run``,
+and :meth:`Store.merge`) checks each row with one function, :func:`check_row`: every field
+of the right type and present where required, params and results valid JSON objects, the
+status ok or failed, the key the hash of the kind, model version and params (a row whose
+params were changed is not the run its key names), and the kind's result columns numbers.
+A bad row is left out and named with its key and why (:meth:`Store.bad_row_lines`): shown
+and plotted stores skip it, a resumed sweep computes it again (its new row replaces it) and
+a merge does not copy it.
+
 Opening an existing file first checks it read-only (SQLite header, page count against the
 file size, ``PRAGMA quick_check``, the meta table): a file that is not a store, a truncated
 or corrupt one, or one written by a newer schema is refused with one line and never opened
@@ -35,11 +44,14 @@ import json
 import os
 import sqlite3
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from ..errors import StokesfilError
 from ..jsonio import jsonable
+from .grid import key_of
+from .kinds import load_kinds
 
 APPLICATION = "stokesfil-sweep"
 SCHEMA_VERSION = 1
@@ -72,10 +84,74 @@ ROW_FIELDS = ("key", "kind", "model_version", "params", "status", "error", "resu
 
 
 _KEY, _STATUS = ROW_FIELDS.index("key"), ROW_FIELDS.index("status")
+#: the fields of a row that may not be NULL
+REQUIRED_FIELDS = ("key", "kind", "model_version", "params", "status", "results",
+                   "finished_at")
+_NUMBER, _INTEGER, _TEXT = (int, float), (int,), (str,)
+_SCALARS = (str, bool, int, float)  # what a parameter may be (JSON null aside)
+#: the SQLite value types each field may hold
+FIELD_TYPES: dict[str, tuple[type, ...]] = {
+    "key": _TEXT, "kind": _TEXT, "model_version": _TEXT, "params": _TEXT, "status": _TEXT,
+    "error": _TEXT, "results": _TEXT, "wall_seconds": _NUMBER, "package_version": _TEXT,
+    "git_commit": _TEXT, "mc_seed": _INTEGER, "mc_index": _INTEGER, "worker": _TEXT,
+    "finished_at": _TEXT}
+_TYPE_WORDS = {_NUMBER: "a number", _INTEGER: "an integer", _TEXT: "text"}
 
 
 class StoreError(StokesfilError):
     """A file that cannot be used as a store (the CLI prints it on one line, exit 2)."""
+
+
+class BadRow(ValueError):
+    """A row that is not a valid run (:func:`check_row`); the message says why."""
+
+
+def _decoded_object(row: dict[str, Any], name: str) -> dict[str, Any]:
+    try:
+        value = json.loads(row[name])
+    except ValueError as exc:
+        raise BadRow(f"{name} is not valid JSON ({exc})") from None
+    if not isinstance(value, dict):
+        raise BadRow(f"{name} is not a JSON object (got {type(value).__name__})")
+    return value
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, _NUMBER) and not isinstance(value, bool)
+
+
+def check_row(values: Sequence[Any]) -> dict[str, Any]:
+    """A row (the values of :data:`ROW_FIELDS`) as a dict with params and results decoded,
+    after checking it; :class:`BadRow` saying what is wrong otherwise. The one check of every
+    reader of a store (module docstring)."""
+    row = dict(zip(ROW_FIELDS, values, strict=True))
+    for name in ROW_FIELDS:
+        value = row[name]
+        if value is None:
+            if name in REQUIRED_FIELDS:
+                raise BadRow(f"{name} is missing (NULL)")
+            continue
+        types = FIELD_TYPES[name]
+        if not isinstance(value, types) or isinstance(value, bool):
+            raise BadRow(f"{name} must be {_TYPE_WORDS[types]}, got {value!r}")
+    if row["status"] not in ("ok", "failed"):
+        raise BadRow(f"status must be ok or failed, got {row['status']!r}")
+    row["params"] = _decoded_object(row, "params")
+    row["results"] = _decoded_object(row, "results")
+    for name, value in row["params"].items():
+        if not (value is None or isinstance(value, _SCALARS)):
+            raise BadRow(f"parameter {name} must be a number, text or true/false, got "
+                         f"{value!r}")
+    if key_of(row["kind"], row["model_version"], row["params"]) != row["key"]:
+        raise BadRow("its params and model version do not hash to its key (a parameter was "
+                     "changed, added or removed): it is not the run its key names")
+    kind = load_kinds().get(row["kind"])
+    if kind is not None and row["status"] == "ok":
+        for column in kind.columns:
+            value = row["results"].get(column.name)
+            if not (value is None or isinstance(value, bool) or _is_number(value)):
+                raise BadRow(f"result {column.name} must be a number, got {value!r}")
+    return row
 
 
 def check_existing(path: Path) -> int:
@@ -109,6 +185,7 @@ def check_existing(path: Path) -> int:
             if "meta" not in tables:
                 raise StoreError(f"{path} is an SQLite file but not a sweep store (no meta "
                                  "table); refusing to touch it")
+            columns = {r[1] for r in conn.execute("PRAGMA table_info(runs)")}
             try:
                 meta = dict(conn.execute("SELECT name, value FROM meta").fetchall())
             except sqlite3.OperationalError:
@@ -130,6 +207,11 @@ def check_existing(path: Path) -> int:
                          f"{SCHEMA_VERSION}: upgrade stokesfil to read it")
     if "runs" not in tables:
         raise StoreError(f"{path} has no runs table; refusing to touch it")
+    missing = [name for name in ROW_FIELDS if name not in columns]
+    if missing:
+        raise StoreError(f"{path} has a runs table without the column(s) "
+                         f"{', '.join(missing)} of store schema {version}; refusing to touch "
+                         "it")
     return version
 
 
@@ -208,6 +290,8 @@ class Store:
         self.path = Path(path)
         self.readonly = readonly
         self._writer_lock = None
+        #: the rows the last read left out, {key: why} (:func:`check_row`)
+        self.bad_rows: dict[str, str] = {}
         if self.path.exists():
             check_existing(self.path)
         elif not create or readonly:
@@ -245,9 +329,39 @@ class Store:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    def _read(self, kind: str | None = None) -> list[tuple[tuple, dict[str, Any]]]:
+        """(the stored values, the checked row) of every valid row (of ``kind``), in the
+        order written; the others go to :attr:`bad_rows`. A store SQLite cannot read is a
+        one-line StoreError."""
+        sql = f"SELECT rowid, {', '.join(ROW_FIELDS)} FROM runs"
+        args: tuple = ()
+        if kind is not None:
+            sql += " WHERE kind = ?"
+            args = (kind,)
+        good, self.bad_rows = [], {}
+        try:
+            for rowid, *values in self.conn.execute(sql + " ORDER BY rowid", args):
+                try:
+                    good.append((tuple(values), check_row(values)))
+                except BadRow as exc:
+                    key = values[_KEY]
+                    self.bad_rows[key if isinstance(key, str) and key else
+                                  f"(rowid {rowid})"] = str(exc)
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(describe_sqlite_error(self.path, exc)) from None
+        return good
+
+    def bad_row_line(self, key: str) -> str:
+        """The store, the key of a row the last read left out, and why."""
+        return f"{self.path}: row {key} left out: {self.bad_rows[key]}"
+
+    def bad_row_lines(self) -> list[str]:
+        """:meth:`bad_row_line` of every row the last read left out."""
+        return [self.bad_row_line(key) for key in self.bad_rows]
+
     def statuses(self) -> dict[str, str]:
-        """{key: status} of every row."""
-        return dict(self.conn.execute("SELECT key, status FROM runs").fetchall())
+        """{key: status} of every valid row (a bad one is not done: :attr:`bad_rows`)."""
+        return {row["key"]: row["status"] for _, row in self._read()}
 
     def record(self, point, outcome: dict[str, Any], package_version: str,
                git_commit: str | None) -> None:
@@ -262,19 +376,9 @@ class Store:
                               f"({', '.join('?' * len(ROW_FIELDS))})", row)
 
     def rows(self, kind: str | None = None) -> list[dict[str, Any]]:
-        """Every row as a dict (params and results decoded), in the order written."""
-        sql = f"SELECT {', '.join(ROW_FIELDS)} FROM runs"
-        args: tuple = ()
-        if kind is not None:
-            sql += " WHERE kind = ?"
-            args = (kind,)
-        out = []
-        for values in self.conn.execute(sql + " ORDER BY rowid", args):
-            row = dict(zip(ROW_FIELDS, values, strict=True))
-            row["params"] = json.loads(row["params"])
-            row["results"] = json.loads(row["results"])
-            out.append(row)
-        return out
+        """Every valid row (of ``kind``) as a dict (params and results decoded), in the
+        order written; the bad ones are in :attr:`bad_rows`."""
+        return [row for _, row in self._read(kind)]
 
     def count(self) -> int:
         return int(self.conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
@@ -282,18 +386,21 @@ class Store:
     def merge(self, source: Store) -> dict[str, int]:
         """Copy into this store every row of ``source`` (opened read-only) that it lacks,
         field for field (times, workers and commits as recorded), in one transaction; a
-        failed row here is replaced by an ok row of the same key there, as a rerun would.
-        Returns the counts {"added", "replaced_failed", "present"} (present: the key is here
-        already and was kept)."""
+        failed row here is replaced by an ok row of the same key there, as a rerun would,
+        and so is a bad row here. A bad row there is not copied (``source.bad_rows`` names
+        them). Returns the counts {"added", "replaced_failed", "present", "bad"} (present: the
+        key is here already and was kept; bad: rows of the source left out)."""
         if source.path.resolve() == self.path.resolve():
             raise StoreError(f"cannot merge store {self.path} into itself")
         have = self.statuses()
-        counts = {"added": 0, "replaced_failed": 0, "present": 0}
+        rows = source._read()
+        counts = {"added": 0, "replaced_failed": 0, "present": 0,
+                  "bad": len(source.bad_rows)}
         names = ", ".join(ROW_FIELDS)
         insert = (f"INSERT OR REPLACE INTO runs ({names}) VALUES "
                   f"({', '.join('?' * len(ROW_FIELDS))})")
         with self.transaction():
-            for row in source.conn.execute(f"SELECT {names} FROM runs ORDER BY rowid"):
+            for row, _ in rows:
                 key, status = row[_KEY], row[_STATUS]
                 if key not in have:
                     counts["added"] += 1
