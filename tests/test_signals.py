@@ -308,3 +308,27 @@ def test_a_signal_the_launcher_ignores_stays_ignored():
                           preexec_fn=hup_ignored, timeout=HANG_SECONDS,
                           env={**os.environ, "PYTHONPATH": str(REPO)})
     assert proc.stdout.split() == ["True", "True"], proc.stderr
+
+
+def _sleeps(params: dict) -> dict:
+    time.sleep(params["seconds"])
+    return {}
+
+
+def test_a_killed_sweep_cancels_its_runs_on_dask():
+    """The signal path closes the executor with kill=True: on dask the runs it submitted
+    that have not come back are cancelled, so the cluster does not compute them for
+    nobody."""
+    distributed = pytest.importorskip("distributed")
+    from stokesfil.sweep.executors import DaskExecutor
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        executor = DaskExecutor(client)
+        futures = [executor.submit(_sleeps, {"seconds": 1.0}, "1") for _ in range(4)]
+        executor.close(kill=True)
+        deadline = time.monotonic() + 60  # uncancelled, the four would be done in 4 s
+        while any(f.status != "cancelled" for f in futures) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert [f.status for f in futures] == ["cancelled"] * 4

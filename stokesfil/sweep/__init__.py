@@ -28,7 +28,9 @@ Pieces, each generic over run kinds:
   a kind's parameters, seeded Monte Carlo draws that do not change when the grid grows, and
   the run key (hash of the kind, its model version and the resolved parameters).
 - :mod:`.store`: SQLite in WAL mode, one transaction per finished run, schema version in a
-  meta table; foreign, corrupt, truncated or newer-schema files are refused untouched.
+  meta table; foreign, corrupt, truncated or newer-schema files are refused untouched;
+  every row is checked on read (``check_row``): a bad one is named and left out, and
+  computed again by a resumed sweep.
 - :mod:`.executors`: a spawn process pool whose workers die with the parent (SIGKILL
   included), and a dask ``distributed.Client`` executor; only the parent writes the store.
 - :mod:`.engine`: :func:`run_sweep`: skip what the store has (``retry_failed`` reruns
