@@ -37,7 +37,7 @@ def test_the_signal_tests_pass_with_sigint_inherited_as_ignored():
     summary = proc.stdout.strip().splitlines()[-1]
     outcomes = dict((word, int(n)) for n, word in re.findall(r"(\d+) (\w+)", summary))
     assert set(outcomes) == {"passed", "deselected"}, report
-    assert outcomes["passed"] >= 3, report  # the two Ctrl-C cases and the pool sweep at least
+    assert outcomes["passed"] >= 5, report  # Ctrl-C (3), SIGTERM and SIGHUP of a run
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGHUP])

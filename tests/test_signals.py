@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 import pytest
-from clihelpers import one_error_line, run_cli
+from clihelpers import default_signal_dispositions, one_error_line, run_cli
 
 from stokesfil.output import RunDirectory
 from stokesfil.signals import (
@@ -44,12 +44,6 @@ LONG_T = "5000"
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 
 
-def _default_signals() -> None:
-    """In the child before exec: the ending signals at their defaults."""
-    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(signum, signal.SIG_DFL)
-
-
 def spawn(args: list[str]) -> subprocess.Popen:
     """``python -m stokesfil ARGS`` from this tree, signals at their defaults, in a process
     group of its own (its id is its pid)."""
@@ -57,7 +51,7 @@ def spawn(args: list[str]) -> subprocess.Popen:
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
     return subprocess.Popen([sys.executable, "-m", "stokesfil", *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            preexec_fn=_default_signals, process_group=0)
+                            preexec_fn=default_signal_dispositions, process_group=0)
 
 
 def wait_for(proc: subprocess.Popen, started, what: str) -> None:
@@ -148,6 +142,7 @@ def assert_no_orphans(workers: set[int]) -> None:
 SIGNALS = [pytest.param(signal.SIGTERM, id="SIGTERM"), pytest.param(signal.SIGHUP, id="SIGHUP")]
 
 
+@pytest.mark.signals
 @pytest.mark.parametrize("signum", SIGNALS)
 def test_signal_ends_a_run_marked_terminated(signum, tmp_path):
     out = tmp_path / "out"
@@ -301,7 +296,7 @@ def test_a_signal_the_launcher_ignores_stays_ignored():
             "signal.getsignal(signal.SIGTERM) is signals._raise_terminated)")
 
     def hup_ignored() -> None:
-        _default_signals()
+        default_signal_dispositions()
         signal.signal(signal.SIGHUP, signal.SIG_IGN)
 
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
