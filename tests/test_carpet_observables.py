@@ -190,6 +190,7 @@ def test_random_phases_claim_no_wave(bases, seed):
               for i, (p, c) in enumerate(zip(periods, offsets, strict=True))]
     summary = carpet_observables(switch, bases, T_FROM, T_END)
     assert summary["wave_state"] == "no plane wave"
+    assert summary["wave_angle_deg"] is None and summary["wavelength"] is None
     assert summary["fit_resultant"] < min(WAVE_FIT_MIN, 0.75)
     # the 99th percentile of R_fit of random phases: 0.74 at F = 16, 0.40 at F = 64
     assert summary["fit_null_level"] < (0.8 if len(bases) == 16 else 0.45)
@@ -235,6 +236,7 @@ def test_a_two_by_two_carpet_is_not_tested_for_a_wave():
     summary = carpet_observables(plane_wave(bases, (0.1, 0.2)), bases, T_FROM, T_END)
     assert summary["wave_state"].startswith("not tested: 4 filaments leave 1 degrees")
     assert summary["wave_vector"] == pytest.approx([0.1, 0.2], abs=K_TOLERANCE)  # still its lags
+    assert summary["wave_angle_deg"] is None and summary["wavelength"] is None
 
 
 def test_lock_time_of_a_wave_settling_from_random_phases():

@@ -301,8 +301,9 @@ def carpet_observables(switch_times: list[np.ndarray], bases: np.ndarray, t_from
     ``axis_lags`` (the circular mean phase lag along each lattice vector, pooled over the
     bonds and the window: minus k . a_j for a wave), ``kuramoto_mean`` /
     ``kuramoto_end`` (R over the window, at its end), ``locked_from_t``, ``window``, and a
-    ``note``. Values not measured are None (the angle and wavelength of an in-phase carpet
-    as well), every one of them with the note when the filaments do not all switch twice
+    ``note``. The angle and wavelength are None unless the state is "metachronal wave"
+    (``wave_vector`` is then the best-fitting plane, not a wave claimed). Values not
+    measured are None, every one of them with the note when the filaments do not all switch twice
     in a common span reaching into the window."""
     x = np.asarray(bases, dtype=float).reshape(-1, 2)
     none = {**dict.fromkeys(CARPET_KEYS), "lock_tolerance": LOCK_TOLERANCE,
@@ -344,7 +345,7 @@ def carpet_observables(switch_times: list[np.ndarray], bases: np.ndarray, t_from
         notes.append("collinear bases: only the component of k along the line is measured "
                      "(the perpendicular one is reported as 0)")
     angle = angle_spread = wavelength = None
-    if not in_phase:
+    if state == "metachronal wave":  # a direction and a wavelength only for a wave
         angle = float(_angle_deg(k))
         spread = circular_spread(_angle_deg(k_t) / 360.0)
         angle_spread = float(360.0 * spread) if math.isfinite(spread) else None

@@ -171,8 +171,8 @@ def carpet_figure(switch_times: list[np.ndarray], bases: np.ndarray, path: str |
     if summary["wave_angle_deg"] is not None:
         wave = (f"k = ({k[0]:.3g}, {k[1]:.3g}) cycles/l, wavelength "
                 f"{summary['wavelength']:.3g} l, {summary['wave_angle_deg']:.0f} deg from +x")
-    else:
-        wave = "k = 0"
+    else:  # no wave claimed: the best-fitting plane only
+        wave = f"best-fitting plane k = ({k[0]:.3g}, {k[1]:.3g}) cycles/l"
     fig.suptitle((title + "\n" if title else "")
                  + f"{x.shape[0]} filaments, {geometry.kind}: {summary['wave_state']}; "
                  + wave + f"; R_fit {summary['fit_resultant']:.2f}, "
