@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from stokesfil.errors import ParameterError
 from stokesfil.observables.carpet import (
     CARPET_KEYS,
     WAVE_FIT_MIN,
@@ -18,7 +19,12 @@ from stokesfil.observables.carpet import (
     carpet_observables,
     fit_wave_vector,
 )
-from stokesfil.observables.row import LOCK_TOLERANCE, event_phases, row_observables
+from stokesfil.observables.row import (
+    LOCK_TOLERANCE,
+    event_phases,
+    phase_grid,
+    row_observables,
+)
 from stokesfil.plotting.carpet import carpet_figure
 
 #: a synthetic plane wave has exact (linear) event phases: its k is recovered to round-off
@@ -115,6 +121,23 @@ def test_a_wave_beyond_the_aliasing_limit_is_reported_as_its_shortest_alias():
     b2 = np.array([0.0, 2 / math.sqrt(3) / D])  # a reciprocal vector of the hexagonal lattice
     k = np.array([0.1 / D, 0.2 / D])
     assert_wave(carpet_observables(plane_wave(hexa, k + b2), hexa, T_FROM, T_END), k)
+
+
+def test_a_noisy_wave_at_the_zone_edge_has_one_mean_and_a_small_spread():
+    bases = square(6, 6, D)
+    k = np.array([0.498 / D, 0.0])  # 0.002 cycles per lattice step inside the zone's edge
+    rng = np.random.default_rng(2)
+    switch = [np.sort(s + rng.normal(0.0, 0.03, s.size)) for s in plane_wave(bases, k)]
+    t, ph, window = phase_grid(switch, T_FROM, T_END)
+    k_t = fit_wave_vector(ph[window], carpet_geometry(bases))[0]
+    assert 0.05 < np.mean(k_t[:, 0] < 0) < 0.95  # samples on both sides of the edge
+    summary = carpet_observables(switch, bases, T_FROM, T_END)
+    assert summary["wave_state"] == "metachronal wave"
+    # least squares on 36 filaments with 0.03-cycle jitter: sd(k . a) ~ 0.0015 cycles
+    assert abs(summary["wave_vector"][0]) * D == pytest.approx(0.498, abs=0.005)
+    assert np.all(np.asarray(summary["wave_vector_spread"]) * D < 0.005)
+    assert abs(summary["wave_angle_deg"]) % 180 == pytest.approx(0.0, abs=1.0)
+    assert summary["wave_angle_spread_deg"] < 1.0  # not the 180-degree flips of the aliases
 
 
 def test_lattice_recognition_and_bonds():
@@ -229,6 +252,21 @@ def test_too_few_switches_report_nothing():
         assert all(summary[key] is None for key in CARPET_KEYS)
         assert summary["note"].startswith("not measured")
         json.dumps(summary, allow_nan=False)
+
+
+@pytest.mark.parametrize("bases, message", [
+    (np.zeros((3, 3)), "bases must have shape (F, 2), got (3, 3)"),
+    ([[0.0, 0.0], [1.0, np.nan], [2.0, 0.0]], "bases must be finite positions (x, y)"),
+    ([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]],
+     "bases must be distinct, got filaments 1 and 3 both at (0, 0)"),
+    ([[0.0, 0.0], [1.0, 0.0]], "bases must hold one position per filament: 3 filaments, "
+                               "2 bases"),
+])
+def test_bad_bases_are_refused_in_one_line(bases, message):
+    switch = plane_wave(np.zeros((3, 2)), (0.0, 0.0))
+    with pytest.raises(ParameterError) as info:
+        carpet_observables(switch, bases, T_FROM, T_END)
+    assert str(info.value) == message
 
 
 def test_a_two_by_two_carpet_is_not_tested_for_a_wave():

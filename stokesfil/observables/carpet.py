@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import Delaunay
 
+from ..errors import ParameterError
 from .row import (
     LOCK_TOLERANCE,
     circular_mean,
@@ -141,14 +142,33 @@ def _shortest_first(vectors: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return short[np.argmin(angle)]
 
 
+def _checked_bases(bases: np.ndarray) -> np.ndarray:
+    """bases as a float array (F, 2) of finite positions, else ParameterError."""
+    try:
+        x = np.asarray(bases, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError("bases must be an array of positions (x, y)") from None
+    if x.ndim != 2 or x.shape[1] != 2:
+        raise ParameterError(f"bases must have shape (F, 2), got {x.shape}")
+    if not np.isfinite(x).all():
+        raise ParameterError("bases must be finite positions (x, y)")
+    return x
+
+
 def carpet_geometry(bases: np.ndarray) -> CarpetGeometry:
     """The lattice (if any), grid of candidate wave vectors and neighbour bonds of the
     base positions ``bases`` (F, 2), F >= 2 distinct points (lengths in l)."""
-    x = np.asarray(bases, dtype=float).reshape(-1, 2)
+    x = _checked_bases(bases)
     f = x.shape[0]
+    if f < 2:
+        raise ParameterError(f"bases must hold two or more positions (x, y), got {f}")
     i, j = np.triu_indices(f, 1)
     diffs = x[j] - x[i]
     lengths = np.hypot(diffs[:, 0], diffs[:, 1])
+    if lengths.min() <= 0.0:
+        p = int(np.argmin(lengths))
+        raise ParameterError(f"bases must be distinct, got filaments {i[p] + 1} and "
+                             f"{j[p] + 1} both at ({x[i[p], 0]:g}, {x[i[p], 1]:g})")
     spacing, extent = float(lengths.min()), float(lengths.max())
     a1 = _shortest_first(diffs, np.array([1.0, -1e-6]))  # the shortest, nearest to +x
     cross = diffs[:, 0] * a1[1] - diffs[:, 1] * a1[0]
@@ -305,13 +325,15 @@ def carpet_observables(switch_times: list[np.ndarray], bases: np.ndarray, t_from
     (``wave_vector`` is then the best-fitting plane, not a wave claimed). Values not
     measured are None, every one of them with the note when the filaments do not all switch twice
     in a common span reaching into the window."""
-    x = np.asarray(bases, dtype=float).reshape(-1, 2)
+    x = _checked_bases(bases)
+    if len(switch_times) != x.shape[0]:
+        raise ParameterError(f"bases must hold one position per filament: "
+                             f"{len(switch_times)} filaments, {x.shape[0]} bases")
     none = {**dict.fromkeys(CARPET_KEYS), "lock_tolerance": LOCK_TOLERANCE,
             "wave_fit_min": WAVE_FIT_MIN, "wave_vector_units": "cycles per l",
             "phase": "event phase (linear between left switches)"}
-    if len(switch_times) != x.shape[0] or x.shape[0] < 2:
-        return {**none, "note": "not measured: a carpet needs two or more filaments, one "
-                                "base (x, y) per filament's switch times"}
+    if x.shape[0] < 2:
+        return {**none, "note": "not measured: a carpet needs two or more filaments"}
     t, ph, window = phase_grid(list(switch_times), t_from, t_end)
     if window.sum() < 2:
         return {**none, "note": (
@@ -347,7 +369,9 @@ def carpet_observables(switch_times: list[np.ndarray], bases: np.ndarray, t_from
     angle = angle_spread = wavelength = None
     if state == "metachronal wave":  # a direction and a wavelength only for a wave
         angle = float(_angle_deg(k))
-        spread = circular_spread(_angle_deg(k_t) / 360.0)
+        # each sample's alias nearest to the mean: a wave at the zone's edge, whose samples
+        # fall on either side of it, has one direction and not two opposite ones
+        spread = circular_spread(_angle_deg(k + geometry.reduce(k_t - k)) / 360.0)
         angle_spread = float(360.0 * spread) if math.isfinite(spread) else None
         wavelength = 1.0 / k_norm
     r = kuramoto(ph)
