@@ -25,7 +25,8 @@ least-squares plane through phases in [0, 1) would be wrong wherever they wrap):
 1. a grid search maximizing the resultant |sum_k exp(2 pi i (phi_k + k . x_k))| over
    candidate k (the reciprocal cell of a lattice, or a box |kx|, |ky| <= 1 / (2 d_min) for
    scattered bases), with a step of a quarter of the resultant's peak width 1 / (extent), so
-   that the best grid point lies on the main peak and never on an alias or a side lobe;
+   that the best grid point lies on the main peak and never on an alias or a side lobe (on
+   a lattice the grid is the FFT of the phases over the lattice coordinates);
 2. a Gauss-Newton refinement: the residual phases r_k = wrap(phi_k + k . x_k - theta), small
    and unwrapped once k is on its peak, are fitted by least squares to d_theta - dk . x_k,
    five times; the refined k is kept only where it does not lower the resultant.
@@ -142,6 +143,14 @@ def _shortest_first(vectors: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return short[np.argmin(angle)]
 
 
+def _fft_shape(index: np.ndarray) -> tuple[int, ...]:
+    """Grid points per lattice axis of the grid search: GRID_POINTS_PER_PEAK per peak width
+    1 / (sites along the axis), even, so that p / n for p = 0 .. n - 1 is the grid
+    [-0.5, 0.5) in steps of 1 / n modulo 1."""
+    return tuple(GRID_POINTS_PER_PEAK * max(2, int(np.ptp(index[:, c])) + 1)
+                 for c in range(index.shape[1]))
+
+
 def _checked_bases(bases: np.ndarray) -> np.ndarray:
     """bases as a float array (F, 2) of finite positions, else ParameterError."""
     try:
@@ -186,6 +195,8 @@ def carpet_geometry(bases: np.ndarray) -> CarpetGeometry:
         bonds = np.stack([order[:-1], order[1:]], axis=1)
         if regular:
             index = np.round(coord - coord.min()).astype(int)[:, None]
+            (steps,) = _fft_shape(index)
+            grid = (np.arange(steps) / steps - 0.5)[:, None] * (a1 / (a1 @ a1))
             return CarpetGeometry(x, "row", a1[None, :], index,
                                   (a1 / (a1 @ a1))[None, :], e, grid, bonds, spacing, extent)
         return CarpetGeometry(x, "line", None, None, None, e, grid, bonds, spacing, extent)
@@ -198,8 +209,7 @@ def carpet_geometry(bases: np.ndarray) -> CarpetGeometry:
         index = np.round(coord).astype(int)
         index -= index.min(axis=0)
         reciprocal = np.linalg.inv(axes).T  # rows b_j: a_i . b_j = delta_ij
-        counts = [GRID_POINTS_PER_PEAK * max(2, int(np.ptp(index[:, c])) + 1) for c in (0, 1)]
-        u, v = (np.arange(n) / n - 0.5 for n in counts)
+        u, v = (np.arange(n) / n - 0.5 for n in _fft_shape(index))
         uv = np.stack(np.meshgrid(u, v, indexing="ij"), axis=-1).reshape(-1, 2)
         grid = uv @ reciprocal
         cos = abs(a1 @ a2) / (a1 @ a1)
@@ -235,11 +245,26 @@ def fit_wave_vector(phases: np.ndarray,
     ph = np.asarray(phases, dtype=float)
     xc = geometry.bases - geometry.bases.mean(axis=0)
     z = np.exp(2j * np.pi * ph)  # (S, F)
-    plane = np.exp(2j * np.pi * (geometry.grid @ xc.T))  # (G, F)
     k = np.empty((ph.shape[0], 2))
-    for lo in range(0, ph.shape[0], _BLOCK):
-        resultant = np.abs(z[lo:lo + _BLOCK] @ plane.T)  # (s, G)
-        k[lo:lo + _BLOCK] = geometry.grid[np.argmax(resultant, axis=1)]
+    if geometry.index is not None:  # the same grid by an FFT over the lattice coordinates
+        shape = _fft_shape(geometry.index)
+        axes = tuple(range(1, len(shape) + 1))
+        cells = (slice(None),) + tuple(geometry.index.T)
+        for lo in range(0, ph.shape[0], _BLOCK):
+            block = np.zeros((z[lo:lo + _BLOCK].shape[0],) + shape, dtype=complex)
+            block[cells] = z[lo:lo + _BLOCK]
+            # ifft: sum_f z_f exp(+2 pi i (p m_f / n_m + ...)); the centroid's offset is a
+            # common phase factor, which does not change the resultant's length
+            power = np.abs(np.fft.ifftn(block, axes=axes)).reshape(block.shape[0], -1)
+            peak = np.unravel_index(np.argmax(power, axis=1), shape)
+            lattice = np.stack([wrap(p / n) for p, n in zip(peak, shape, strict=True)],
+                               axis=1)
+            k[lo:lo + _BLOCK] = lattice @ geometry.reciprocal
+    else:
+        plane = np.exp(2j * np.pi * (geometry.grid @ xc.T))  # (G, F)
+        for lo in range(0, ph.shape[0], _BLOCK):
+            resultant = np.abs(z[lo:lo + _BLOCK] @ plane.T)  # (s, G)
+            k[lo:lo + _BLOCK] = geometry.grid[np.argmax(resultant, axis=1)]
 
     def resultant_of(k_: np.ndarray) -> np.ndarray:
         return (z * np.exp(2j * np.pi * (k_ @ xc.T))).mean(axis=1)
