@@ -16,7 +16,7 @@ import pytest
 
 from stokesfil.errors import IntegrationError, ParameterError
 from stokesfil.integrators import integrate
-from stokesfil.integrators import peers as peers_module
+from stokesfil.integrators.ode import OdeProblem
 from stokesfil.model.scene import pair_scene, single_scene
 from stokesfil.model.system import switch_functions
 
@@ -61,10 +61,11 @@ def test_work_counts_reported_and_bounded(method, scene):
     assert 0 < s["steps"] < s["rhs_evals"] < NFEV_BOUND[method]
     # the analytic Jacobian is used and reused: far fewer Jacobians than steps
     assert 0 < s["jacobian_evals"] < min(200, s["steps"])
-    if method in SCIPY_PEERS:
-        assert s["lu_decompositions"] >= s["jacobian_evals"]
+    assert s["lu_decompositions"] >= s["jacobian_evals"]
+    if method == "cvode":  # CVODE's own counters (CVodeGetNum*), summed over the restarts
+        assert 0 <= s["rejected_steps"] < s["steps"]
     else:
-        assert s["lu_decompositions"] is None  # not reported by scikit-sundae
+        assert s["rejected_steps"] is None  # not reported by scipy
     assert s["event_function_evals"] >= s["steps"]
 
 
@@ -121,15 +122,15 @@ def test_bad_tolerance_is_a_parameter_error(scene):
 
 def test_failing_rhs_raises_integration_error_with_method_and_time(scene, monkeypatch):
     """A RHS that turns non-finite makes the solver fail: IntegrationError, not a hang."""
-    original = peers_module._Problem.rhs
+    original = OdeProblem.rhs
 
-    def poisoned(self, t, y):
-        out = original(self, t, y)
+    def poisoned(self, t, y, alpha):
+        out = original(self, t, y, alpha)
         if t > 0.05:
             out[:] = np.nan
         return out
 
-    monkeypatch.setattr(peers_module._Problem, "rhs", poisoned)
+    monkeypatch.setattr(OdeProblem, "rhs", poisoned)
     with pytest.raises(IntegrationError, match=r"scipy-bdf .*t="):
         integrate(scene, "scipy-bdf", 0.2, rtol=1e-6)
 

@@ -1,13 +1,19 @@
 """Peer integrators: scipy ``solve_ivp`` (BDF, Radau, LSODA) and SUNDIALS CVODE (BDF, through
-scikit-sundae), run on the same compiled right-hand side and Jacobian as the native methods.
+scikit-sundae), run on the scene's public ODE (:mod:`.ode`: the compiled right-hand side,
+Jacobian and switch functions behind Python callables).
 
-The switch is treated as a hybrid system (as the SUNDIALS FAQ and scipy's terminal events
-advise): within a mode alpha the RHS is smooth; the switch functions g_k(y, alpha) of
-:mod:`stokesfil.problem` contract are terminal events with direction +1,
-located by the library's own root finder (scipy: ``brentq`` on the step's dense output,
-CVODE: its Illinois root finder on the Nordsieck interpolant). At the event alpha is flipped
-and the solver is **restarted** from the event state (a fresh ``solve_ivp`` call, or
-``CVodeReInit``), so no multistep history crosses the discontinuity.
+Each library is driven as it is meant to be used on a hybrid system (as the SUNDIALS FAQ and
+scipy's terminal events advise): within a mode alpha the RHS is smooth, so each stretch
+between two switches is ONE solve call (``solve_ivp`` over [t, T], CVODE's ``solve`` over
+the sample times to T) with the switch functions g_k(y, alpha) as terminal events of
+direction +1, located by the library's own root finder (scipy: ``brentq`` on the step's
+dense output; CVODE: its Illinois root finder on the Nordsieck interpolant). The samples
+come from the library's dense output (scipy's ``t_eval``, CVODE's output times). At the
+event alpha is flipped (:meth:`.ode.OdeProblem.flip`) and the next solve call restarts from
+the event state (``solve_ivp`` anew, ``CVodeReInit``), so no multistep history crosses the
+discontinuity. Nothing runs in Python per step beyond the library's own callbacks (RHS,
+Jacobian, switch functions); the stored samples and the event states are checked
+(:meth:`.ode.OdeProblem.admissible`, the driver's criterion) after each stretch.
 
 Corner cases (known pitfalls of the libraries' event handling):
 
@@ -24,98 +30,39 @@ Corner cases (known pitfalls of the libraries' event handling):
 * A segment between two switches closer than sample_dt holds no sample; solve_ivp then
   returns lists for ``t`` and ``y``, which are normalised before use.
 
-Work counts (``RunResult.stats``): ``steps`` are accepted steps (scipy: successful
-``OdeSolver.step`` calls; CVODE: ``CV_ONE_STEP`` returns), ``rhs_evals`` = nfev,
-``jacobian_evals`` = njev, ``lu_decompositions`` = nlu (scipy). Counts a library does not
-report are ``None`` (scipy: rejected steps; CVODE through scikit-sundae: rejected steps and
-LU decompositions). ``event_location_steps`` is 0 (the libraries locate events on dense
-output, without extra steps); ``event_function_evals`` counts calls of the switch functions.
-
-The RHS callbacks copy y into a contiguous writable buffer before calling the compiled RHS:
-scipy may pass non-contiguous views and scikit-sundae passes read-only views, either of
-which would give the numba function a new signature.
+Work counts (``RunResult.stats``) are the libraries' own counters, summed over the solve
+calls (CVodeReInit zeroes CVODE's): ``rhs_evals`` = nfev, ``jacobian_evals`` = njev, for
+scipy ``lu_decompositions`` = nlu and ``steps`` the accepted steps (successful
+``OdeSolver.step`` calls, counted by the subclass); for CVODE ``steps`` =
+CVodeGetNumSteps, ``rejected_steps`` = CVodeGetNumErrTestFails and ``lu_decompositions`` =
+CVodeGetNumLinSolvSetups (each setup factors the dense iteration matrix), read from the
+solver's memory through the SUNDIALS library that scikit-sundae ships (checked against
+scikit-sundae's own nfev; None when they disagree or the library is not found). Counts a
+library does not report are ``None`` (scipy: rejected steps). ``event_location_steps`` is 0
+(the libraries locate events on dense output, without extra steps);
+``event_function_evals`` counts calls of the switch functions.
 """
 
 from __future__ import annotations
 
+import ctypes
+import glob
 import math
+import os
 import time
 from typing import Any
 
 import numpy as np
 
-from .. import problem as problem_contract
 from ..errors import IntegrationError, ParameterError
 from .base import STAT_NAMES
-from .result import EventLog, Recorder, RunResult, finish, progress_bar, start_state
+from .ode import EVENT_SLACK, OdeProblem
+from .result import EventLog, Recorder, RunResult, finish, progress_bar
 
-#: filaments whose g is within this of zero at an event flip together (round-off of g)
-EVENT_SLACK = 1e-12
+__all__ = ["EVENT_SLACK", "PEER_METHODS", "SCIPY_METHODS", "integrate_peer", "scipy_events"]
+
 SCIPY_METHODS = {"scipy-bdf": "BDF", "scipy-radau": "Radau", "scipy-lsoda": "LSODA"}
 PEER_METHODS = (*SCIPY_METHODS, "cvode")
-
-
-class _Problem:
-    """The compiled system wrapped as Python callables, with the mode alpha held by reference.
-
-    ``alpha`` is flipped in place between segments; every callback reads it at call time.
-    """
-
-    def __init__(self, system, alpha: np.ndarray, n: int, strain_bound: float):
-        self.system = system
-        fns = problem_contract.functions_of(system)
-        self._rhs_fn = fns.rhs
-        self._rhs_jac_fn = fns.rhs_and_jacobian
-        self._switch_fn = fns.switch_functions
-        self._admissible_fn = fns.admissible
-        self.work = fns.make_work(system)
-        self.alpha = alpha
-        self.n = n
-        self.n_switches = alpha.size
-        self.strain_bound = strain_bound
-        self._y = np.empty(n)
-        self._rhs = np.empty(n)
-        self._jac = np.empty((n, n))
-        self._g = np.empty(alpha.size)
-        self.event_evals = 0
-
-    def check(self, name: str, t: float, y: np.ndarray) -> None:
-        """IntegrationError when y is not an admissible state (the driver's criterion)."""
-        if not self._admissible_fn(self.system, self._load(y), self.strain_bound):
-            why = problem_contract.failure_reason(self.system, self._y, self.strain_bound)
-            raise IntegrationError(f"{name} diverged at t={t:.6g}: {why}")
-
-    def _load(self, y: np.ndarray) -> np.ndarray:
-        self._y[:] = y  # contiguous, writable copy (views from scipy / sksundae)
-        return self._y
-
-    def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
-        """dy/dt, a fresh (n,) array (scipy keeps references to returned values)."""
-        out = np.empty(self.n)
-        self._rhs_fn(self.system, self.work, self.alpha, self._load(y), out)
-        return out
-
-    def rhs_into(self, y: np.ndarray, out: np.ndarray) -> None:
-        """out[:] = dy/dt (out may be a foreign buffer: computed in our own, then copied)."""
-        self._rhs_fn(self.system, self.work, self.alpha, self._load(y), self._rhs)
-        out[:] = self._rhs
-
-    def jacobian(self, t: float, y: np.ndarray) -> np.ndarray:
-        """The problem's Jacobian (M(y) J_f(y) for filaments), a fresh (n, n) array."""
-        self._rhs_jac_fn(self.system, self.work, self.alpha, self._load(y), self._rhs,
-                         self._jac)
-        return self._jac.copy()
-
-    def jacobian_into(self, y: np.ndarray, out: np.ndarray) -> None:
-        self._rhs_jac_fn(self.system, self.work, self.alpha, self._load(y), self._rhs,
-                         self._jac)
-        out[:, :] = self._jac
-
-    def switches(self, y: np.ndarray) -> np.ndarray:
-        """g_k(y, alpha), shape (F,), in an internal buffer."""
-        self.event_evals += 1
-        self._switch_fn(self.system, self.alpha, self._load(y), self._g)
-        return self._g
 
 
 def _sample_times(t_start: float, t_stop: float, sample_dt: float,
@@ -129,6 +76,49 @@ def _sample_times(t_start: float, t_stop: float, sample_dt: float,
     if include_stop and t_stop > t_start and (times.size == 0 or times[-1] < t_stop - tiny):
         times = np.append(times, t_stop)
     return times
+
+
+class _Mode:
+    """The mode alpha (F,), flipped in place between segments, and the callbacks that read
+    it at call time: what each library is given."""
+
+    def __init__(self, ode: OdeProblem, alpha: np.ndarray):
+        self.ode = ode
+        self.alpha = alpha
+        self._g = np.empty(alpha.size)
+        self._g_t = math.nan
+
+    def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        return self.ode.rhs(t, y, self.alpha)
+
+    def jac(self, t: float, y: np.ndarray) -> np.ndarray:
+        return self.ode.jac(t, y, self.alpha)
+
+    def new_segment(self) -> None:
+        """Forget the switch values kept for the last time (alpha has changed)."""
+        self._g_t = math.nan
+
+    def switch_at(self, t: float, y: np.ndarray) -> np.ndarray:
+        """g (F,) at (t, y): computed once per t (scipy asks every event function at the same
+        step end with the same y)."""
+        if t != self._g_t:
+            self.ode.switch_into(y, self.alpha, self._g)
+            self._g_t = t
+        return self._g
+
+
+def scipy_events(mode: _Mode) -> list:
+    """The switch functions as scipy terminal events of direction +1, one per switch."""
+
+    def event(k: int):
+        def g_k(t: float, y: np.ndarray) -> float:
+            return float(mode.switch_at(t, y)[k])
+
+        g_k.terminal = True
+        g_k.direction = float(mode.ode.direction)
+        return g_k
+
+    return [event(k) for k in range(mode.alpha.size)]
 
 
 def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=None,
@@ -147,10 +137,11 @@ def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=N
             f"the switch with its root finder; 'step-end' has no meaning there), got "
             f"{settings['events']!r}"
         )
-    system, y, alpha = start_state(scene, y0, alpha0, settings["max_strain"])
-    prob = _Problem(system, alpha, y.size, settings["max_strain"])
-    runner = _CvodeRunner(prob, settings) if name == "cvode" else \
-        _ScipyRunner(prob, settings, SCIPY_METHODS[name])
+    ode = OdeProblem(scene, y0, alpha0, settings["max_strain"])
+    y, alpha = ode.y0.copy(), ode.alpha0.copy()
+    mode = _Mode(ode, alpha)
+    runner = _CvodeRunner(mode, settings) if name == "cvode" else \
+        _ScipyRunner(mode, settings, SCIPY_METHODS[name])
     rec = Recorder(y.size, alpha.size, settings["T"], settings["sample_dt"])
     rec.add(0.0, y, alpha)
     events = EventLog()
@@ -159,14 +150,16 @@ def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=N
     if on_running is not None:
         on_running()
     bar = progress_bar(progress, settings["T"], name)
-    runner.bar = bar
     t = 0.0
     stalled = 0
     wall0 = time.perf_counter()
     try:
         while t < settings["T"]:
+            mode.new_segment()
             t_new, y, event = runner.segment(t, y, rec)
-            prob.check(name, t_new, y)
+            _check(ode, name, t_new, y)
+            if bar is not None:
+                bar.update(t_new - bar.n)
             if event is None:
                 t = t_new
                 break
@@ -179,12 +172,9 @@ def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=N
                     f"the start of restarted segments"
                 )
             t = t_new
-            g = prob.switches(y)
-            triggered = set(np.flatnonzero(g >= -EVENT_SLACK).tolist()) | {event}
-            events.flip(alpha, sorted(triggered), t)
+            flipped = ode.flip(alpha.copy(), y, event)
+            events.flip(alpha, flipped, t)
             rec.add(t, y, alpha)
-            if bar is not None:
-                bar.update(t - bar.n)
             if stop_after_events is not None and len(events) >= stop_after_events:
                 break
     finally:
@@ -193,8 +183,24 @@ def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=N
     wall = time.perf_counter() - wall0
     stats: dict[str, Any] = {name: 0 for name in STAT_NAMES}
     stats.update(runner.stats())
-    stats["event_function_evals"] = prob.event_evals
+    stats["event_function_evals"] = ode.switch_evals
     return finish(scene, name, settings, rec, events, stats, wall, t, y, alpha)
+
+
+def _check(ode: OdeProblem, name: str, t: float, y: np.ndarray) -> None:
+    """IntegrationError when y is not an admissible state (the driver's criterion)."""
+    if not ode.admissible(y):
+        raise IntegrationError(f"{name} diverged at t={t:.6g}: {ode.failure_reason(y)}")
+
+
+def _record(rec: Recorder, ode: OdeProblem, name: str, ts: np.ndarray, ys: np.ndarray,
+            alpha: np.ndarray) -> None:
+    """Store a segment's samples ts (S,), ys (S, n), after checking each: IntegrationError
+    at the first that is not admissible (the driver's criterion: a collision between two
+    switches is reported, not passed through)."""
+    for i in range(ts.size):
+        _check(ode, name, float(ts[i]), ys[i])
+    rec.extend(ts, ys, alpha)
 
 
 def _too_many_steps(name: str, steps: int, t: float, max_steps: int) -> IntegrationError:
@@ -221,30 +227,19 @@ def _counting_solver(base: type, counter: list[int], max_steps: int) -> type:
 
 
 class _ScipyRunner:
-    """Segments of ``scipy.integrate.solve_ivp`` with terminal switch events."""
+    """One ``scipy.integrate.solve_ivp`` call per stretch between switches."""
 
-    def __init__(self, problem: _Problem, settings: dict[str, Any], scipy_name: str):
+    def __init__(self, mode: _Mode, settings: dict[str, Any], scipy_name: str):
         import scipy.integrate as si
 
-        self.problem = problem
+        self.mode = mode
         self.settings = settings
         self.name = "scipy-" + scipy_name.lower()
         self.counter = [0]
         self.solver_class = _counting_solver(getattr(si, scipy_name), self.counter,
                                              settings["max_steps"])
         self.nfev = self.njev = self.nlu = 0
-        self.bar = None
-        self.events = [self._event(k) for k in range(problem.n_switches)]
-
-    def _event(self, k: int):
-        def g_k(t: float, y: np.ndarray) -> float:
-            if self.bar is not None and t - self.bar.n > 0.01 * self.bar.total:
-                self.bar.update(t - self.bar.n)
-            return float(self.problem.switches(y)[k])
-
-        g_k.terminal = True
-        g_k.direction = 1.0
-        return g_k
+        self.events = scipy_events(mode)
 
     def segment(self, t0: float, y0: np.ndarray, rec: Recorder):
         """Integrate from t0 to T or the first switch; returns (t, y, switch or None)."""
@@ -252,12 +247,12 @@ class _ScipyRunner:
 
         t_end = self.settings["T"]
         options: dict[str, Any] = {"rtol": self.settings["rtol"], "atol": self.settings["atol"],
-                                   "jac": self.problem.jacobian}
+                                   "jac": self.mode.jac}
         if self.settings["dt"] is not None:
             options["first_step"] = min(self.settings["dt"], t_end - t0)
         samples = _sample_times(t0, t_end, self.settings["sample_dt"], include_stop=True)
         try:
-            sol = solve_ivp(self.problem.rhs, (t0, t_end), y0, method=self.solver_class,
+            sol = solve_ivp(self.mode.rhs, (t0, t_end), y0, method=self.solver_class,
                             t_eval=samples, events=self.events, **options)
         except (ValueError, ArithmeticError) as exc:
             raise IntegrationError(f"{self.name} failed after t={t0:.6g}: {exc}") from None
@@ -268,9 +263,7 @@ class _ScipyRunner:
         # (two switches closer than sample_dt)
         sol_t = np.asarray(sol.t, dtype=float)
         sol_y = np.reshape(np.asarray(sol.y, dtype=float), (y0.size, sol_t.size))
-        for ts, ys in zip(sol_t, sol_y.T, strict=True):
-            self.problem.check(self.name, float(ts), ys)
-            rec.add(float(ts), ys, self.problem.alpha)
+        _record(rec, self.mode.ode, self.name, sol_t, sol_y.T, self.mode.alpha)
         if sol.status == -1:
             t_fail = float(sol_t[-1]) if sol_t.size else t0
             raise IntegrationError(
@@ -283,7 +276,7 @@ class _ScipyRunner:
             t_event, k = min(firsts)
             return float(t_event), np.array(sol.y_events[k][0]), int(k)
         # t_eval always ends at T (see _sample_times), so the last sample is y(T)
-        return t_end, np.array(sol.y[:, -1]), None
+        return t_end, np.array(sol_y[:, -1]), None
 
     def stats(self) -> dict[str, int | None]:
         return {"steps": self.counter[0], "rejected_steps": None, "rhs_evals": self.nfev,
@@ -291,87 +284,117 @@ class _ScipyRunner:
                 "event_location_steps": 0}
 
 
-class _CvodeRunner:
-    """Segments of CVODE (BDF, dense linear solver, user Jacobian) with root finding."""
+#: the counters read from CVODE's memory (RunResult.stats name -> SUNDIALS getter)
+CVODE_COUNTERS = {"steps": "CVodeGetNumSteps", "rhs_evals": "CVodeGetNumRhsEvals",
+                  "rejected_steps": "CVodeGetNumErrTestFails",
+                  "lu_decompositions": "CVodeGetNumLinSolvSetups",
+                  "jacobian_evals": "CVodeGetNumJacEvals"}
 
-    def __init__(self, problem: _Problem, settings: dict[str, Any]):
+
+def _sundials_cvode_library():
+    """The CVODE shared library inside the scikit-sundae wheel (ctypes), or None."""
+    import sksundae
+
+    site = os.path.dirname(os.path.dirname(sksundae.__file__))
+    found = glob.glob(os.path.join(site, "scikit_sundae.libs", "libsundials_cvode*.so*"))
+    if not found:
+        return None
+    try:
+        return ctypes.CDLL(found[0])
+    except OSError:
+        return None
+
+
+def cvode_counters(solver, library) -> dict[str, int] | None:
+    """CVODE's own counters (:data:`CVODE_COUNTERS`) of a scikit-sundae ``CVODE`` solver,
+    read through ``library`` (:func:`_sundials_cvode_library`) from the solver's memory
+    (the ``void* mem`` that follows the object header and the Cython vtable pointer of
+    scikit-sundae's extension type); None when they cannot be read."""
+    inner = getattr(solver, "_CVODE__CVODE", None)
+    if library is None or inner is None:
+        return None
+    mem = ctypes.c_void_p.from_address(id(inner) + 3 * ctypes.sizeof(ctypes.c_void_p)).value
+    if not mem:
+        return None
+    out = {}
+    value = ctypes.c_long(0)
+    for key, getter in CVODE_COUNTERS.items():
+        if getattr(library, getter)(ctypes.c_void_p(mem), ctypes.byref(value)) != 0:
+            return None
+        out[key] = int(value.value)
+    return out
+
+
+class _CvodeRunner:
+    """One CVODE ``solve`` call (BDF, dense linear solver, user Jacobian, root finding) per
+    stretch between switches, in normal mode over the sample times."""
+
+    def __init__(self, mode: _Mode, settings: dict[str, Any]):
         try:
             import sksundae
         except ImportError:
             raise ParameterError(
                 "integrator cvode needs scikit-sundae: pip install -e '.[peers]'"
             ) from None
-        self.problem = problem
+        self.mode = mode
         self.settings = settings
-        self.bar = None
-        self.steps = self.nfev = self.njev = 0
-        n_fil = problem.n_switches
+        ode = mode.ode
+        alpha = mode.alpha
+        n_switches = alpha.size
 
         def rhsfn(t, y, yp):
-            problem.rhs_into(y, yp)
+            ode.rhs_into(y, alpha, yp)
 
         def jacfn(t, y, yp, jj):
-            problem.jacobian_into(y, jj)
+            ode.jac_into(y, alpha, jj)
 
         def eventsfn(t, y, events):
-            events[:] = problem.switches(y)
+            ode.switch_into(y, alpha, events)
 
-        eventsfn.terminal = [True] * n_fil
-        eventsfn.direction = [1] * n_fil
+        eventsfn.terminal = [True] * n_switches
+        eventsfn.direction = [ode.direction] * n_switches
         options: dict[str, Any] = dict(
             method="BDF", rtol=settings["rtol"], atol=settings["atol"], linsolver="dense",
-            jacfn=jacfn, eventsfn=eventsfn, num_events=n_fil, max_num_steps=100_000,
+            jacfn=jacfn, eventsfn=eventsfn, num_events=n_switches,
+            max_num_steps=min(100_000, settings["max_steps"]),
         )
         if settings["dt"] is not None:
             options["first_step"] = settings["dt"]
         self.solver = sksundae.cvode.CVODE(rhsfn, **options)
+        self.library = _sundials_cvode_library()
+        self.totals: dict[str, int | None] = {key: 0 for key in CVODE_COUNTERS}
+
+    def _add_counts(self, nfev: int, njev: int) -> None:
+        """Add the segment's counters (zeroed by the next CVodeReInit) to the totals."""
+        counts = cvode_counters(self.solver, self.library)
+        if counts is None or counts["rhs_evals"] != nfev or counts["jacobian_evals"] != njev:
+            counts = {key: None for key in CVODE_COUNTERS}
+            counts.update(rhs_evals=nfev, jacobian_evals=njev)
+        for key, value in counts.items():
+            total = self.totals[key]
+            self.totals[key] = None if total is None or value is None else total + value
 
     def segment(self, t0: float, y0: np.ndarray, rec: Recorder):
         """Integrate from t0 to T or the first root; returns (t, y, switch or None)."""
         t_end = self.settings["T"]
-        sample_dt = self.settings["sample_dt"]
-        solver = self.solver
-        start = solver.init_step(t0, y0)  # CVodeInit / CVodeReInit: fresh BDF history
-        if not start.success:
-            raise IntegrationError(f"cvode could not start at t={t0:.6g}: {start.message}")
-        nfev0 = njev0 = 0
-        t_last = t0
-        try:
-            while True:
-                res = solver.step(t_end, method="onestep", tstop=t_end)
-                if not res.success:
-                    raise IntegrationError(
-                        f"cvode failed at t={float(res.t):.6g} (segment from t={t0:.6g}): "
-                        f"{res.message}"
-                    )
-                self.steps += 1
-                t_now = float(res.t)
-                if self.steps > self.settings["max_steps"]:
-                    raise _too_many_steps("cvode", self.steps, t_now,
-                                          self.settings["max_steps"])
-                y_now = res.y.copy()
-                self.problem.check("cvode", t_now, y_now)
-                # samples inside the last step, from CVODE's interpolant (CVodeGetDky)
-                for ts in _sample_times(t_last, t_now, sample_dt):
-                    if ts < t_now:
-                        rec.add(float(ts), solver.step(float(ts), method="normal").y,
-                                self.problem.alpha)
-                    else:
-                        rec.add(t_now, y_now, self.problem.alpha)
-                t_last = t_now
-                nfev0, njev0 = int(res.nfev), int(res.njev)
-                if self.bar is not None and t_now - self.bar.n > 0.01 * self.bar.total:
-                    self.bar.update(t_now - self.bar.n)
-                if res.status == 2:  # CV_ROOT_RETURN
-                    k = int(np.flatnonzero(np.asarray(res.i_events)[-1])[0])
-                    return t_now, y_now, k
-                if res.status == 1 or t_now >= t_end:  # CV_TSTOP_RETURN
-                    return t_end, y_now, None
-        finally:
-            self.nfev += nfev0
-            self.njev += njev0
+        tspan = np.concatenate([[t0], _sample_times(t0, t_end, self.settings["sample_dt"],
+                                                    include_stop=True)])
+        res = self.solver.solve(tspan, y0)  # CVodeInit / CVodeReInit: fresh BDF history
+        self._add_counts(int(res.nfev), int(res.njev))
+        steps = self.totals["steps"]
+        t_last = float(res.t[-1])
+        if steps is not None and steps > self.settings["max_steps"]:
+            raise _too_many_steps("cvode", steps, t_last, self.settings["max_steps"])
+        if not res.success:
+            raise IntegrationError(f"cvode failed at t={t_last:.6g} (segment from "
+                                   f"t={t0:.6g}): {res.message}")
+        ts, ys = np.asarray(res.t, dtype=float)[1:], np.asarray(res.y, dtype=float)[1:]
+        if res.status == 2:  # CV_ROOT_RETURN: the last output is the root
+            _record(rec, self.mode.ode, "cvode", ts[:-1], ys[:-1], self.mode.alpha)
+            k = int(np.flatnonzero(np.asarray(res.i_events)[-1])[0])
+            return t_last, ys[-1].copy(), k
+        _record(rec, self.mode.ode, "cvode", ts, ys, self.mode.alpha)
+        return t_end, ys[-1].copy(), None
 
     def stats(self) -> dict[str, int | None]:
-        return {"steps": self.steps, "rejected_steps": None, "rhs_evals": self.nfev,
-                "jacobian_evals": self.njev, "lu_decompositions": None,
-                "event_location_steps": 0}
+        return {**self.totals, "event_location_steps": 0}

@@ -188,6 +188,15 @@ class Recorder:
         self.t[i], self.y[i], self.alpha[i] = t, y, alpha
         self.count[0] += 1
 
+    def extend(self, ts: np.ndarray, ys: np.ndarray, alpha: np.ndarray) -> None:
+        """Add S samples at once: times ts (S,), states ys (S, n), all in the mode alpha."""
+        s = int(ts.size)
+        while self.count[0] + s > self.t.size:
+            self.grow()
+        i = self.count[0]
+        self.t[i:i + s], self.y[i:i + s], self.alpha[i:i + s] = ts, ys, alpha
+        self.count[0] += s
+
     def grow(self) -> None:
         extra = max(1024, self.t.size // 2)
         self.t = np.concatenate([self.t, np.empty(extra)])
