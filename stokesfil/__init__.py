@@ -18,7 +18,10 @@ The public Python API (imported on first use, so ``import stokesfil`` compiles n
   :func:`row_scene`: what to simulate (``stokesfil.model.scene``);
 - :func:`integrate`: run a scene with a registered integrator, returning a
   :class:`RunResult` (``stokesfil.integrators``);
-- :mod:`observables`: phase, frequency, Sperm number, waviness, synchronization order.
+- :mod:`observables`: phase, frequency, Sperm number, waviness, synchronization order;
+- :func:`ode`: the scene's problem for any solver (an :class:`OdeProblem`: ``rhs(t, y,
+  alpha)``, ``jac``, ``switch``, the flip rule, ``y0``, ``alpha0``, the observables from
+  switch times; ``stokesfil.integrators.ode``).
 """
 
 from __future__ import annotations
@@ -38,6 +41,8 @@ _PUBLIC = {
     "integrate": ("stokesfil.integrators.solve", "integrate"),
     "RunResult": ("stokesfil.integrators.result", "RunResult"),
     "observables": ("stokesfil.observables", None),
+    "ode": ("stokesfil.integrators.ode", "ode"),
+    "OdeProblem": ("stokesfil.integrators.ode", "OdeProblem"),
 }
 
 __all__ = ["__version__", *_PUBLIC]
