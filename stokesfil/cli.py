@@ -474,6 +474,10 @@ def make_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
         "(Guo, Fauci, Shelley & Kanso 2018).",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--plugin", metavar="MODULE_OR_FILE", action="append",
+                        help="register the integrators of a plugin (a module or .py file "
+                        "with STOKESFIL_INTEGRATORS; docs/methods.md); may be repeated and "
+                        "given after the subcommand too")
     sub = parser.add_subparsers(dest="command", required=True)
     chosen = None if argv is None else subcommand_of(argv)
     for name, (_, help_text) in SUBCOMMANDS.items():
@@ -512,8 +516,38 @@ def _os_error_line(exc: OSError) -> str:
     return f"{where}{exc.strerror or exc}"
 
 
+def split_plugin_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(argv without them, sources): the ``--plugin MODULE_OR_FILE`` options, taken out
+    wherever they stand (before or after the subcommand), so that every subcommand (run,
+    verify, study, sweep, integrators) sees the plugins' integrators."""
+    rest: list[str] = []
+    sources: list[str] = []
+    tokens = iter(argv)
+    for tok in tokens:
+        if tok == "--plugin":
+            value = next(tokens, None)
+            if value is None or value.startswith("--"):
+                raise ParameterError("--plugin needs a module name or a .py file")
+            sources.append(value)
+        elif tok.startswith("--plugin="):
+            sources.append(tok.split("=", 1)[1])
+        else:
+            rest.append(tok)
+    return rest, sources
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
+    try:
+        argv, plugins = split_plugin_arguments(argv)
+        if plugins:
+            from .integrators.registry import load_plugin
+
+            for source in plugins:
+                load_plugin(source)
+    except StokesfilError as exc:
+        print(f"stokesfil: error: {exc}", file=sys.stderr)
+        return 2
     args = make_parser(argv).parse_args(argv)
     try:
         return args.handler(args)

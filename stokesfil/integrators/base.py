@@ -63,7 +63,8 @@ class MethodInfo:
     summary: str
     default_dt: float | None = None  # fixed-step default (or initial step)
     default_rtol: float | None = None
-    kind: str = "native"  # "native" (compiled step) or "peer" (external library)
+    kind: str = "native"  # "native" (compiled step), "peer" (external library) or
+    # "plugin" (a user's method registered from outside the package, :mod:`.plugins`)
     stability_radius: float | None = None  # real-axis stability interval, explicit methods
     requires: str | None = None  # optional extra that provides it
     error_order: int | None = None  # order of the embedded estimate (step-size control)

@@ -1,10 +1,21 @@
 """Registry of integrators: ``stokesfil run --integrator NAME`` looks names up here.
 
 Native methods share the compiled step contract (:mod:`.base`); peers (scipy ``solve_ivp``,
-SUNDIALS CVODE) run on the same compiled RHS and Jacobian through :mod:`.peers`.
+SUNDIALS CVODE) run on the same compiled RHS and Jacobian through :mod:`.peers`; plugins
+(a user's own methods, the contract of :mod:`.plugins`) are registered without editing the
+package: :func:`load_plugin` (``--plugin MODULE_OR_FILE``; also every source in the
+environment variable :data:`PLUGINS_ENV`, so that worker processes load them too) and the
+entry-point group :data:`ENTRY_POINT_GROUP`, both loaded by :func:`load_plugins`.
 """
 
 from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+import sys
+from pathlib import Path
+from typing import Any
 
 from ..errors import ParameterError
 from .base import MethodInfo
@@ -62,6 +73,8 @@ def defaults_by_size() -> dict[str, tuple[str, float | None]]:
 
 def get(name: str):
     """The method registered as ``name`` (ParameterError listing the names otherwise)."""
+    if name not in METHODS:
+        load_plugins()
     try:
         return METHODS[name]
     except KeyError:
@@ -71,4 +84,96 @@ def get(name: str):
 
 
 def names() -> list[str]:
+    """Every registered name, the installed and listed plugins' included."""
+    load_plugins()
     return list(METHODS)
+
+
+#: entry-point group of installed plugins: each entry point names a method object (the
+#: contract of :mod:`.plugins`) or a list of them
+ENTRY_POINT_GROUP = "stokesfil.integrators"
+#: environment variable of plugin sources (module names or .py files, os.pathsep-separated)
+PLUGINS_ENV = "STOKESFIL_PLUGINS"
+_LOADED_SOURCES: set[str] = set()
+_ENTRY_POINTS_LOADED = [False]
+
+
+def register(method: Any) -> None:
+    """Add a plugin method (the contract of :mod:`.plugins`) to the registry; a one-line
+    ParameterError when it does not follow the contract or its name is taken."""
+    info = getattr(method, "info", None)
+    if not isinstance(info, MethodInfo) or info.kind != "plugin":
+        raise ParameterError(f"plugin method {method!r} must have an info = MethodInfo(..., "
+                             "kind='plugin')")
+    if not callable(getattr(method, "step", None)):
+        raise ParameterError(f"plugin method {info.name} must have a step(ode, alpha, t, y, "
+                             "h) method")
+    if info.adaptive and info.default_rtol is None:
+        raise ParameterError(f"plugin method {info.name} is adaptive: its MethodInfo needs "
+                             "default_rtol")
+    if not info.adaptive and info.default_dt is None:
+        raise ParameterError(f"plugin method {info.name} has a fixed step: its MethodInfo "
+                             "needs default_dt")
+    existing = METHODS.get(info.name)
+    if existing is not None and existing is not method:
+        if type(existing).__qualname__ == type(method).__qualname__ and \
+                existing.info == info:
+            return  # the same plugin loaded again (from the environment, say)
+        raise ParameterError(f"plugin integrator name {info.name!r} is already registered")
+    METHODS[info.name] = method
+
+
+def _import_source(source: str):
+    """The module of a plugin source: a .py file path or an importable module name."""
+    path = Path(source)
+    if source.endswith(".py") or path.is_file():
+        if not path.is_file():
+            raise ParameterError(f"--plugin must be an importable module or a .py file, got "
+                                 f"{source!r} (no such file)")
+        name = "stokesfil_plugin_" + path.stem
+        spec = importlib.util.spec_from_file_location(name, path.resolve())
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        return module
+    try:
+        return importlib.import_module(source)
+    except ImportError as exc:
+        raise ParameterError(f"--plugin must be an importable module or a .py file, got "
+                             f"{source!r} ({exc})") from None
+
+
+def load_plugin(source: str) -> list[str]:
+    """Register the methods of a plugin source (module or .py file: its list
+    ``STOKESFIL_INTEGRATORS``) and add it to :data:`PLUGINS_ENV` for worker processes;
+    returns the names registered."""
+    key = str(Path(source).resolve()) if source.endswith(".py") else source
+    module = _import_source(source)
+    methods = getattr(module, "STOKESFIL_INTEGRATORS", None)
+    if not isinstance(methods, list | tuple) or not methods:
+        raise ParameterError(f"plugin {source} must define STOKESFIL_INTEGRATORS, a list of "
+                             "method objects")
+    for method in methods:
+        register(method)
+    _LOADED_SOURCES.add(key)
+    listed = [s for s in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if s]
+    if key not in listed:
+        os.environ[PLUGINS_ENV] = os.pathsep.join([*listed, key])
+    return [m.info.name for m in methods]
+
+
+def load_plugins() -> None:
+    """Register the installed plugins (entry points of :data:`ENTRY_POINT_GROUP`, once) and
+    the sources listed in :data:`PLUGINS_ENV` not loaded yet."""
+    for source in os.environ.get(PLUGINS_ENV, "").split(os.pathsep):
+        if source and source not in _LOADED_SOURCES:
+            load_plugin(source)
+    if _ENTRY_POINTS_LOADED[0]:
+        return
+    _ENTRY_POINTS_LOADED[0] = True
+    from importlib.metadata import entry_points
+
+    for entry in entry_points(group=ENTRY_POINT_GROUP):
+        loaded = entry.load()
+        for method in loaded if isinstance(loaded, list | tuple) else [loaded]:
+            register(method)

@@ -68,9 +68,19 @@ def integrate(
     method_obj = registry.get(method) if isinstance(method, str) else method
     info = method_obj.info
     settings = resolve_settings(info, t_end, dt, rtol, atol, events, sample_dt,
-                                adaptive if info.kind == "native" else None)
+                                adaptive if info.kind in ("native", "plugin") else None)
     settings["max_strain"] = check_range("max_strain", max_strain, 0.0)
     settings["max_steps"] = check_int("max_steps", max_steps, 1)
+    if info.kind == "plugin":
+        from .plugins import integrate_plugin
+
+        if adaptive is not None and adaptive and not info.adaptive:
+            raise ParameterError(f"{info.name} has no error estimate: it cannot adapt its "
+                                 "step")
+        settings["adaptive"] = info.adaptive if adaptive is None else bool(adaptive)
+        return integrate_plugin(scene, method_obj, settings, y0=y0, alpha0=alpha0,
+                                progress=progress, stop_after_events=stop_after_events,
+                                on_start=on_start, on_running=on_running)
     if info.kind != "native":
         if adaptive is not None:
             raise ParameterError(

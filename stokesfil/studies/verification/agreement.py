@@ -67,7 +67,7 @@ def integrator_agreement(ctx: StudyContext) -> StudyResult:
     skipped: dict[str, str] = {}
     for name in names():
         info = get(name).info
-        if info.kind != "native" and not have_peers:
+        if info.kind == "peer" and not have_peers:
             skipped[name] = why_not
             continue
         settings = converged_settings(name, sizes, dt_scale)

@@ -130,7 +130,7 @@ def mms_time(ctx: StudyContext) -> StudyResult:
     curves: dict[str, Any] = {}
     for name in available:
         info = get(name).info
-        if info.kind == "native" and info.constant_step:
+        if info.kind in ("native", "plugin") and info.constant_step:
             target, allowed = float(info.order), fraction * info.order
             located_runs: list[dict[str, Any]] = []
             for policy, label in ((located, "located"), ("step-end", "step-end")):

@@ -79,7 +79,7 @@ def _method_plan() -> list[tuple[str, Any]]:
     plan = []
     for name in names():
         info = get(name).info
-        if info.kind == "native" and info.constant_step:
+        if info.kind in ("native", "plugin") and info.constant_step:
             plan.append((name, info))
     return plan
 

@@ -1,0 +1,183 @@
+"""A user's own integrator, written outside the package: the plugin contract and its driver.
+
+A plugin method is any object with
+
+``info``
+    a :class:`~stokesfil.integrators.base.MethodInfo` with ``kind="plugin"``: its name (the
+    ``--integrator`` name), nominal ``order``, ``treatment``, ``adaptive`` (True: ``step``
+    returns an error estimate and the driver controls the step; then also
+    ``default_rtol`` and ``error_order``, the order of the estimate), ``default_dt`` (the
+    fixed step, or the first step of an adaptive run);
+``step(ode, alpha, t, y, h) -> (y_new, err)``
+    one step of size h from the state y (n,) at time t in the mode alpha (F,), with the
+    scene's problem ``ode`` (an :class:`~stokesfil.integrators.ode.OdeProblem`: call
+    ``ode.rhs(t, y, alpha)``, ``ode.jac(t, y, alpha)``); returns the new state (n,) and, for
+    an adaptive method, the scaled error norm (RMS of err_i / (atol + rtol max(|y_i|,
+    |y_new_i|)), <= 1 accepts; the tolerances are ``ode.tolerances``), else None. The step
+    never looks at the switch and must not modify y or alpha.
+
+The package's driver (:func:`integrate_plugin`) runs it exactly as the native driver runs a
+compiled step: fixed steps of dt, or adaptive steps (the controller of
+:mod:`.controller`: factor 0.9 err^(-1/(q+1)) clipped to [0.2, 5], 0.25 after a failed
+step), the switch located inside the step with ``events="located"`` (a root search in the
+step size tau of trial steps from the step's start; each trial counts as an
+``event_location_steps``) or flipped at the step end with ``"step-end"``, samples at the
+first step end at or after each multiple of sample_dt, the state checked
+(``ode.admissible``) after every step. Work counters: steps, rejected steps and event trial
+steps counted by the driver; RHS and Jacobian evaluations counted by ``ode`` (every call
+of ``ode.rhs`` / ``ode.jac`` the step makes); LU decompositions None (the driver cannot see
+them). So a plugin runs in ``stokesfil run``, ``verify`` (``convergence_dt``,
+``integrator_agreement``, ``mms_time``), ``study work-precision`` and ``sweep`` like a
+native method.
+
+Registering: a module (file or importable name) with a list ``STOKESFIL_INTEGRATORS`` of
+method objects, given to the CLI with ``--plugin MODULE_OR_FILE`` (or in the environment
+variable ``STOKESFIL_PLUGINS``, ``os.pathsep``-separated, which is how sweep workers in
+other processes load it too), or installed with an entry point in the group
+``stokesfil.integrators`` that names such a method object or a list of them
+(:mod:`.registry` loads both). docs/methods.md walks through tests/plugins/heun.py.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from ..errors import IntegrationError
+from .base import STAT_NAMES
+from .controller import FACTOR_MAX, FACTOR_MIN, REJECT_FACTOR, SAFETY
+from .ode import OdeProblem
+from .result import EventLog, Recorder, RunResult, finish, progress_bar
+
+#: relative accuracy of the located switch time (of max(1, |t|))
+EVENT_XTOL = 1e-14
+
+
+def _factor(err: float, order: int, accepted: bool) -> float:
+    """The controller's step factor (:mod:`.controller`, in Python)."""
+    expo = -1.0 / (order + 1.0)
+    if not accepted:
+        return max(FACTOR_MIN, SAFETY * err ** expo) if math.isfinite(err) else REJECT_FACTOR
+    if err == 0.0:
+        return FACTOR_MAX
+    return min(FACTOR_MAX, max(FACTOR_MIN, SAFETY * err ** expo))
+
+
+def _locate(method, ode: OdeProblem, alpha, t: float, y, h: float, g_new,
+            counts: dict[str, int]) -> tuple[float, int, np.ndarray]:
+    """(tau, k, y(t + tau)): switch k's crossing, the earliest zero in (0, h] of the switch
+    functions that crossed in the step, by Brent's method on tau -> g_k(step(y, tau))
+    (trial steps from y)."""
+    from scipy.optimize import brentq
+
+    def g_at(tau: float, k: int) -> float:
+        counts["event_location_steps"] += 1
+        y_tau, _ = method.step(ode, alpha, t, y, tau)
+        return float(ode.switch(y_tau, alpha)[k])
+
+    xtol = EVENT_XTOL * max(1.0, abs(t + h))
+    best, best_k = math.inf, -1
+    for k in np.flatnonzero(g_new >= 0.0):
+        tau = h if g_new[k] == 0.0 else brentq(g_at, 0.0, h, args=(int(k),), xtol=xtol,
+                                               rtol=4 * np.finfo(float).eps)
+        if tau < best:
+            best, best_k = tau, int(k)
+    counts["event_location_steps"] += 1
+    y_event, _ = method.step(ode, alpha, t, y, best)
+    return best, best_k, np.asarray(y_event, dtype=float)
+
+
+def integrate_plugin(scene, method, settings: dict[str, Any], *, y0=None, alpha0=None,
+                     progress: bool = False, stop_after_events: int | None = None,
+                     on_start=None, on_running=None) -> RunResult:
+    """Run a plugin method (module docstring) on a scene with resolved ``settings`` (see
+    :func:`stokesfil.integrate`); the same RunResult as the native driver's."""
+    info = method.info
+    name = info.name
+    ode = OdeProblem(scene, y0, alpha0, settings["max_strain"])
+    adaptive = bool(settings["adaptive"])
+    ode.tolerances = (settings.get("rtol"), settings.get("atol"))
+    t_end, sample_dt = settings["T"], settings["sample_dt"]
+    located = settings["events"] == "located"
+    h = settings["dt"] if settings["dt"] is not None else 1e-4
+    y, alpha = ode.y0.copy(), ode.alpha0.copy()
+    rec = Recorder(y.size, alpha.size, t_end, sample_dt)
+    rec.add(0.0, y, alpha)
+    events = EventLog()
+    counts = {"steps": 0, "rejected_steps": 0, "event_location_steps": 0}
+    error_order = info.error_order if info.error_order is not None else info.order - 1
+    tiny = 1e-12 * max(1.0, abs(t_end))
+    next_sample = 1
+    grid_stop = 0.0  # a fixed-step run returns to its grid here after an event
+    if on_start is not None:
+        on_start()
+    if on_running is not None:
+        on_running()
+    bar = progress_bar(progress, t_end, name)
+    t = 0.0
+    wall0 = time.perf_counter()
+    try:
+        while t < t_end - tiny:
+            t_stop = min(grid_stop, t_end) if grid_stop > 0.0 else t_end
+            if t >= t_stop - tiny:
+                t, grid_stop = t_stop, 0.0
+                continue
+            last = t + h >= t_stop - tiny
+            h_try = t_stop - t if last else h
+            y_new, err = method.step(ode, alpha, t, y, h_try)
+            y_new = np.asarray(y_new, dtype=float)
+            ok = y_new.shape == y.shape and ode.admissible(y_new)
+            if adaptive:
+                err = math.inf if err is None else float(err)
+                if not ok or not err <= 1.0:
+                    counts["rejected_steps"] += 1
+                    h = h_try * _factor(err if ok else math.inf, error_order, False)
+                    if h < 1e-14 * max(1.0, t):
+                        raise IntegrationError(f"{name}: step size underflow at t={t:.6g}")
+                    continue
+                h_next = h_try * _factor(err, error_order, True)
+                h = max(h, h_next) if last else h_next
+            elif not ok:
+                why = ode.failure_reason(y_new) if y_new.shape == y.shape else \
+                    f"step returned shape {y_new.shape}, expected {y.shape}"
+                raise IntegrationError(f"{name} diverged at t={t + h_try:.6g}: {why}")
+            counts["steps"] += 1
+            if counts["steps"] > settings["max_steps"]:
+                raise IntegrationError(f"{name} stopped after {counts['steps']} steps at "
+                                       f"t={t:.6g} (max_steps={settings['max_steps']})")
+            g_new = ode.switch(y_new, alpha)
+            if np.any(g_new >= 0.0):
+                if located:
+                    tau, fired, y_event = _locate(method, ode, alpha, t, y, h_try, g_new,
+                                                  counts)
+                    if not adaptive and tau < h_try:
+                        grid_stop = t + h_try
+                    t, y = t + tau, y_event
+                else:
+                    t, y = (t_stop if last else t + h_try), y_new
+                    fired = int(np.argmax(g_new))
+                events.flip(alpha, ode.flip(alpha.copy(), y, fired), t)
+                rec.add(t, y, alpha)
+                if bar is not None:
+                    bar.update(t - bar.n)
+                if stop_after_events is not None and len(events) >= stop_after_events:
+                    break
+                continue
+            t, y = (t_stop if last else t + h_try), y_new
+            if t >= next_sample * sample_dt - tiny:
+                rec.add(t, y, alpha)
+                next_sample = int(np.floor(t / sample_dt + 1e-9)) + 1
+                if bar is not None and t - bar.n > 0.01 * t_end:
+                    bar.update(t - bar.n)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - wall0
+    stats: dict[str, Any] = {key: 0 for key in STAT_NAMES}
+    stats.update(counts, rhs_evals=ode.rhs_evals, jacobian_evals=ode.jacobian_evals,
+                 lu_decompositions=None)
+    stats["event_function_evals"] = ode.switch_evals
+    return finish(scene, name, settings, rec, events, stats, wall, min(t, t_end), y, alpha)

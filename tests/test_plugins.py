@@ -1,0 +1,138 @@
+"""A user's own integrator registered from outside the package (stokesfil.integrators.plugins):
+the plugin files of tests/plugins/ (Heun's method, order 2, at a fixed step and adaptive; a
+mis-weighted Heun that is only first order) in run, verify's convergence_dt, sweep workers.
+
+convergence_dt runs on a coarse filament (N = 8, M_b = 2: its forward-Euler step limit is
+about (20 / 8)^4 times the suite's, and so are the fixed steps), where the Python steps of
+the plugins are affordable; its criterion is the suite's (|p - 2| <= 0.3 for order 2).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import stokesfil as sf
+from stokesfil.errors import ParameterError
+from stokesfil.integrators import registry
+from tests.clihelpers import one_error_line, run_cli
+
+PLUGINS = Path(__file__).parent / "plugins"
+HEUN = str(PLUGINS / "heun.py")
+HEUN_EULER = str(PLUGINS / "heun_euler.py")
+BROKEN = str(PLUGINS / "broken_heun.py")
+
+
+@pytest.fixture
+def clean_registry(monkeypatch):
+    """The registry as it was, after the test (plugins are process-wide otherwise)."""
+    monkeypatch.setattr(registry, "METHODS", dict(registry.METHODS))
+    monkeypatch.setattr(registry, "_LOADED_SOURCES", set())
+    monkeypatch.delenv(registry.PLUGINS_ENV, raising=False)
+
+
+def test_a_plugin_file_registers_its_methods_for_this_process_and_workers(clean_registry):
+    assert registry.load_plugin(HEUN) == ["heun"]
+    assert registry.get("heun").info.kind == "plugin"
+    import os
+
+    assert str(Path(HEUN).resolve()) in os.environ[registry.PLUGINS_ENV]
+
+
+def test_plugins_listed_in_the_environment_load_on_lookup(clean_registry, monkeypatch):
+    monkeypatch.setenv(registry.PLUGINS_ENV, HEUN_EULER)
+    assert "heun-euler" not in registry.METHODS
+    assert registry.get("heun-euler").info.adaptive
+
+
+def test_entry_points_register_their_methods(clean_registry, monkeypatch):
+    registry.load_plugin(HEUN)
+    heun = registry.METHODS.pop("heun")
+
+    class Entry:
+        def load(self):
+            return heun
+
+    monkeypatch.setattr(registry, "_ENTRY_POINTS_LOADED", [False])
+    monkeypatch.setattr("importlib.metadata.entry_points",
+                        lambda group: [Entry()] if group == registry.ENTRY_POINT_GROUP else [])
+    assert registry.get("heun") is heun
+
+
+@pytest.mark.parametrize("source, words", [
+    ("no_such_plugin_module", "--plugin must be an importable module or a .py file"),
+    ("/nonexistent/p.py", "no such file"),
+    ("json", "must define STOKESFIL_INTEGRATORS"),
+])
+def test_bad_plugins_are_one_line_errors(clean_registry, capsys, source, words):
+    assert run_cli(["--plugin", source, "integrators"]) == 2
+    assert words in one_error_line(capsys)
+
+
+def test_a_plugin_may_not_take_a_registered_name(clean_registry, tmp_path):
+    text = Path(HEUN).read_text().replace('MethodInfo("heun",', 'MethodInfo("bdf",')
+    (tmp_path / "clash.py").write_text(text)
+    with pytest.raises(ParameterError, match="'bdf' is already registered"):
+        registry.load_plugin(str(tmp_path / "clash.py"))
+
+
+def test_adaptive_plugin_locates_the_switches_of_ros2(clean_registry):
+    registry.load_plugin(HEUN_EULER)
+    scene = sf.single_scene(2.0, n_segments=8)
+    ref = sf.integrate(scene, "ros2", 0.5, rtol=1e-10, stop_after_events=3)
+    run = sf.integrate(scene, "heun-euler", 0.5, rtol=1e-8, stop_after_events=3)
+    np.testing.assert_allclose(run.event_t, ref.event_t, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(run.event_alpha, ref.event_alpha)
+    s = run.stats
+    assert s["steps"] > 0 and s["rhs_evals"] == 2 * (s["steps"] + s["rejected_steps"]
+                                                     + s["event_location_steps"])
+    assert s["lu_decompositions"] is None and s["jacobian_evals"] == 0
+
+
+def test_run_cli_with_a_plugin(clean_registry, tmp_path):
+    out = tmp_path / "run"
+    assert run_cli(["run", "--plugin", HEUN_EULER, "--integrator", "heun-euler", "--rtol", "1e-6",
+                    "--Mb", "2", "--N", "8", "--T", "0.3", "--quiet", "--no-figures",
+                    "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["n_switches"] >= 1
+    assert summary["stats"]["steps"] > 0 and summary["stats"]["lu_decompositions"] is None
+
+
+def _convergence_rows(tmp_path, plugin: str) -> list[dict]:
+    out = tmp_path / "verify"
+    run_cli(["verify", "--plugin", plugin, "--only", "convergence_dt", "--N", "8",
+             "--Mb", "2", "--out", str(out)])
+    report = json.loads((out / "verification.json").read_text())
+    (check,) = [c for c in report["checks"] if c["name"] == "convergence_dt"]
+    return check["data"]["rows"]
+
+
+@pytest.mark.slow
+def test_verify_grades_a_correct_plugin_at_its_order_and_fails_a_broken_one(clean_registry,
+                                                                             tmp_path):
+    """Heun passes every convergence_dt row at order 2 (located switching) and 1
+    (step-end); the mis-weighted Heun fails its order-2 rows (it is order 1)."""
+    registry.load_plugin(BROKEN)
+    rows = _convergence_rows(tmp_path, HEUN)
+    heun = [r for r in rows if r["method"] == "heun"]
+    assert len(heun) == 3 and all(r["passed"] for r in heun), heun
+    broken = [r for r in rows if r["method"] == "broken-heun"]
+    nominal = [r for r in broken if r["events"] != "step-end"]
+    assert nominal and not any(r["passed"] for r in nominal), broken
+    assert all(abs(r["observed order"] - 1.0) < 0.3 for r in nominal)
+
+
+def test_sweep_workers_in_other_processes_load_the_plugin(clean_registry, tmp_path):
+    """--workers 1 runs in a spawned process: it finds the plugin through the environment."""
+    store = tmp_path / "s.sqlite"
+    assert run_cli(["sweep", "--plugin", HEUN_EULER, "--integrator", "heun-euler",
+                    "--Mb", "2", "--dphi0", "0.3", "--N", "8", "--T", "0.05", "--workers", "1",
+                    "--quiet", "--store", str(store)]) == 0
+    from stokesfil.sweep.store import Store
+
+    rows = Store(store).rows()
+    assert len(rows) == 1 and rows[0]["status"] == "ok" and rows[0]["results"]["steps"] > 0
