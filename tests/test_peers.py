@@ -148,3 +148,31 @@ def test_cvode_missing_gives_install_hint(scene, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_sksundae)
     with pytest.raises(ParameterError, match=r"pip install -e '\.\[peers\]'"):
         integrate(scene, "cvode", 0.1)
+
+
+def _peer_overhead_benchmark():
+    """benchmarks/peer_overhead.py, which calls each library by hand on sf.ode's callbacks."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parent.parent / "benchmarks" / "peer_overhead.py"
+    spec = importlib.util.spec_from_file_location("peer_overhead", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("method", ALL_PEERS)
+def test_peer_does_the_work_of_the_library_called_by_hand(method):
+    """Work-count guard of the lean peers: over a pair run with four switches the peer makes
+    exactly the library calls of the same library driven by hand on the same callbacks
+    (RHS, Jacobians, LUs where reported, switch events)."""
+    _needs(method)
+    bench = _peer_overhead_benchmark()
+    pair = pair_scene(0.7, 0.49, 2.0)
+    peer = bench.run_peer(method, pair, None, None, 0.2, 1e-6, 1e-3)
+    direct = bench.run_direct(method, pair, None, None, 0.2, 1e-6, 1e-3)
+    assert peer["events"] == direct["events"] >= 4
+    for key in ("rhs_evals", "jacobian_evals", "lu_decompositions"):
+        if key in direct:
+            assert peer[key] == direct[key], key
