@@ -139,3 +139,8 @@ def test_sweep_workers_in_other_processes_load_the_plugin(clean_registry, tmp_pa
 
     rows = Store(store).rows()
     assert len(rows) == 1 and rows[0]["status"] == "ok" and rows[0]["results"]["steps"] > 0
+
+
+def test_integrators_lists_a_plugin(clean_registry, capsys):
+    assert run_cli(["--plugin", HEUN, "integrators"]) == 0
+    assert any(line.startswith("heun ") for line in capsys.readouterr().out.splitlines())
