@@ -144,3 +144,19 @@ def test_sweep_workers_in_other_processes_load_the_plugin(clean_registry, tmp_pa
 def test_integrators_lists_a_plugin(clean_registry, capsys):
     assert run_cli(["--plugin", HEUN, "integrators"]) == 0
     assert any(line.startswith("heun ") for line in capsys.readouterr().out.splitlines())
+
+
+@pytest.mark.slow
+def test_manufactured_solution_grades_a_correct_plugin_and_fails_a_broken_one(clean_registry,
+                                                                             tmp_path):
+    """mms_time (quick: N = 6) grades every loaded plugin: Heun converges at order 2 in
+    state and switch times (measured 2.01, 2.00), the mis-weighted Heun does not (0.88)."""
+    registry.load_plugin(BROKEN)
+    out = tmp_path / "mms"
+    run_cli(["verify", "--plugin", HEUN, "--only", "mms_time", "--out", str(out)])
+    report = json.loads((out / "verification.json").read_text())
+    (check,) = [c for c in report["checks"] if c["name"] == "mms_time"]
+    located = {r["method"]: r for r in check["data"]["rows"] if r["events"] == "located"}
+    assert located["heun"]["passed"] and abs(located["heun"]["state order"] - 2.0) < 0.1
+    assert not located["broken-heun"]["passed"]
+    assert abs(located["broken-heun"]["event order"] - 1.0) < 0.2

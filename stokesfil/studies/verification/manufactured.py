@@ -126,6 +126,8 @@ def mms_time(ctx: StudyContext) -> StudyResult:
     available = [m for m in methods if m == "all" or m in names()]
     if "all" in available:
         available = [m for m in names() if _runnable(m)]
+    # a user's registered plugins are graded whatever the mode's list (--plugin)
+    available += [m for m in names() if get(m).info.kind == "plugin" and m not in available]
     rows: list[dict[str, Any]] = []
     curves: dict[str, Any] = {}
     for name in available:
@@ -166,7 +168,7 @@ def mms_time(ctx: StudyContext) -> StudyResult:
                          "state order": p_state, "event order": p_event, "steps": rtols,
                          "runs": runs, "deviation / tolerance": dev,
                          "passed": bool(dev <= 1.0)})
-            if info.kind == "native":  # the peers' libraries locate every switch
+            if info.kind in ("native", "plugin"):  # peers' libraries locate every switch
                 rows.append(_adaptive_step_end_row(mms, t_end, exact_t, exact_k, name, rtols,
                                                    runs, floor, centre, half))
     passed = bool(rows) and all(r["passed"] for r in rows) and exact_t.size >= 2
