@@ -4,8 +4,8 @@
 # a store computes only the runs it lacks). Run from the repository root:
 #   bash reports/asymmetric/run_asymmetric.sh [PART ...]
 # PART is one of literal-tilt literal-tilt8 literal-narrow sbt-tilt sbt-tilt8 sbt-narrow
-# rows, with an optional :short (T = 20 only) or :long (the >= 50-beat horizons only)
-# (default: every map at T = 20 and the rows first, then the longer horizons). WORKERS
+# rows, with an optional :short (maps: T = 20 only; rows: the rows of 8) or :long (maps: the
+# >= 50-beat horizons; rows: of 16 and 32); the default order puts the cheapest first. WORKERS
 # (default 2) sets the local pool; SCHEDULER=tcp://HOST:PORT sends the runs to a dask
 # cluster instead.
 # Then: bash reports/asymmetric/make_report.sh (figures and asymmetric.md from the stores).
@@ -87,10 +87,13 @@ pair_map() {
 # as reports/rows/rows.md (the symmetric rows, same setting: bdf at its row default); rows
 # of 16 and 32 at >= 50 beats (M_b = 1: T = 95; M_b = 2, 3: T = 20 holds 94 and 278 beats)
 rows() {
-  local store="$OUT/rows_tilt.sqlite" base n
+  local store="$OUT/rows_tilt.sqlite" base n which=${1:-all}
   base="python -m stokesfil sweep --quiet $EXEC --kind filament-row ${TARGETS[tilt]} --store $store"
-  stamp "rows of 8, tilt, T = 20 (the settings of reports/rows/rows.md)"
-  timed $base --filaments 8 --Mb 1,2,3 --d 0.6,0.9 --start-seed 0:2:1 --T 20
+  if [ "$which" != long ]; then
+    stamp "rows of 8, tilt, T = 20 (the settings of reports/rows/rows.md)"
+    timed $base --filaments 8 --Mb 1,2,3 --d 0.6,0.9 --start-seed 0:2:1 --T 20
+  fi
+  [ "$which" = short ] && return
   for n in 16 32; do
     stamp "rows of $n, tilt, M_b = 2, 3, T = 20"
     timed $base --filaments $n --Mb 2,3 --d 0.6,0.9 --start-seed 0:5:1 --T 20
@@ -100,13 +103,13 @@ rows() {
 }
 
 parts=("$@")
-[ ${#parts[@]} -eq 0 ] && parts=(literal-tilt:short sbt-tilt:short rows literal-tilt8:short
-  literal-narrow:short sbt-tilt8:short sbt-narrow:short literal-tilt:long sbt-tilt:long
-  literal-tilt8:long literal-narrow:long sbt-tilt8:long sbt-narrow:long)
+[ ${#parts[@]} -eq 0 ] && parts=(literal-tilt:short rows:short literal-tilt:long sbt-tilt:short
+  rows:long literal-tilt8:short literal-narrow:short sbt-tilt8:short sbt-narrow:short
+  sbt-tilt:long literal-tilt8:long literal-narrow:long sbt-tilt8:long sbt-narrow:long)
 for part in "${parts[@]}"; do
   which=all; [[ $part == *:* ]] && { which=${part##*:}; part=${part%%:*}; }
   case $part in
-    rows) rows ;;
+    rows) rows "$which" ;;
     literal-*|sbt-*) pair_map "${part%%-*}" "${part#*-}" "$which" ;;
     *) echo "unknown part $part" >&2; exit 2 ;;
   esac
