@@ -21,6 +21,7 @@ import numpy as np
 
 from . import __version__
 from .errors import ParameterError, StokesfilError, check_int, check_range
+from .measured import format_measured
 from .model.parameters import (
     BASE_MOMENT,
     HALF_WIDTH,
@@ -374,12 +375,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _measured(value: float | None, fmt: str) -> str:
-    """A number as the run line prints it; "not measured" for None or NaN (the notes after
-    the line say why)."""
-    if value is None or not math.isfinite(value):
-        return "not measured"
-    return format(value, fmt)
+_measured = format_measured  # the run line's numbers (stokesfil.measured)
 
 
 def scene_dict(scene) -> dict[str, Any]:

@@ -150,8 +150,12 @@ def start_state(scene, y0, alpha0, strain_bound: float = MAX_STRAIN
     """
     system = scene.system()
     y_start, a_start = scene.initial_state()
-    y = np.array(y_start if y0 is None else y0, dtype=float)
-    alpha = np.array(a_start if alpha0 is None else alpha0, dtype=float)
+    try:
+        y = np.array(y_start if y0 is None else y0, dtype=float)
+        alpha = np.array(a_start if alpha0 is None else alpha0, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"y0 and alpha0 must be arrays of numbers, got y0={y0!r}, "
+                             f"alpha0={alpha0!r}") from None
     if y.shape != np.shape(y_start) or alpha.shape != np.shape(a_start):
         raise ParameterError(
             f"y0 must have shape {np.shape(y_start)} and alpha0 {np.shape(a_start)}, got "

@@ -61,6 +61,9 @@ def integrate(
         compiled chunk, when the compiled code is loaded and the loop runs without the GIL
         (the CLI imports matplotlib then, on the other core); for a peer after on_start
     """
+    check_arguments(scene, method, progress=progress, adaptive=adaptive,
+                    stop_after_events=stop_after_events, on_start=on_start,
+                    on_running=on_running)
     if method is None:
         method, default_rtol = default_method(getattr(scene, "n_filaments", 1))
         if rtol is None:
@@ -92,3 +95,28 @@ def integrate(
     return integrate_native(scene, method_obj, settings, y0=y0, alpha0=alpha0,
                             progress=progress, stop_after_events=stop_after_events,
                             on_start=on_start, on_running=on_running)
+
+
+def check_arguments(scene: Any, method: Any, **options: Any) -> None:
+    """One-line ParameterError for arguments of :func:`integrate` of the wrong kind (the
+    numbers are checked by :func:`~.result.resolve_settings`, the scene by its own
+    ``validate``): a scene is an object with ``system()`` and ``initial_state()``, a method a
+    registered name or a method object (``info``), the flags True or False, the callbacks
+    callables."""
+    if not (callable(getattr(scene, "system", None))
+            and callable(getattr(scene, "initial_state", None))):
+        raise ParameterError(f"scene must be a Scene (stokesfil.Scene, single_scene, "
+                             f"pair_scene, row_scene) or an oscillator scene, got {scene!r}")
+    if method is not None and not isinstance(method, str) and not hasattr(method, "info"):
+        raise ParameterError(f"method must be a registered integrator name (stokesfil "
+                             f"integrators) or a method object, got {method!r}")
+    for name in ("progress", "adaptive"):
+        value = options[name]
+        if not (isinstance(value, bool) or (name == "adaptive" and value is None)):
+            raise ParameterError(f"{name} must be True or False"
+                                 f"{' or None' if name == 'adaptive' else ''}, got {value!r}")
+    if options["stop_after_events"] is not None:
+        check_int("stop_after_events", options["stop_after_events"], 1)
+    for name in ("on_start", "on_running"):
+        if options[name] is not None and not callable(options[name]):
+            raise ParameterError(f"{name} must be a callable or None, got {options[name]!r}")

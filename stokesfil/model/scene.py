@@ -21,7 +21,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from ..errors import ParameterError, check_int, check_range
+from ..errors import ParameterError, check_field_types, check_int, check_range
 from ..jsonio import canonical_float
 from ..kernels.mobility import pair_coupling, pair_kernel
 from . import presets, rft, sbt
@@ -29,7 +29,9 @@ from .parameters import (
     BASE_MOMENT,
     MAX_FILAMENTS,
     MIN_SEPARATION,
+    PHASE_DIFFERENCE,
     SEGMENTS,
+    SEPARATION,
     STIFFNESS,
     TARGET_ANGLE,
 )
@@ -56,6 +58,14 @@ PAPER_RADIUS = 0.05
 MAX_RADIUS = 0.2
 
 
+#: how error messages name the fields of Filament and Scene (the flags' names)
+FILAMENT_LABELS = {"base_x": "base x", "base_moment": "Mb", "theta_left": "theta-left",
+                   "theta_right": "theta-right", "segment_angles": "segment angles"}
+SCENE_LABELS = {"n_segments": "N", "stiffness": "K", "base_height": "base height",
+                "switch_arclength": "switch arclength", "wall_mobility": "wall mobility",
+                "motor_length": "motor length", "radius": "a (filament radius)"}
+
+
 @dataclass(frozen=True)
 class Filament:
     """One filament: base position, drive, switch targets and initial state.
@@ -79,6 +89,13 @@ class Filament:
     alpha: int = 1
     curvature: float = 0.0
     segment_angles: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        """Each field of its annotated type (one-line ParameterError): the API's check of what
+        the scene file's key types check; a list of segment angles is kept as a tuple."""
+        check_field_types(self, "filament", FILAMENT_LABELS)
+        if isinstance(self.segment_angles, list):
+            object.__setattr__(self, "segment_angles", tuple(self.segment_angles))
 
     @property
     def mean_angle(self) -> float:
@@ -183,6 +200,14 @@ class Scene:
     radius: float = PAPER_RADIUS
     threads: int = 1
 
+    def __post_init__(self) -> None:
+        """Each field of its annotated type (one-line ParameterError naming the field as the
+        CLI does: ``Scene(n_segments="20")``, ``Scene(wall="no")`` are refused, as the flags
+        and scene-file keys refuse them); a list of filaments is kept as a tuple."""
+        check_field_types(self, "scene", SCENE_LABELS)
+        if isinstance(self.filaments, list):
+            object.__setattr__(self, "filaments", tuple(self.filaments))
+
     @property
     def ds(self) -> float:
         return 1.0 / self.n_segments
@@ -256,6 +281,9 @@ class Scene:
                                      f"{self.n_segments} values, got {len(f.segment_angles)}")
         if not self.filaments:
             raise ParameterError("a scene needs at least one filament")
+        # the one check of the number of filaments, whatever built the scene (--filaments,
+        # a scene file's [[filament]] tables, the API): the message of --filaments
+        check_int("filaments", self.n_filaments, 1, MAX_FILAMENTS)
         for i, f in enumerate(self.filaments):
             f.validate(f"filament {i + 1}" if self.n_filaments > 1 else "filament")
         xs = sorted(f.base_x for f in self.filaments)
@@ -366,6 +394,10 @@ def row_scene(
     phi_k(0) = 0.25 + k dphi0 (mod 1), or 0.25 + phases[k] when ``phases`` (n,) are given
     (random starts). Two filaments are the paper's pair."""
     n = int(check_int("filaments", n_filaments, 1, MAX_FILAMENTS))
+    if n > 1:  # the bounds of --d and --dphi0 (model/parameters.py)
+        SEPARATION.check("d", separation)
+        if phases is None:
+            PHASE_DIFFERENCE.check("dphi0", phase_difference)
     fil = {k: options.pop(k) for k in list(options) if k in Filament.__dataclass_fields__}
     phi1 = 0.25
     offsets = (np.arange(n) * float(phase_difference) if phases is None

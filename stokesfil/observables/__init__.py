@@ -10,15 +10,54 @@ slower than the window uses its last full period instead (``frequency_window``),
 
 from __future__ import annotations
 
+import functools
+import inspect
 import math
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 
+from ..errors import ParameterError, check_int, check_range
 from ..model.scene import phase_of
 from .row import phase_lag, row_observables
 
+_F = TypeVar("_F", bound=Callable[..., Any])
+#: the arguments of an observable that name a filament (0-based)
+_FILAMENT_ARGUMENTS = ("filament", "first", "second")
+#: the arguments that are times (T)
+_TIME_ARGUMENTS = ("t_from", "t_to")
+#: what every run's result has (a RunResult, or an object with the same event log)
+_RESULT_FIELDS = ("t_end", "alpha", "event_t", "event_filament", "event_alpha")
 
+
+def takes_result(fn: _F) -> _F:
+    """Check the arguments of an observable of a run (one-line ParameterError): ``result``
+    a RunResult (what :func:`stokesfil.integrate` returns; any object with its event log
+    :data:`_RESULT_FIELDS` will do), a filament index an
+    integer in [0, F), a time a finite number; the API's checks of what the CLI's do."""
+    signature = inspect.signature(fn)
+
+    @functools.wraps(fn)
+    def checked(*args: Any, **kwargs: Any) -> Any:
+        given = signature.bind(*args, **kwargs).arguments
+        result = given.get("result")
+        if not all(hasattr(result, name) for name in _RESULT_FIELDS):
+            raise ParameterError(f"{fn.__name__}: result must be a RunResult (what "
+                                 f"stokesfil.integrate returns), got {result!r:.60}")
+        count = int(np.shape(result.alpha)[-1])
+        for name in _FILAMENT_ARGUMENTS:
+            if name in given:
+                check_int(f"{fn.__name__}: {name}", given[name], 0, count - 1)
+        for name in _TIME_ARGUMENTS:
+            if given.get(name) is not None:
+                check_range(f"{fn.__name__}: {name}", given[name])
+        return fn(*args, **kwargs)
+
+    return checked  # type: ignore[return-value]
+
+
+@takes_result
 def node_positions(result, filament: int) -> np.ndarray:
     """Sampled nodes r_0..r_N of one filament, shape (S, N + 1, 2), base included."""
     sc = result.scene
@@ -34,6 +73,7 @@ def segment_angles(nodes: np.ndarray) -> np.ndarray:
     return np.arctan2(d[..., 0], d[..., 1])
 
 
+@takes_result
 def base_angles(result) -> np.ndarray:
     """theta_b(t) = arcsin(t_0 . e1), shape (S, F)."""
     out = []
@@ -43,6 +83,7 @@ def base_angles(result) -> np.ndarray:
     return np.stack(out, axis=1)
 
 
+@takes_result
 def base_angle_rates(result, samples: np.ndarray | None = None) -> np.ndarray:
     """dtheta_b/dt (rad per T) at the given sample indices (default all), shape (S', F),
     from the model's own node velocities: the right-hand side evaluated at each sampled
@@ -69,6 +110,7 @@ def base_angle_rates(result, samples: np.ndarray | None = None) -> np.ndarray:
     return out
 
 
+@takes_result
 def phases(result) -> np.ndarray:
     """phi(t) in [0, 1], shape (S, F) (docs/model.md §6, with the tilted-switch shift)."""
     th = base_angles(result)
@@ -78,18 +120,21 @@ def phases(result) -> np.ndarray:
     return np.clip(np.stack(cols, axis=1), 0.0, 1.0)
 
 
+@takes_result
 def left_switch_times(result, filament: int) -> np.ndarray:
     """Times of the switches alpha -> +1 (at theta_L) of one filament."""
     sel = (result.event_filament == filament) & (result.event_alpha > 0)
     return result.event_t[sel]
 
 
+@takes_result
 def periods(result, filament: int, t_from: float = 0.0) -> np.ndarray:
     """Successive beat periods (differences of left-switch times after t_from)."""
     ts = left_switch_times(result, filament)
     return np.diff(ts[ts >= t_from])
 
 
+@takes_result
 def frequency_window(result, filament: int = 0, t_from: float | None = None):
     """The left-switch times used for omega: those in [t_from, T], or, when the beat is so
     slow that fewer than two fall there, the last two of the run (one full late period).
@@ -103,6 +148,7 @@ def frequency_window(result, filament: int = 0, t_from: float | None = None):
     return late if late.size >= 2 else ts[-2:]
 
 
+@takes_result
 def frequency(result, filament: int = 0, t_from: float | None = None) -> float:
     """omega in cycles per unit time from :func:`frequency_window` (NaN with < 2 switches)."""
     ts = frequency_window(result, filament, t_from)
@@ -115,6 +161,7 @@ def frequency(result, filament: int = 0, t_from: float | None = None) -> float:
 SUGGESTED_WINDOW_PERIODS = 3.0
 
 
+@takes_result
 def beat_period_estimate(result, filament: int = 0) -> float | None:
     """A rough beat period (T) from the switch events of a run too short to measure omega:
     the last left-to-left period if there is one, else twice the last interval between two
@@ -131,6 +178,22 @@ def beat_period_estimate(result, filament: int = 0) -> float | None:
     return None
 
 
+def _unit_name(result, k: int) -> str:
+    """"filament k" (1-based), or "oscillator k" for a run of the oscillator model."""
+    return (f"filament {k + 1}" if hasattr(getattr(result, "scene", None), "filaments")
+            else f"oscillator {k + 1}")
+
+
+def _drive(result, k: int) -> str:
+    """What drives unit k, as a note writes it: "M_b = 1" of a filament, "F = 0.5" of the
+    oscillators ("" when the result carries no scene)."""
+    scene = getattr(result, "scene", None)
+    if hasattr(scene, "filaments"):
+        return f"M_b = {float(scene.filaments[k].base_moment):g}"
+    return f"F = {float(scene.F):g}" if hasattr(scene, "F") else ""
+
+
+@takes_result
 def omega_note(result, filament: int, t_from: float) -> str | None:
     """None when omega is measured over left switches in [t_from, T]; otherwise what was
     done instead: a window that starts before T* (named), or no omega at all because T is
@@ -139,26 +202,27 @@ def omega_note(result, filament: int, t_from: float) -> str | None:
     late = ts[ts >= t_from]
     if late.size >= 2:
         return None
-    name = f"filament {filament + 1}"
+    name = _unit_name(result, filament)
     t_end = result.t_end
     if ts.size >= 2:
         return (f"{name}: omega is measured over [{ts[-2]:.4g}, {ts[-1]:.4g}], which starts "
                 f"before T* = {t_from:.4g}: only {late.size} left switch(es) fall in "
                 f"[T*, T] = [{t_from:.4g}, {t_end:.4g}] (2 needed)")
     period = beat_period_estimate(result, filament)
-    mb = result.scene.filaments[filament].base_moment
-    if mb == 0.0:
-        return f"{name}: omega not measured: M_b = 0: an undriven filament never switches"
+    drive = _drive(result, filament)
+    if drive.endswith(" = 0"):
+        return (f"{name}: omega not measured: {drive}: an undriven {name.split()[0]} never "
+                f"switches")
     if period is None:
         return (f"{name}: omega not measured: no switch happened by T = {t_end:.4g}, too short "
-                f"for M_b = {mb:g}; try --T {max(20.0, 10.0 * t_end):.3g}")
+                f"for {drive}; try --T {max(20.0, 10.0 * t_end):.3g}")
     # keep the ratio T* / T when T* was the default 3/4 of T; keep T* otherwise
     ratio = t_from / t_end if t_end > 0 else 0.75
     need = SUGGESTED_WINDOW_PERIODS * period
     suggest = need / (1.0 - ratio) if ratio < 0.99 else t_from + need
     count = "no left switch" if ts.size == 0 else "1 left switch"
     return (f"{name}: omega not measured: {count} in the whole run, 2 needed in [T*, T] = "
-            f"[{t_from:.4g}, {t_end:.4g}]; T = {t_end:.4g} is too short for M_b = {mb:g} "
+            f"[{t_from:.4g}, {t_end:.4g}]; T = {t_end:.4g} is too short for {drive} "
             f"(beat period about {period:.3g} T): try --T {suggest:.3g}")
 
 
@@ -197,6 +261,7 @@ def curvature_sign_changes(nodes: np.ndarray, threshold: float = 1e-6) -> np.nda
     return counts.reshape(kappa.shape[:-1])
 
 
+@takes_result
 def waviness(result, filament: int = 0, t_from: float | None = None) -> dict[str, float]:
     """Curvature sign changes over the late window: mean and max over samples."""
     if t_from is None:
@@ -208,6 +273,7 @@ def waviness(result, filament: int = 0, t_from: float | None = None) -> dict[str
     return {"mean": float(counts.mean()), "max": float(counts.max())}
 
 
+@takes_result
 def length_error_max(result) -> float:
     """max over samples, filaments and segments of | |dr_n| - ds | / ds."""
     ds = result.scene.ds
@@ -218,6 +284,7 @@ def length_error_max(result) -> float:
     return worst
 
 
+@takes_result
 def alpha_history(result, filament: int) -> tuple[np.ndarray, np.ndarray]:
     """Piecewise-constant alpha(t) of one filament: (switch times incl. 0, alpha after each)."""
     sel = result.event_filament == filament
@@ -226,6 +293,7 @@ def alpha_history(result, filament: int) -> tuple[np.ndarray, np.ndarray]:
             np.concatenate([[alpha0], result.event_alpha[sel]]))
 
 
+@takes_result
 def sync_order_parameter(result, t_from: float, first: int = 0, second: int = 1,
                          t_to: float | None = None) -> float:
     """Q = -(1/(T - T*)) int_{T*}^{T} alpha_1 alpha_2 dt, exact from the switch events
@@ -246,26 +314,32 @@ def sync_order_parameter(result, t_from: float, first: int = 0, second: int = 1,
     return float(-np.sum(v1 * v2 * np.diff(cuts)) / (t_end - t_from))
 
 
-def q_note(result, t_from: float, first: int = 0, second: int = 1) -> str | None:
-    """None when Q over [t_from, T] measures a phase relation: both filaments switch in the
-    window. Otherwise why Q is not measured: a filament whose alpha stays constant over the
-    window makes Q = +-1 say only which way each is pushed, which reads like a result."""
-    t_end = result.t_end
+@takes_result
+def q_note(result, t_from: float, first: int = 0, second: int = 1,
+           t_to: float | None = None) -> str | None:
+    """None when Q over [t_from, T] (T = t_to when given, else the run's end) measures a
+    phase relation: both filaments switch in the window. Otherwise why Q is not measured: a
+    filament whose alpha stays constant over the window makes Q = +-1 say only which way
+    each is pushed, which reads like a result."""
+    t_end = result.t_end if t_to is None else min(float(t_to), result.t_end)
     for k in (first, second):
-        inside = result.event_t[(result.event_filament == k) & (result.event_t >= t_from)]
-        if inside.size == 0:
-            return (f"Q not measured: filament {k + 1} does not switch in [T*, T] = "
+        times = result.event_t[result.event_filament == k]
+        if not np.any((times >= t_from) & (times <= t_end)):
+            return (f"Q not measured: {_unit_name(result, k)} does not switch in [T*, T] = "
                     f"[{t_from:.4g}, {t_end:.4g}], so its alpha is constant there")
     return None
 
 
-def measured_q(result, t_from: float, first: int = 0, second: int = 1) -> float | None:
+@takes_result
+def measured_q(result, t_from: float, first: int = 0, second: int = 1,
+               t_to: float | None = None) -> float | None:
     """:func:`sync_order_parameter`, or None when :func:`q_note` says it is not measured."""
-    if q_note(result, t_from, first, second) is not None:
+    if q_note(result, t_from, first, second, t_to) is not None:
         return None
-    return sync_order_parameter(result, t_from, first, second)
+    return sync_order_parameter(result, t_from, first, second, t_to)
 
 
+@takes_result
 def summarize(result, t_from: float) -> dict[str, Any]:
     """The numbers ``stokesfil run`` writes to summary.json."""
     sc = result.scene

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
+from ..measured import format_measured
 from . import sweep_kind  # noqa: F401 - registers the oscillator-pair sweep kind
 from .model import PAIR_MAP_PARAMETERS, XI_FLOOR
 from .run import RUN_DEFAULTS
@@ -111,13 +113,16 @@ def _run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "summary.json", summary, indent=2)
     run_figure(result, summary, out / "oscillator.png")
-    omegas = ", ".join(f"{w:.5g}" for w in summary["omega"])
+    omegas = ", ".join(format_measured(w, ".5g") for w in summary["omega"])
     line = (f"{result.integrator}: T={summary['T']:g} in {result.wall_seconds:.3f} s, "
             f"{summary['steps']} steps, {summary['n_switches']} switches, omega = {omegas}")
-    if summary["Q"] is not None:
-        line += f", Q = {summary['Q']:.4f}"
+    if scene.n_oscillators == 2:  # a pair: its Q, or why it is not measured
+        line += f", Q = {format_measured(summary['Q'], '.4f')}"
     print(line)
     print(f"wrote {out / 'summary.json'}, {out / 'oscillator.png'}")
+    for note in [*summary["omega_notes"], summary["Q_note"]]:
+        if note:
+            print(f"note: {note}", file=sys.stderr)
     return 0
 
 

@@ -20,6 +20,7 @@ them); reports/oscillator/oscillator.md discusses them.
 from __future__ import annotations
 
 import argparse
+import math
 import platform
 import subprocess
 import time
@@ -29,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..jsonio import write_json
+from ..measured import format_measured, is_measured
 from . import closed_form as cf
 from .figures import figure9, figure10
 from .maps import FIXED_STARTS, cells_from_rows, region_codes
@@ -202,8 +204,11 @@ def part_maps(out: Path, mc: int, workers: int | None, store: Path) -> str:
                 f"{same}/{total} | {changed} |")
     by_start = {(r["params"]["F"], r["params"]["d"], r["params"]["dphi0"]): r["results"]["Q"]
                 for r in same_draws}
-    q_diff = max(abs(by_start[(r["params"]["F"], r["params"]["d"], r["params"]["dphi0"])]
-                     - r["results"]["Q"]) for r in floor_rows)
+    pairs = [(by_start[(r["params"]["F"], r["params"]["d"], r["params"]["dphi0"])],
+              r["results"]["Q"]) for r in floor_rows]
+    # runs whose Q is not measured (None) at either floor have no change of Q to report
+    q_diff = max((abs(a - b) for a, b in pairs if is_measured(a) and is_measured(b)),
+                 default=math.nan)
     fresh_rows, fresh_summary = sweep_rows({"F": floor_F, "d": MAP_D,
                                             "xi_floor": (OTHER_XI_FLOOR,)}, mc, store, workers)
     fresh_cells = cells_from_rows(fresh_rows, "Q")
@@ -284,7 +289,8 @@ def part_convergence(out: Path) -> str:
     lines = ["## Q against T and the tolerance\n", head, "|---" * (5 + len(windows)) + "|"]
     for r in rows:
         lines.append(f"| {r['F']:g} | {r['d']:g} | {r['dphi0']:g} | {r['rtol']:g} | "
-                     f"{r['steps']} | " + " | ".join(f"{q:+.5f}" for q in r["Q"]) + " |")
+                     f"{r['steps']} | "
+                     + " | ".join(format_measured(q, "+.5f") for q in r["Q"]) + " |")
     return "\n".join(lines) + "\n"
 
 

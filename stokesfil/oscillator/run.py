@@ -58,11 +58,23 @@ def integrate_oscillators(scene: OscillatorScene, T: float = RUN_DEFAULTS["T"], 
                      **run_settings(integrator, rtol, atol, dt))
 
 
-def order_parameter(result, t_star: float, t_end: float | None = None) -> float:
-    """Q over [T*, T] of a pair run; T defaults to the run's end (a shorter T reuses a run)."""
+def order_parameter(result, t_star: float, t_end: float | None = None) -> float | None:
+    """Q over [T*, T] of a pair run; T defaults to the run's end (a shorter T reuses a run).
+    None where :func:`order_parameter_note` says it is not measured (an oscillator that
+    does not switch in the window), as for filaments (:func:`stokesfil.observables.measured_q`)."""
+    return obs.measured_q(_until(result, t_end), t_star)
+
+
+def order_parameter_note(result, t_star: float, t_end: float | None = None) -> str | None:
+    """Why Q over [T*, T] is not measured (None when it is): observables.q_note."""
+    return obs.q_note(_until(result, t_end), t_star)
+
+
+def _until(result, t_end: float | None):
+    """The run read up to t_end (its own end when None or later)."""
     if t_end is not None and t_end < result.t_end:
-        result = replace(result, t_end=float(t_end))
-    return obs.sync_order_parameter(result, t_star)
+        return replace(result, t_end=float(t_end))
+    return result
 
 
 def phase_difference(result) -> np.ndarray:
@@ -78,8 +90,11 @@ def summarize(result, t_star: float) -> dict[str, Any]:
     n = sc.n_oscillators
     omegas = [obs.frequency(result, i, t_star) for i in range(n)]
     return {
+        # what is not measured is None with a note, as in a filament run's summary
         "Q": order_parameter(result, t_star) if n == 2 else None,
+        "Q_note": order_parameter_note(result, t_star) if n == 2 else None,
         "omega": omegas,
+        "omega_notes": [obs.omega_note(result, i, t_star) for i in range(n)],
         "omega_units": "left-side switches (alpha -> +1, cycles) per unit time over [T*, T]",
         "steps": int(result.stats["steps"]),
         "params": sc.params(),

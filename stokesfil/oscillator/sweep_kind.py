@@ -24,8 +24,9 @@ from ..sweep.kinds import Column, MonteCarlo, Param, RunKind, canonical_float, r
 from .model import PAIR_MAP_PARAMETERS, XI_FLOOR
 from .run import RUN_DEFAULTS
 
-#: bumped when the same parameters would give different results
-MODEL_VERSION = "1"
+#: bumped when the same parameters would give different results (2: a Q whose window holds
+#: no switch of one oscillator is None, not measured, instead of +-1)
+MODEL_VERSION = "2"
 KIND_NAME = "oscillator-pair"
 
 
@@ -93,7 +94,9 @@ def resolve(params: dict[str, Any]) -> dict[str, Any]:
     return p
 
 
-def _q_windows(result, t_end: float, t_star: float) -> dict[str, float]:
+def _q_windows(result, t_end: float, t_star: float) -> dict[str, float | None]:
+    """Q in the three windows; None in a window where it is not measured (an oscillator
+    that does not switch there: run.order_parameter)."""
     from .run import order_parameter
 
     return {"Q": order_parameter(result, t_star),
