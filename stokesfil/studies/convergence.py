@@ -38,16 +38,35 @@ def state_difference(y_a: np.ndarray, y_b: np.ndarray) -> float:
     return float(np.max(np.abs(np.asarray(y_a) - np.asarray(y_b))))
 
 
+#: the criterion of the status "converging" (:func:`grid_convergence`): the differences
+#: shrink monotonically, the fine level's GCI is at most this fraction ...
+CONVERGED_MAX_GCI = 0.1
+#: ... and the asymptotic ratio GCI_32 / (r21^p GCI_21) is within this of 1 (the three
+#: levels are in the asymptotic range, where the extrapolation and the GCI hold)
+ASYMPTOTIC_TOLERANCE = 0.1
+
+
+def criterion_text(max_gci: float = CONVERGED_MAX_GCI,
+                   asymptotic_tolerance: float = ASYMPTOTIC_TOLERANCE) -> str:
+    """The criterion of "converging", as the study outputs state it."""
+    return (f"an observable is \"converging\" when the differences between the three finest "
+            f"levels shrink monotonically, GCI(fine) <= {100 * max_gci:g} % and the asymptotic "
+            f"ratio is within {asymptotic_tolerance:g} of 1; differences that shrink without "
+            f"meeting the rest are \"shrinking\", not converging")
+
+
 @dataclass(frozen=True)
 class GridConvergence:
     """Three-level solution verification of one observable (Celik et al., J. Fluids Eng.
     130, 078001, 2008: Richardson extrapolation with Roache's grid convergence index).
 
     Levels are numbered from the finest: h1 < h2 < h3 with values phi1, phi2, phi3.
-    status : "converging" (differences shrink monotonically), "oscillatory" (they shrink
-        and change sign), "not converging" (they do not shrink), "unchanged" (all three
-        values equal: the observable does not depend on the parameter)
-    order : apparent order p (None unless converging or oscillatory)
+    status : "converging" (the criterion of :func:`criterion_text`: differences shrink
+        monotonically, GCI_21 <= max_gci, asymptotic ratio within asymptotic_tolerance of
+        1), "shrinking" (they shrink monotonically but miss the rest of the criterion),
+        "oscillatory" (they shrink and change sign), "not converging" (they do not shrink),
+        "unchanged" (all three values equal: the observable does not depend on the parameter)
+    order : apparent order p (None unless converging, shrinking or oscillatory)
     extrapolated : phi_ext = (r21^p phi1 - phi2) / (r21^p - 1)
     relative_error : e_a = |(phi1 - phi2) / phi1|; extrapolated_error = |(phi_ext - phi1) /
         phi_ext|
@@ -70,8 +89,9 @@ class GridConvergence:
     message: str
 
 
-def grid_convergence(h, values, safety_factor: float = 1.25, max_iterations: int = 100
-                     ) -> GridConvergence:
+def grid_convergence(h, values, safety_factor: float = 1.25, max_iterations: int = 100,
+                     max_gci: float = CONVERGED_MAX_GCI,
+                     asymptotic_tolerance: float = ASYMPTOTIC_TOLERANCE) -> GridConvergence:
     """The three-level procedure of Celik et al. (2008) on the three finest levels.
 
     h : level sizes (step, 1/N, ...), any order, at least three; values : the observable at
@@ -110,13 +130,24 @@ def grid_convergence(h, values, safety_factor: float = 1.25, max_iterations: int
     gci21 = safety_factor * e_a / (r21 ** p - 1.0)
     gci32 = safety_factor * (abs(e32 / f2) if f2 != 0 else math.inf) / (r32 ** p - 1.0)
     asymptotic = gci32 / (r21 ** p * gci21) if gci21 > 0 else None
-    status = "converging" if sign > 0 else "oscillatory"
+    missed = []  # the parts of the criterion of "converging" that these levels miss
+    if not gci21 <= max_gci:
+        missed.append(f"GCI(fine) = {100 * gci21:.3g} % > {100 * max_gci:g} %")
+    if asymptotic is None or not abs(asymptotic - 1.0) <= asymptotic_tolerance:
+        shown = "undefined" if asymptotic is None else f"{asymptotic:.3g}"
+        missed.append(f"asymptotic ratio {shown} not within {asymptotic_tolerance:g} of 1")
+    if sign < 0:
+        status = "oscillatory"
+    else:
+        status = "shrinking" if missed else "converging"
     return GridConvergence(
         **base, status=status, order=p, extrapolated=extrapolated, relative_error=e_a,
         extrapolated_error=e_ext, gci_fine=gci21, asymptotic_ratio=asymptotic,
         growth=abs(e21 / e32),
         message=f"{status}: p = {p:.3g}, extrapolated {extrapolated:.6g}, "
-                f"GCI(fine) = {100 * gci21:.3g} %")
+                f"GCI(fine) = {100 * gci21:.3g} %"
+                + (f" (not converging by the criterion: {'; '.join(missed)})"
+                   if status == "shrinking" else ""))
 
 
 def _apparent_order(ratio: float, r21: float, r32: float, sign: float,

@@ -110,6 +110,7 @@ def _converge(args: argparse.Namespace) -> int:
     finally:
         if client is not None:
             client.close()
+    print(f"criterion: {report['analysis']['criterion']}")
     for name, entry in report["analysis"]["observables"].items():
         print(f"{name}: {entry.get('message', entry['status'])}")
     print(f"wrote {out / 'converge.json'}, {out / 'converge.md'}, {out / 'converge.png'}")

@@ -13,6 +13,9 @@ them). Observables (docs/model.md §6), all scalars:
 - ``tip_x_phase0``, ``tip_z_phase0`` : filament 1's tip relative to its base at its last
   left switch (phase 0), a measure of the beat shape (l)
 - ``max_strain`` : the largest segment strain over the samples
+
+An observable not measured in a run is None in its results and ``notes`` says why
+(:func:`not_measured_notes`), as a run's summary does.
 """
 
 from __future__ import annotations
@@ -105,7 +108,36 @@ def run_scene(p: dict[str, Any]) -> dict[str, Any]:
         tip_x_phase0=tip_x, tip_z_phase0=tip_z, max_strain=obs.length_error_max(result),
         steps=result.stats["steps"], rejected_steps=result.stats.get("rejected_steps"),
         rhs_evals=result.stats["rhs_evals"], integrate_seconds=result.wall_seconds)
+    out["notes"] = not_measured_notes(result, scene, p["Tstar"], out)
     return out
+
+
+def not_measured_notes(result, scene, t_star: float, values: dict[str, Any]
+                       ) -> dict[str, str]:
+    """{observable: why it is not measured} for every observable of :data:`OBSERVABLES`
+    whose value is None or NaN in ``values`` (the study lists them, never drops them)."""
+    from ... import observables as obs
+    from ...measured import is_measured
+
+    notes: dict[str, str] = {}
+    for column in OBSERVABLES:
+        if is_measured(values.get(column.name)):
+            continue
+        name = column.name
+        if name.startswith("omega_"):
+            k = int(name.split("_")[1]) - 1
+            notes[name] = (obs.omega_note(result, k, t_star) if k < scene.n_filaments else
+                           f"the scene has {scene.n_filaments} filament(s)")
+        elif name == "Sp_1":
+            notes[name] = "Sp needs omega_1, which is not measured"
+        elif name == "Q":
+            notes[name] = (obs.q_note(result, t_star) if scene.n_filaments > 1 else
+                           "Q needs two filaments; the scene has one")
+        elif name.startswith("tip_"):
+            notes[name] = "filament 1 has no left switch in the run"
+        else:
+            notes[name] = "not finite in the run"
+    return notes
 
 
 def warm(p: dict[str, Any]) -> None:

@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 
 from ...errors import ParameterError
+from ...measured import is_measured
 from ...model.scene import scene_to_json
-from ..convergence import grid_convergence
+from ..convergence import criterion_text, grid_convergence
 from .kind import OBSERVABLES, SCENE_KIND
 
 #: parameter -> (direction of refinement: +1 grows, -1 shrinks; h of a value)
@@ -88,9 +89,15 @@ def analyse(param: str, values: list[float], rows_by_level: list[dict[str, Any] 
     observables = {}
     for column in OBSERVABLES:
         series = [None if r is None else r.get(column.name) for r in rows_by_level]
-        finite = [(hi, v) for hi, v in zip(h, series, strict=True)
-                  if v is not None and math.isfinite(v)]
+        finite = [(hi, v) for hi, v in zip(h, series, strict=True) if is_measured(v)]
         entry: dict[str, Any] = {"help": column.help, "values": series}
+        # why each level without a value has none: the run's note, or its failure
+        why = {i: ("the run failed" if r is None else
+                    (r.get("notes") or {}).get(column.name, "no note recorded"))
+               for i, (r, v) in enumerate(zip(rows_by_level, series, strict=True))
+               if not is_measured(v)}
+        if why:
+            entry["not_measured"] = {str(i): note for i, note in why.items()}
         if len(finite) >= 3:
             g = grid_convergence([x for x, _ in finite], [v for _, v in finite],
                                  safety_factor=safety_factor)
@@ -98,12 +105,15 @@ def analyse(param: str, values: list[float], rows_by_level: list[dict[str, Any] 
             verdict["finest_h"] = verdict.pop("h")
             verdict["finest_values"] = verdict.pop("values")
             entry.update(verdict)
-        elif all(v is None for v in series):
-            continue  # not an observable of this scene (Q of one filament)
         else:
-            entry.update(status="undetermined", message="fewer than three finite values")
+            status = "not measured" if not finite else "undetermined"
+            notes = sorted(set(why.values()))
+            entry.update(status=status, message=(
+                f"{status}: measured at {len(finite)} of {len(series)} levels (3 needed); "
+                + "; ".join(notes)))
         observables[column.name] = entry
-    return {"param": param, "levels": values, "h": h, "observables": observables}
+    return {"param": param, "levels": values, "h": h, "observables": observables,
+            "criterion": criterion_text()}
 
 
 def markdown(report: dict[str, Any], command: str) -> str:
@@ -117,7 +127,9 @@ def markdown(report: dict[str, Any], command: str) -> str:
              f"{', '.join(fmt(v, '.6g') for v in a['levels'])}; the verdicts use the three "
              f"finest (Celik et al. 2008: apparent order p, Richardson extrapolation, grid "
              f"convergence index GCI with safety factor 1.25, asymptotic ratio GCI_32 / "
-             f"(r^p GCI_21), near 1 in the asymptotic range).", "",
+             f"(r^p GCI_21), near 1 in the asymptotic range). Criterion: "
+             f"{a.get('criterion', criterion_text())}. An observable not measured at a "
+             f"level is listed with the reason.", "",
              "| " + a["param"] + " | " + " | ".join(obs) + " |",
              "|---" * (len(obs) + 1) + "|"]
     for i, level in enumerate(a["levels"]):
