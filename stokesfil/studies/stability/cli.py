@@ -37,11 +37,15 @@ def main(args: argparse.Namespace) -> int:
         write_report,
     )
     from . import SUITE
+    from .hard_cases import hard_case_methods
     from .study import fixed_step_methods
 
     name = "hard_cases" if args.hard else "stability"
-    if not args.hard:
-        fixed_step_methods(args.methods)  # a bad --methods fails now, in one line
+    # a bad --methods fails now, in one line, before any work (never a FAIL in the report)
+    if args.hard:
+        hard_case_methods(args.methods)
+    else:
+        fixed_step_methods(args.methods)
     out = ensure_writable_dir(args.out)
     mode = "quick" if args.quick else "full"
     command = ("stokesfil stability" + (" --hard" if args.hard else "")

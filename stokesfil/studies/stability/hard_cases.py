@@ -121,12 +121,19 @@ def _omega_error(omega, ref) -> float | None:
     return float(max(errs))
 
 
-def run_hard_cases(methods: list[str] | None = None, quick: bool = False,
-                   progress: bool = True) -> dict[str, Any]:
-    names = methods or list(METHODS)
+def hard_case_methods(requested: list[str] | None) -> list[str]:
+    """The methods of the table (default all registered); one-line ParameterError for an
+    unknown name (the command calls it before any work)."""
+    names = requested or list(METHODS)
     bad = [n for n in names if n not in METHODS]
     if bad:
         raise ParameterError(f"--methods must be among {', '.join(METHODS)}, got {bad}")
+    return names
+
+
+def run_hard_cases(methods: list[str] | None = None, quick: bool = False,
+                   progress: bool = True) -> dict[str, Any]:
+    names = hard_case_methods(methods)
     (ref_m, ref_tol), (chk_m, chk_tol) = reference_methods()
     cases = hard_cases(quick)
     per_case = len(names) + (1 if quick else 2)

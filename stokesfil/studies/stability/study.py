@@ -55,13 +55,19 @@ FIGURE = "stability.png"
 
 
 def fixed_step_methods(requested: list[str] | None) -> tuple[list[str], list[str]]:
-    """(methods to bisect, requested methods skipped because they adapt their step)."""
+    """(methods to bisect, requested methods skipped because they adapt their step);
+    one-line ParameterError for an unknown name or when none is left to bisect (the command
+    calls it before any work, so bad input never becomes a FAIL in the report)."""
     names = requested or [n for n, m in METHODS.items()
                           if m.info.kind == "native" and not m.info.adaptive]
     bad = [n for n in names if n not in METHODS]
     if bad:
         raise ParameterError(f"--methods must be among {', '.join(METHODS)}, got {bad}")
     keep = [n for n in names if METHODS[n].info.kind == "native" and not METHODS[n].info.adaptive]
+    if not keep:
+        fixed = [n for n, m in METHODS.items() if m.info.kind == "native" and not m.info.adaptive]
+        raise ParameterError(f"--methods: no fixed-step method to bisect among {names} "
+                             f"(adaptive methods are skipped; fixed-step: {', '.join(fixed)})")
     return keep, [n for n in names if n not in keep]
 
 
@@ -180,9 +186,6 @@ def stability_study(ctx: StudyContext) -> StudyResult:
     configurations of :func:`stability_configs`; figure ``stability.png``."""
     quick = ctx.mode == "quick"
     methods, skipped = fixed_step_methods(ctx.options.get("methods"))
-    if not methods:
-        raise ParameterError(f"no fixed-step method to bisect among {ctx.options.get('methods')}"
-                             " (adaptive methods are skipped)")
     rows = run_stability_study(methods, quick, progress=ctx.options.get("progress", True))
     settings = {"strain_bound": STRAIN_BOUND, "rel_width": REL_WIDTH,
                 "rel_width_explicit": REL_WIDTH_EXPLICIT,
