@@ -22,6 +22,9 @@ import numpy as np
 from ..errors import ParameterError
 from .slender import SlenderPlanarSystem, common_checks, node_weights, slender_system
 
+#: the law has no wall: a scene under rft records wall = False, whatever it was given
+#: (Scene.__post_init__; a scene file that says wall = true is refused)
+HAS_WALL = False
 #: xi_par / xi_perp of the law (the paper's slender-rod ratio)
 PARALLEL_RATIO = 0.5
 

@@ -53,6 +53,12 @@ WALL_MOBILITIES = ("images", "damped")
 #: ``build_system(scene)`` (its compiled system); docs/methods.md "Adding a hydrodynamic model"
 HYDRODYNAMIC_MODELS = {"rft": rft, "sbt": sbt}
 HYDRODYNAMICS = ("stokeslets", *HYDRODYNAMIC_MODELS)
+def has_wall(hydrodynamics: str) -> bool:
+    """Does the hydrodynamic model have the wall (False for rft, a local drag law)?"""
+    model = HYDRODYNAMIC_MODELS.get(hydrodynamics)
+    return getattr(model, "HAS_WALL", True)
+
+
 #: the filament radius a of [Guo 2018] (l), and the range a scene may set
 PAPER_RADIUS = 0.05
 MAX_RADIUS = 0.2
@@ -161,7 +167,8 @@ class Scene:
     n_segments : N, segments per filament (>= 2); ds = 1 / N
     stiffness : tensile stiffness K (> 0)
     eps : regularization (> 0); None means eps = ds (the paper's eps = a)
-    wall : no-slip wall at z = 0 (False: free space)
+    wall : no-slip wall at z = 0 (False: free space); a model that has no wall (rft)
+        records False whatever it is given (:func:`has_wall`)
     coupled : hydrodynamic coupling between filaments
     base_height : height of the base node above the wall (l, >= 0)
     preset : the named reading the scene was built under (model/presets.py; recorded only)
@@ -207,6 +214,10 @@ class Scene:
         check_field_types(self, "scene", SCENE_LABELS)
         if isinstance(self.filaments, list):
             object.__setattr__(self, "filaments", tuple(self.filaments))
+        if self.wall and not has_wall(self.hydrodynamics):
+            # a model without a wall (rft) records what it computes: wall = False, so
+            # summary.json, the run line ("no wall") and the store key say so
+            object.__setattr__(self, "wall", False)
 
     @property
     def ds(self) -> float:
@@ -649,6 +660,10 @@ def load_scene_file(
     reading = presets.get(preset or data["scene"].get("preset", presets.DEFAULT_PRESET))
     sc = {**reading.scene_overrides(data["scene"].get("N", 20)), **data["scene"]}
     sc["preset"] = reading.name
+    hydrodynamics = sc.get("hydrodynamics", "stokeslets")
+    if data["scene"].get("wall") is True and not has_wall(hydrodynamics):
+        raise ParameterError(f"[scene] wall = true in {path}: hydrodynamics = {hydrodynamics} "
+                             f"has no wall; give wall = false or leave wall out")
     filaments = []
     for fd in data["filament"]:
         theta = fd.get("theta", PAPER_THETA)

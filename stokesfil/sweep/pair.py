@@ -31,7 +31,14 @@ from ..model.parameters import (
     STIFFNESS,
     TARGET_ANGLE,
 )
-from ..model.scene import HYDRODYNAMICS, MAX_EPS, MAX_RADIUS, MIN_EPS_PER_DS, PAPER_RADIUS
+from ..model.scene import (
+    HYDRODYNAMICS,
+    MAX_EPS,
+    MAX_RADIUS,
+    MIN_EPS_PER_DS,
+    PAPER_RADIUS,
+    has_wall,
+)
 from .kinds import Column, MonteCarlo, Param, RunKind, canonical_float, register_kind
 
 #: sampling interval of a sweep run: Q and omega come from the exact switch events, the
@@ -125,6 +132,8 @@ def resolve_common(params: dict[str, Any]) -> dict[str, Any]:
                              f"{p['theta_left']:g} and {p['theta_right']:g}")
     p["eps"] = canonical_float(1.0 / p["N"]) if p.get("eps") is None else p["eps"]
     p["wall"] = not p.pop("no_wall")
+    if not has_wall(p.get("hydrodynamics", "stokeslets")):
+        p["wall"] = False  # rft has no wall: its key says what runs (Scene records it too)
     if p.get("hydrodynamics", "stokeslets") == "stokeslets":
         # today's model does not read the radius: its runs keep the keys they had before
         # the slender models existed, so the committed stores are still reused

@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 from ...blas import limit_blas_threads
-from ...cli import scene_dict
+from ...cli import add_scene_arguments, scene_dict
 from ...errors import ParameterError
 from ...model.scene import scene_label
 from ..engine import (
@@ -43,17 +43,22 @@ INTRO = ("The model is stated in `docs/model.md`; the suite (sizes, tolerances, 
          "to this file.")
 
 
-#: the scene flags of ``verify`` (:func:`stokesfil.cli.add_scene_arguments`) other than --scene
-SCENE_FLAGS = ("filaments", "preset", "Mb", "d", "dphi0", "N", "K", "eps", "theta",
-               "theta_left", "theta_right", "no_wall", "no_coupling")
+def scene_flags() -> tuple[str, ...]:
+    """The scene flags of ``verify`` other than --scene (their argparse dests), read from
+    :func:`stokesfil.cli.add_scene_arguments` itself, so a flag added there is never
+    ignored here."""
+    parser = argparse.ArgumentParser(add_help=False)
+    add_scene_arguments(parser)
+    return tuple(a.dest for a in parser._actions if a.dest != "scene")
 
 
 def user_scene_of(args: argparse.Namespace):
     """The scene of ``--scene FILE`` and the scene flags (None when neither is given: the
-    suite runs on its own scenes)."""
+    suite runs on its own scenes). Any scene flag makes a scene, which is built and checked
+    like ``stokesfil run``'s: a bad value is refused, a good one is what the checks run on."""
     from ...cli import build_scene
 
-    given = [k for k in SCENE_FLAGS if getattr(args, k, None) not in (None, False)]
+    given = [k for k in scene_flags() if getattr(args, k, None) not in (None, False)]
     if not getattr(args, "scene", None) and not given:
         return None
     return build_scene(args)
