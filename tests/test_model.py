@@ -4,6 +4,7 @@ and the compiled RHS / Jacobian (docs/model.md §2-6)."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -125,7 +126,11 @@ INVALID_SCENES = [
 @pytest.mark.parametrize("make_scene, pattern", [c[1:] for c in INVALID_SCENES],
                          ids=[c[0] for c in INVALID_SCENES])
 def test_invalid_scene_raises_parameter_error_naming_parameter(make_scene, pattern):
-    scene = make_scene()
+    try:
+        scene = make_scene()
+    except ParameterError as exc:  # a field of the wrong type is refused when it is made
+        assert re.search(pattern, str(exc)) and "\n" not in str(exc), exc
+        return
     for use in (Scene.validate, Scene.system, Scene.initial_state):
         with pytest.raises(ParameterError, match=pattern) as info:
             use(scene)

@@ -210,17 +210,51 @@ def evaluate(size_set: SizeSet, vset: ValidationSet,
                                   and math.isclose(builtin[1], chosen, rel_tol=1e-9))}
 
 
-def run_defaults_study(vset: ValidationSet, store: Path, out: Path, *, client: Any = None,
-                       workers: int | None = None, progress: bool = True,
-                       command: str = "stokesfil study defaults") -> dict[str, Any]:
-    """Compute what the store lacks, evaluate every size, write the report; returns it."""
-    provenance = Provenance.start(command)
+def study_points(vset: ValidationSet) -> list[Point]:
+    """Every run of the set: each point at each candidate rtol and at its reference rtol,
+    once each."""
     points: list[Point] = []
     for size_set in vset.sizes:
         for rtol in size_set.candidates:
             points += points_of(size_set, rtol)
             points += points_of(size_set, reference_rtol(rtol, vset.reference_factor))
-    unique = list({p.key: p for p in points}.values())
+    return list({p.key: p for p in points}.values())
+
+
+def check_own_store(store: Path, vset: ValidationSet) -> None:
+    """Refuse (one line) an existing store that holds runs which are not the defaults
+    study's: the runs of this set or of the shipped set (every size, every horizon, which
+    --quick and --size are subsets of). The study's runs are ordinary sweep runs, keyed by
+    their parameters, so they are not keyed apart: a sweep store given as --store would
+    silently gain them (and its ``sweep show``, ``plot`` and figures with it), while the
+    study's own store stays shareable with what reads it (``--check`` of
+    benchmarks/paper_maps_report.py)."""
+    if not Path(store).exists():
+        return
+    with Store(store, readonly=True) as db:
+        keys = set(db.statuses())
+    if not keys:
+        return
+    own = {p.key for p in study_points(vset)}
+    foreign = keys - own
+    if foreign:
+        own |= {p.key for p in study_points(load_validation_set())}
+        foreign = keys - own
+    if foreign:
+        raise ParameterError(
+            f"--store {store} holds {len(foreign)} of {len(keys)} runs that are not the "
+            f"defaults study's (e.g. {sorted(foreign)[0]}): its runs would mix with them; give "
+            f"the study's own store or a new file")
+
+
+def run_defaults_study(vset: ValidationSet, store: Path, out: Path, *, client: Any = None,
+                       workers: int | None = None, progress: bool = True,
+                       command: str = "stokesfil study defaults") -> dict[str, Any]:
+    """Compute what the store lacks, evaluate every size, write the report; returns it.
+    The store must be the study's own (:func:`check_own_store`)."""
+    check_own_store(store, vset)
+    provenance = Provenance.start(command)
+    unique = study_points(vset)
     run_sweep(unique, store, client, workers=workers, progress=progress)
     with Store(store, readonly=True) as db:
         rows = {r["key"]: r for r in db.rows()}
@@ -372,6 +406,7 @@ def _defaults(args: argparse.Namespace) -> int:
     out = ensure_writable_dir(args.out)
     store = Path(args.store) if args.store else out / "defaults.sqlite"
     check_writable(store)
+    check_own_store(store, vset)  # before any work (run_defaults_study checks it too)
     workers, client = executor_from_args(args)
     command = ("stokesfil " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["study"]
                else "stokesfil study defaults")
