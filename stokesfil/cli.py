@@ -232,9 +232,11 @@ def _build_scene(args: argparse.Namespace):
                 f"--filaments {args.filaments} contradicts the scene file's "
                 f"{scene.n_filaments} filament(s)"
             )
+        _check_coupling_flag(args, scene.n_filaments)
         return scene.validate()
     n_fil = 1 if args.filaments is None else int(
         check_int("filaments", args.filaments, 1, MAX_FILAMENTS))
+    _check_coupling_flag(args, n_fil)
     if n_fil == 1:
         if args.d is not None or args.dphi0 is not None:
             raise ParameterError("--d and --dphi0 need --filaments 2 or more")
@@ -246,6 +248,13 @@ def _build_scene(args: argparse.Namespace):
         scene = row_scene(n_fil, separation=d, phase_difference=dphi, **{**options, **fil})
     assert isinstance(scene, Scene) and isinstance(scene.filaments[0], Filament)
     return scene.validate()
+
+
+def _check_coupling_flag(args: argparse.Namespace, n_filaments: int) -> None:
+    """--no-coupling changes nothing for one filament: refused, not ignored."""
+    if args.no_coupling and n_filaments == 1:
+        raise ParameterError("--no-coupling needs 2 or more filaments (one filament has no "
+                             "coupling to switch off)")
 
 
 #: the modules `stokesfil run` draws its figures with (matplotlib among their imports)

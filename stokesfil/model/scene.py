@@ -279,6 +279,11 @@ class Scene:
             raise ParameterError(f"hydrodynamics must be one of {', '.join(HYDRODYNAMICS)}, "
                                  f"got {self.hydrodynamics!r}")
         check_range("a (filament radius)", self.radius, 0.0, MAX_RADIUS, high_open=False)
+        if self.radius != PAPER_RADIUS and self.hydrodynamics not in HYDRODYNAMIC_MODELS:
+            # a value that changes nothing is refused, not ignored (stokeslets' thickness is eps)
+            raise ParameterError(f"a (filament radius) is read by {', '.join(HYDRODYNAMIC_MODELS)}"
+                                 f" only; hydrodynamics = {self.hydrodynamics} uses eps, got "
+                                 f"a = {self.radius!r}")
         check_int("threads", self.threads, 1, numba.config.NUMBA_NUM_THREADS)
         if self.hydrodynamics in HYDRODYNAMIC_MODELS:
             HYDRODYNAMIC_MODELS[self.hydrodynamics].check(self)
@@ -295,6 +300,9 @@ class Scene:
         # the one check of the number of filaments, whatever built the scene (--filaments,
         # a scene file's [[filament]] tables, the API): the message of --filaments
         check_int("filaments", self.n_filaments, 1, MAX_FILAMENTS)
+        if self.threads > 1 and not self.needs_coupling:
+            raise ParameterError(f"threads = {self.threads} changes nothing here: the threaded "
+                                 "product is between coupled filaments, and this scene has none")
         for i, f in enumerate(self.filaments):
             f.validate(f"filament {i + 1}" if self.n_filaments > 1 else "filament")
         xs = sorted(f.base_x for f in self.filaments)

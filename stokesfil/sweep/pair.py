@@ -138,7 +138,9 @@ def resolve_common(params: dict[str, Any]) -> dict[str, Any]:
         # today's model does not read the radius: its runs keep the keys they had before
         # the slender models existed, so the committed stores are still reused
         p.pop("hydrodynamics", None)
-        p.pop("a", None)
+        if p.pop("a", PAPER_RADIUS) != PAPER_RADIUS:  # refused, not dropped (Scene.validate)
+            raise ParameterError("--a (filament radius) is read by rft and sbt only; "
+                                 "hydrodynamics = stokeslets uses --eps")
     if "no_coupling" in p:
         p["coupled"] = not p.pop("no_coupling")
     # the checks of `stokesfil run` and of a scene file, before any run
