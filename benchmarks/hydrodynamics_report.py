@@ -25,6 +25,7 @@ from benchhelpers import in_compiled_loop
 
 from stokesfil import observables as obs
 from stokesfil.integrators import integrate
+from stokesfil.measured import format_measured
 from stokesfil.model.scene import pair_scene, single_scene
 from stokesfil.problem import functions_of
 from stokesfil.studies.convergence import grid_convergence
@@ -106,10 +107,11 @@ def pair_table() -> list[str]:
                                n_segments=n, hydrodynamics="sbt")
             try:
                 result = integrate(scene, "bdf", 20.0)
-                q = obs.sync_order_parameter(result, 15.0)
+                q = obs.measured_q(result, 15.0)  # None: not measured
                 w1, w2 = (obs.frequency(result, k, 15.0) for k in range(2))
-                lines.append(f"| {mb:g} | {d:g} | {dphi:g} | {n} | {q:+.3f} | {w1:.5g} | "
-                             f"{w2:.5g} | {result.wall_seconds:.1f} |")
+                lines.append(f"| {mb:g} | {d:g} | {dphi:g} | {n} | "
+                             f"{format_measured(q, '+.3f')} | {format_measured(w1, '.5g')} | "
+                             f"{format_measured(w2, '.5g')} | {result.wall_seconds:.1f} |")
             except Exception as exc:  # a run that stops is a result: say why
                 lines.append(f"| {mb:g} | {d:g} | {dphi:g} | {n} | stopped: "
                              f"{str(exc).splitlines()[0]} | | | |")

@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .. import observables as obs  # noqa: E402
+from ..measured import format_measured  # noqa: E402
 from .beat import last_cycle_window  # noqa: E402
 
 SNAPSHOT_PHASES = (0.0, 0.25, 0.5, 0.75)
@@ -51,7 +52,7 @@ def pair_figure(result, path: str | Path, t_from: float | None = None) -> Path:
     phi = obs.phases(result)
     theta = obs.base_angles(result)
     t_star = 0.75 * result.t_end if t_from is None else t_from
-    q = obs.sync_order_parameter(result, t_star)
+    q = obs.measured_q(result, t_star)  # None: not measured (no switch in the window)
     t0, t1 = last_cycle_window(result, 0, 1)
     idx = snapshot_indices(t, phi[:, 0], t0, t1)
     # fixed margins: constrained layout measured every tick label and cost half the time
@@ -108,10 +109,12 @@ def pair_figure(result, path: str | Path, t_from: float | None = None) -> Path:
     d = f[1].base_x - f[0].base_x
     dphi0 = ((f[1].phase or 0.0) - (f[0].phase or 0.0)) % 1.0
     dphi0 = dphi0 - 1.0 if dphi0 > 0.5 else dphi0
-    omegas = ", ".join(f"{obs.frequency(result, k, t_star):.4g}" for k in range(2))
+    omegas = ", ".join(format_measured(obs.frequency(result, k, t_star), ".4g")
+                       for k in range(2))
     fig.suptitle(f"Pair, M_b = {f[0].base_moment:g}, d = {d:g}, dphi0 = {dphi0:.3g} "
                  f"(N = {sc.n_segments}, {result.integrator}): Q over [{t_star:g}, "
-                 f"{result.t_end:g}] = {q:.3f}, omega = {omegas} cycles/T", fontsize=10)
+                 f"{result.t_end:g}] = {format_measured(q, '.3f')}, omega = {omegas} "
+                 f"cycles/T", fontsize=10)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from ...measured import format_measured, is_measured
 from ...model import presets
 from . import maps, n_cause
 from .study import PAIRS, row_name
@@ -17,6 +18,11 @@ def _f(x: Any, fmt: str = ".3g") -> str:
     return format(x, fmt)
 
 
+def _in_phase(q: float | None) -> bool:
+    """Q measured and <= -0.5 (a Q not measured is not in phase)."""
+    return is_measured(q) and q <= -0.5
+
+
 def _pair_key(p: tuple[float, float, float]) -> str:
     return f"{p[0]:g},{p[1]:g},{p[2]:g}"
 
@@ -24,7 +30,8 @@ def _pair_key(p: tuple[float, float, float]) -> str:
 def _pair_cell(row: dict[str, Any]) -> str:
     if "error" in row:
         return "stopped: " + row["error"].split(":")[0][:60]
-    return f"Q {row['Q']:+.2f}; {row['omega1']:.4g} / {row['omega2']:.4g}"
+    return (f"Q {format_measured(row['Q'], '+.2f')}; {format_measured(row['omega1'], '.4g')} / "
+            f"{format_measured(row['omega2'], '.4g')}")
 
 
 def table(report: dict[str, Any]) -> list[str]:
@@ -83,12 +90,12 @@ def _pair_paragraph(report) -> str:
                 cells.append(f"`{name}` stopped")
             else:
                 settle = pr.get("in-phase from t")
-                cells.append(f"`{name}` Q = {pr['Q']:+.2f}"
+                cells.append(f"`{name}` Q = {format_measured(pr['Q'], '+.2f')}"
                              + (f" (in phase from t = {settle:.2f})" if settle is not None
                                 else ""))
         lines.append(f"(M_b, d, dphi0) = ({_pair_key(p)}): " + ", ".join(cells) + ".")
     in_phase = [n for n, r in rows.items()
-                if all("error" not in r["pairs"][i] and r["pairs"][i]["Q"] <= -0.5
+                if all("error" not in r["pairs"][i] and _in_phase(r["pairs"][i]["Q"])
                        for i in high)]
     verdict = (f"Readings that reproduce the paper's in-phase pair at M_b = 3: "
                f"{', '.join(f'`{n}`' for n in in_phase)}." if in_phase else
@@ -314,7 +321,7 @@ def _default_paragraph(report) -> str:
         return ""
     moves = []
     in_phase = [n for n, r in rows.items()
-                if all("error" not in p and p["Q"] <= -0.5
+                if all("error" not in p and _in_phase(p["Q"])
                        for i, p in enumerate(r["pairs"]) if PAIRS[i][0] == 3.0)]
     for name, r in rows.items():
         if name == "literal":

@@ -209,7 +209,7 @@ def pair_row(name: str, mb: float, d: float, dphi0: float,
         return {"M_b": mb, "d": d, "dphi0": dphi0, "error": str(exc)}
     q_time = _q_settling_time(result)
     return {"M_b": mb, "d": d, "dphi0": dphi0,
-            "Q": obs.sync_order_parameter(result, PAIR_TSTAR),
+            "Q": obs.measured_q(result, PAIR_TSTAR),  # None (not measured) without switches
             "omega1": obs.frequency(result, 0, PAIR_TSTAR),
             "omega2": obs.frequency(result, 1, PAIR_TSTAR),
             "in-phase from t": q_time, "wall_seconds": time.perf_counter() - t0}
