@@ -358,16 +358,15 @@ def test_stability_refuses_bad_methods_in_one_line_before_work(argv, message, tm
 
 def test_study_defaults_refuses_a_store_of_other_runs(tmp_path, capsys):
     from stokesfil.sweep import Grid, Store
-    from stokesfil.sweep.grid import run_key  # noqa: F401 - the keys the store holds
 
     store = tmp_path / "sweep.sqlite"
     point = Grid("filament", {"Mb": (1.7,), "T": (0.5,)}).points()[0]
     with Store(store) as db:
         db.record(point, {"status": "ok", "results": {"omega": None}, "error": None,
-                          "wall_seconds": 0.1}, "0", None)
+                          "wall_seconds": 0.1, "model_version": "1"}, "0", None)
     before = store.stat().st_size
     assert run_cli(["study", "defaults", "--quick", "--size", "single", "--store", str(store),
-                    "--workers", "0", "--out", str(tmp_path / "d")]) == 2
+                    "--out", str(tmp_path / "d")]) == 2
     assert "not the defaults study's" in one_error_line(capsys)
     assert store.stat().st_size == before
 
@@ -391,13 +390,16 @@ def test_not_measured_has_one_representation():
     assert is_measured(np.float64(0.5)) and format_measured(1.0, ".2f") == "1.00"
 
 
-def test_no_observable_defaults_to_a_number_that_reads_like_a_result():
-    """Audit of the package: no observable is given 0, 1 or +-1 where it could not be
-    computed (the fallbacks are None / NaN with a note)."""
-    source = _package_source()
-    suspicious = re.findall(r"\b(?:omega|Q|Sp|lag)\w*\s*=\s*(?:0\.0|1\.0|-1\.0|0|1)\s+if\b",
-                            source)
-    assert not suspicious, suspicious
+def test_q_is_computed_only_where_it_is_measured():
+    """Audit of the package: Q = -<alpha_1 alpha_2> is +-1 for filaments that do not switch,
+    which reads like a result; so the raw sync_order_parameter is called only by
+    observables.measured_q and by the pair sweep under its q_note guard, every other Q goes
+    through measured_q (None with a note)."""
+    callers = sorted(str(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py")
+                     if "sync_order_parameter(" in p.read_text(encoding="utf-8"))
+    assert callers == ["observables/__init__.py", "sweep/pair.py"], callers
+    pair = (PACKAGE / "sweep" / "pair.py").read_text(encoding="utf-8")
+    assert pair.count("None if unmeasured else obs.sync_order_parameter(") == 3
 
 
 @pytest.fixture(scope="module")
@@ -442,7 +444,7 @@ def test_converging_only_by_the_stated_criterion():
     """study converge called an observable "converging" at GCI 160 %: shrinking differences
     are "converging" only with GCI(fine) <= 10 % and the asymptotic ratio near 1."""
     h = [1.0, 2.0, 4.0]
-    wide = grid_convergence(h, [1.0, 2.0, 2.4])  # shrinking slowly: huge GCI
+    wide = grid_convergence(h, [1.0, 1.6, 2.4])  # shrinking slowly (p = 0.4): GCI 225 %
     assert wide.status == "shrinking" and wide.gci_fine > CONVERGED_MAX_GCI
     assert "not converging by the criterion" in wide.message
     tight = grid_convergence(h, [1.0 + 1e-3, 1.0 + 4e-3, 1.0 + 16e-3])
