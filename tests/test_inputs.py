@@ -307,6 +307,21 @@ def test_verify_uses_every_scene_flag(tmp_path, capsys):
     assert not (tmp_path / "v").exists()
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["study", "converge", "--param", "N", "--values", "10,20,40", "--ratio", "3"],
+     "--ratio sets the levels of --levels"),
+    (["fidelity", "--report-only", "--quick"], "--quick would change nothing"),
+    (["fidelity", "--report-only", "--presets", "literal"], "--presets would change nothing"),
+    (["bench", "work-precision", "--combine", "x", "--methods", "bdf"],
+     "--methods would change nothing"),
+])
+def test_a_flag_that_a_mode_does_not_read_is_refused(argv, message, tmp_path, capsys):
+    """Flags read only in another mode of the same command (--ratio without --levels,
+    anything but --maps with --report-only, anything but --out with --combine)."""
+    assert run_cli([*argv, "--out", str(tmp_path / "o")]) == 2
+    assert message in one_error_line(capsys)
+
+
 def test_a_model_without_a_wall_records_wall_false(tmp_path):
     """rft has no wall: the scene records wall = False (summary.json, the run line's "no
     wall", the store key); a scene file that asks for the wall under rft is refused."""

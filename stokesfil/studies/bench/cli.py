@@ -107,6 +107,11 @@ def _work_precision(args: argparse.Namespace, out: Path, command: str) -> int:
     from .study import run_study
 
     if getattr(args, "combine", None):
+        ignored = [flag for flag, given in (("--quick", args.quick), ("--methods", args.methods),
+                                            ("--cases", getattr(args, "cases", None))) if given]
+        if ignored:  # refused, not ignored: --combine runs nothing
+            raise ParameterError(f"--combine writes one report from earlier runs without "
+                                 f"running: {', '.join(ignored)} would change nothing")
         return _combine(args, out)
     if args.methods:
         command += " --methods " + " ".join(args.methods)

@@ -31,8 +31,8 @@ def register_study(ssub) -> None:
     levels.add_argument("--values", help="comma-separated levels, e.g. 10,20,40,80")
     levels.add_argument("--levels", type=int, help="number of levels from the scene's value "
                         "(with --ratio)")
-    c.add_argument("--ratio", type=float, default=2.0, help="refinement ratio between levels "
-                   "with --levels (default 2)")
+    c.add_argument("--ratio", type=float, help="refinement ratio between levels "
+                   "with --levels (default 2; refused with --values)")
     c.add_argument("--store", help="SQLite store of the runs (default OUT/converge.sqlite); "
                    "rerunning the same command computes only what is missing")
     add_executor_flags(c)
@@ -92,10 +92,13 @@ def _converge(args: argparse.Namespace) -> int:
             raise ParameterError(f"--fixed-step: {info.name} is a fixed-step method already")
         opts["fixed_step"] = True
     if args.values is not None:
+        if args.ratio is not None:
+            raise ParameterError("--ratio sets the levels of --levels; --values gives them "
+                                 "itself: give one of --values and --levels --ratio")
         values = list(parse_values(SCENE_KIND.param(args.param), args.values))
     else:
         values = refinement_levels(args.param, _base_value(args.param, scene, opts),
-                                   args.ratio, args.levels)
+                                   2.0 if args.ratio is None else args.ratio, args.levels)
     values = check_levels(args.param, values, info.adaptive and not args.fixed_step)
     check_executor_args(args)
     out = ensure_writable_dir(args.out)

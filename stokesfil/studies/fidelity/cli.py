@@ -66,6 +66,13 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     compared = _maps(args.maps)
     if args.report_only:
+        ignored = [flag for flag, given in (("--presets", args.presets), ("--quick", args.quick),
+                                            ("--jobs", args.jobs != 1),
+                                            ("--hydrodynamics", args.hydrodynamics)) if given]
+        if ignored:  # refused, not ignored: the report is rewritten from fidelity.json
+            raise ParameterError(f"--report-only rewrites the report from "
+                                 f"{out / 'fidelity.json'} without running the study: "
+                                 f"{', '.join(ignored)} would change nothing")
         try:
             report = json.loads((out / "fidelity.json").read_text())
         except (OSError, ValueError) as exc:
