@@ -59,6 +59,10 @@ def test_ros2_at_fixed_steps_is_second_order(tmp_path):
 def test_a_parameter_without_effect_reports_unchanged_values(tmp_path):
     report = _study(tmp_path, "max_strain", [0.2, 0.1, 0.05], integrator="ros2")
     for name, entry in report["analysis"]["observables"].items():
+        if name in ("omega_2", "Q"):  # one filament: listed as not measured, with why
+            assert entry["status"] == "not measured", (name, entry)
+            assert "filament" in entry["message"]
+            continue
         assert entry["status"] == "unchanged", (name, entry)
         assert entry["growth"] == 0.0
 
