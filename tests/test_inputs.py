@@ -104,7 +104,10 @@ API_CALLS = {
                   lambda: sf.integrate(SCENE, "bdf", 1.0, on_start=3),
                   lambda: sf.integrate(SCENE, "bdf", 1.0, events=None)],
     "RunResult": [],  # made by integrate only
-    "observables": [],  # test_every_observable_of_a_run_checks_its_arguments
+    # and test_every_observable_of_a_run_checks_its_arguments, function by function
+    "observables": [lambda: observables.sperm_number("1", 0.05),
+                    lambda: observables.sperm_number(1.0, None),
+                    lambda: observables.perpendicular_drag(-0.1)],
 }
 
 

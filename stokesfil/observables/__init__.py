@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from ..errors import ParameterError, check_int, check_range
+from ..errors import ParameterError, check_int, check_range, is_number
 from ..model.scene import phase_of
 from .row import phase_lag, row_observables
 
@@ -231,7 +231,7 @@ def perpendicular_drag(a: float) -> float:
     law's (docs/model.md §9.1)."""
     from ..model.rft import drag_coefficients
 
-    return drag_coefficients(a)[0]
+    return drag_coefficients(check_range("a (filament radius)", a, 0.0, 2.0))[0]
 
 
 def sperm_number(omega_cycles: float, a: float) -> dict[str, float]:
@@ -240,6 +240,8 @@ def sperm_number(omega_cycles: float, a: float) -> dict[str, float]:
     Returns {"cycles": Sp with omega in cycles per T, "radians": Sp with 2 pi omega}.
     """
     xi = perpendicular_drag(a)
+    if not is_number(omega_cycles):  # NaN is allowed: an omega not measured
+        raise ParameterError(f"sperm_number: omega must be a number, got {omega_cycles!r}")
     if not np.isfinite(omega_cycles) or omega_cycles <= 0:
         return {"cycles": math.nan, "radians": math.nan}
     return {"cycles": (xi * omega_cycles) ** 0.25,
