@@ -205,8 +205,8 @@ def test_a_limit_is_the_same_by_flag_scene_file_and_api(limit, flag, file_kwargs
     from stokesfil.sweep import Grid
 
     kind, param = ("filament-row", "filaments") if limit == "filaments" else ("filament", "N")
-    with pytest.raises(ParameterError, match=rf"--{param} must be in \[\d+, {flag[1]}\)|"
-                       rf"--{param} must be in \[\d+, {int(flag[1]) - 1}\]"):
+    with pytest.raises(ParameterError, match=rf"--{param} must be in \[\d+, "
+                                             rf"{int(flag[1]) - 1}\], got {flag[1]}"):
         Grid(kind, {param: (int(flag[1]),)}).points()  # the sweep's grid check: same bound
     at_limit = {"n_filaments": MAX_FILAMENTS} if limit == "filaments" else {
         "n_filaments": 1, "n_segments": int(SEGMENTS.high)}
