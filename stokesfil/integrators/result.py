@@ -141,6 +141,15 @@ def resolve_settings(info, t_end, dt, rtol, atol, events, sample_dt,
     return settings
 
 
+def check_scene(scene: Any) -> None:
+    """One-line ParameterError unless ``scene`` is a scene: an object with ``system()`` and
+    ``initial_state()`` (a Scene, or an oscillator scene)."""
+    if not (callable(getattr(scene, "system", None))
+            and callable(getattr(scene, "initial_state", None))):
+        raise ParameterError(f"scene must be a Scene (stokesfil.Scene, single_scene, "
+                             f"pair_scene, row_scene) or an oscillator scene, got {scene!r}")
+
+
 def start_state(scene, y0, alpha0, strain_bound: float = MAX_STRAIN
                 ) -> tuple[Any, np.ndarray, np.ndarray]:
     """(system, y, alpha) at t = 0: the scene's own start unless y0 / alpha0 are given.
@@ -148,15 +157,23 @@ def start_state(scene, y0, alpha0, strain_bound: float = MAX_STRAIN
     Refuses a start with the wrong shapes, one the problem finds inadmissible (for filaments:
     crossing filaments, nodes below the wall) or one already beyond a switch target.
     """
+    check_scene(scene)
+    check_range("strain_bound", strain_bound, 0.0)
     system = scene.system()
     y_start, a_start = scene.initial_state()
-    y = np.array(y_start if y0 is None else y0, dtype=float)
-    alpha = np.array(a_start if alpha0 is None else alpha0, dtype=float)
+    try:
+        y = np.array(y_start if y0 is None else y0, dtype=float)
+        alpha = np.array(a_start if alpha0 is None else alpha0, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"y0 and alpha0 must be arrays of numbers, got y0={y0!r}, "
+                             f"alpha0={alpha0!r}") from None
     if y.shape != np.shape(y_start) or alpha.shape != np.shape(a_start):
         raise ParameterError(
             f"y0 must have shape {np.shape(y_start)} and alpha0 {np.shape(a_start)}, got "
             f"{y.shape} and {alpha.shape}"
         )
+    if not np.all(np.abs(alpha) == 1.0):
+        raise ParameterError(f"alpha0 entries must be +1 or -1, got {alpha.tolist()}")
     fns = problem.functions_of(system)
     if not fns.admissible(system, y, strain_bound):
         raise ParameterError(f"impossible start: {fns.failure_reason(system, y, strain_bound)}")

@@ -21,7 +21,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from ..errors import ParameterError, check_int, check_range
+from ..errors import ParameterError, check_field_types, check_int, check_range
 from ..jsonio import canonical_float
 from ..kernels.mobility import pair_coupling, pair_kernel
 from . import presets, rft, sbt
@@ -29,7 +29,9 @@ from .parameters import (
     BASE_MOMENT,
     MAX_FILAMENTS,
     MIN_SEPARATION,
+    PHASE_DIFFERENCE,
     SEGMENTS,
+    SEPARATION,
     STIFFNESS,
     TARGET_ANGLE,
 )
@@ -51,9 +53,23 @@ WALL_MOBILITIES = ("images", "damped")
 #: ``build_system(scene)`` (its compiled system); docs/methods.md "Adding a hydrodynamic model"
 HYDRODYNAMIC_MODELS = {"rft": rft, "sbt": sbt}
 HYDRODYNAMICS = ("stokeslets", *HYDRODYNAMIC_MODELS)
+def has_wall(hydrodynamics: str) -> bool:
+    """Does the hydrodynamic model have the wall (False for rft, a local drag law)?"""
+    model = HYDRODYNAMIC_MODELS.get(hydrodynamics)
+    return getattr(model, "HAS_WALL", True)
+
+
 #: the filament radius a of [Guo 2018] (l), and the range a scene may set
 PAPER_RADIUS = 0.05
 MAX_RADIUS = 0.2
+
+
+#: how error messages name the fields of Filament and Scene (the flags' names)
+FILAMENT_LABELS = {"base_x": "base x", "base_moment": "Mb", "theta_left": "theta-left",
+                   "theta_right": "theta-right", "segment_angles": "segment angles"}
+SCENE_LABELS = {"n_segments": "N", "stiffness": "K", "base_height": "base height",
+                "switch_arclength": "switch arclength", "wall_mobility": "wall mobility",
+                "motor_length": "motor length", "radius": "a (filament radius)"}
 
 
 @dataclass(frozen=True)
@@ -79,6 +95,13 @@ class Filament:
     alpha: int = 1
     curvature: float = 0.0
     segment_angles: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        """Each field of its annotated type (one-line ParameterError): the API's check of what
+        the scene file's key types check; a list of segment angles is kept as a tuple."""
+        check_field_types(self, "filament", FILAMENT_LABELS)
+        if isinstance(self.segment_angles, list):
+            object.__setattr__(self, "segment_angles", tuple(self.segment_angles))
 
     @property
     def mean_angle(self) -> float:
@@ -144,7 +167,8 @@ class Scene:
     n_segments : N, segments per filament (>= 2); ds = 1 / N
     stiffness : tensile stiffness K (> 0)
     eps : regularization (> 0); None means eps = ds (the paper's eps = a)
-    wall : no-slip wall at z = 0 (False: free space)
+    wall : no-slip wall at z = 0 (False: free space); a model that has no wall (rft)
+        records False whatever it is given (:func:`has_wall`)
     coupled : hydrodynamic coupling between filaments
     base_height : height of the base node above the wall (l, >= 0)
     preset : the named reading the scene was built under (model/presets.py; recorded only)
@@ -182,6 +206,18 @@ class Scene:
     hydrodynamics: str = "stokeslets"
     radius: float = PAPER_RADIUS
     threads: int = 1
+
+    def __post_init__(self) -> None:
+        """Each field of its annotated type (one-line ParameterError naming the field as the
+        CLI does: ``Scene(n_segments="20")``, ``Scene(wall="no")`` are refused, as the flags
+        and scene-file keys refuse them); a list of filaments is kept as a tuple."""
+        check_field_types(self, "scene", SCENE_LABELS)
+        if isinstance(self.filaments, list):
+            object.__setattr__(self, "filaments", tuple(self.filaments))
+        if self.wall and not has_wall(self.hydrodynamics):
+            # a model without a wall (rft) records what it computes: wall = False, so
+            # summary.json, the run line ("no wall") and the store key say so
+            object.__setattr__(self, "wall", False)
 
     @property
     def ds(self) -> float:
@@ -243,6 +279,11 @@ class Scene:
             raise ParameterError(f"hydrodynamics must be one of {', '.join(HYDRODYNAMICS)}, "
                                  f"got {self.hydrodynamics!r}")
         check_range("a (filament radius)", self.radius, 0.0, MAX_RADIUS, high_open=False)
+        if self.radius != PAPER_RADIUS and self.hydrodynamics not in HYDRODYNAMIC_MODELS:
+            # a value that changes nothing is refused, not ignored (stokeslets' thickness is eps)
+            raise ParameterError(f"a (filament radius) is read by {', '.join(HYDRODYNAMIC_MODELS)}"
+                                 f" only; hydrodynamics = {self.hydrodynamics} uses eps, got "
+                                 f"a = {self.radius!r}")
         check_int("threads", self.threads, 1, numba.config.NUMBA_NUM_THREADS)
         if self.hydrodynamics in HYDRODYNAMIC_MODELS:
             HYDRODYNAMIC_MODELS[self.hydrodynamics].check(self)
@@ -256,6 +297,12 @@ class Scene:
                                      f"{self.n_segments} values, got {len(f.segment_angles)}")
         if not self.filaments:
             raise ParameterError("a scene needs at least one filament")
+        # the one check of the number of filaments, whatever built the scene (--filaments,
+        # a scene file's [[filament]] tables, the API): the message of --filaments
+        check_int("filaments", self.n_filaments, 1, MAX_FILAMENTS)
+        if self.threads > 1 and not self.needs_coupling:
+            raise ParameterError(f"threads = {self.threads} changes nothing here: the threaded "
+                                 "product is between coupled filaments, and this scene has none")
         for i, f in enumerate(self.filaments):
             f.validate(f"filament {i + 1}" if self.n_filaments > 1 else "filament")
         xs = sorted(f.base_x for f in self.filaments)
@@ -366,6 +413,10 @@ def row_scene(
     phi_k(0) = 0.25 + k dphi0 (mod 1), or 0.25 + phases[k] when ``phases`` (n,) are given
     (random starts). Two filaments are the paper's pair."""
     n = int(check_int("filaments", n_filaments, 1, MAX_FILAMENTS))
+    if n > 1:  # the bounds of --d and --dphi0 (model/parameters.py)
+        SEPARATION.check("d", separation)
+        if phases is None:
+            PHASE_DIFFERENCE.check("dphi0", phase_difference)
     fil = {k: options.pop(k) for k in list(options) if k in Filament.__dataclass_fields__}
     phi1 = 0.25
     offsets = (np.arange(n) * float(phase_difference) if phases is None
@@ -617,6 +668,10 @@ def load_scene_file(
     reading = presets.get(preset or data["scene"].get("preset", presets.DEFAULT_PRESET))
     sc = {**reading.scene_overrides(data["scene"].get("N", 20)), **data["scene"]}
     sc["preset"] = reading.name
+    hydrodynamics = sc.get("hydrodynamics", "stokeslets")
+    if data["scene"].get("wall") is True and not has_wall(hydrodynamics):
+        raise ParameterError(f"[scene] wall = true in {path}: hydrodynamics = {hydrodynamics} "
+                             f"has no wall; give wall = false or leave wall out")
     filaments = []
     for fd in data["filament"]:
         theta = fd.get("theta", PAPER_THETA)
