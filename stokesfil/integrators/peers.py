@@ -123,12 +123,15 @@ def scipy_events(mode: _Mode) -> list:
 
 def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=None,
                    progress: bool = False, stop_after_events: int | None = None,
-                   on_start=None, on_running=None) -> RunResult:
+                   on_start=None, on_running=None, runner_factory=None) -> RunResult:
     """Integrate a scene with a peer library (module docstring); same result as the driver.
 
     method : a registered peer ("scipy-bdf", "scipy-radau", "scipy-lsoda", "cvode");
     settings : resolved by :func:`stokesfil.integrate` (rtol, atol; dt is the first step,
     None lets the library choose; events must be "located")
+    runner_factory : (mode, settings) -> runner with ``segment(t0, y0, rec) -> (t, y,
+    switch or None)`` and ``stats()``, for a method other than the peers above (a
+    stretch plugin, :mod:`.plugins`)
     """
     name = method.info.name
     if settings["events"] != "located":
@@ -140,8 +143,12 @@ def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=N
     ode = OdeProblem(scene, y0, alpha0, settings["max_strain"])
     y, alpha = ode.y0.copy(), ode.alpha0.copy()
     mode = _Mode(ode, alpha)
-    runner = _CvodeRunner(mode, settings) if name == "cvode" else \
-        _ScipyRunner(mode, settings, SCIPY_METHODS[name])
+    if runner_factory is not None:
+        runner = runner_factory(mode, settings)
+    elif name == "cvode":
+        runner = _CvodeRunner(mode, settings)
+    else:
+        runner = _ScipyRunner(mode, settings, SCIPY_METHODS[name])
     rec = Recorder(y.size, alpha.size, settings["T"], settings["sample_dt"])
     rec.add(0.0, y, alpha)
     events = EventLog()

@@ -30,6 +30,27 @@ them). So a plugin runs in ``stokesfil run``, ``verify`` (``convergence_dt``,
 ``integrator_agreement``, ``mms_time``), ``study work-precision`` and ``sweep`` like a
 native method.
 
+A library that chooses its own steps (scipy's ``solve_ivp``, SUNDIALS) fits that contract
+badly: called one step at a time it loses its step-size history and its own event location.
+Such a method is a *stretch plugin* instead: the same ``info`` (adaptive, ``default_rtol``)
+and, in place of ``step``,
+
+``stretch(ode, alpha, t, y, t_end, t_eval) -> Stretch``
+    integrate from the state y (n,) at t in the mode alpha (F,) to t_end or to the first
+    upward zero crossing of any switch function ``ode.switch(y, alpha)`` (the library's
+    own root finding), with the tolerances ``ode.tolerances``; t_eval (S,) are the sample
+    times in (t, t_end] (t_end the last of them). Returns a :class:`Stretch`: where it
+    stopped, the switch that fired (None at t_end), the state at the sample times it
+    passed before stopping (its dense output) and its library's own counters.
+
+The package flips alpha at each switch (``ode.flip``) and calls ``stretch`` again from the
+event state, exactly as it drives its peers (:func:`.peers.integrate_peer`: one call per
+stretch between switches, the samples and event states checked with ``ode.admissible``,
+``max_steps`` checked after each stretch). Work counters: RHS and Jacobian evaluations
+counted by ``ode``; steps, rejected steps and LU decompositions summed from the stretches'
+``counts`` (None where the library does not report them); no event trial steps.
+tests/plugins/scipy_dop853.py wraps scipy's DOP853 this way.
+
 Registering: a module (file or importable name) with a list ``STOKESFIL_INTEGRATORS`` of
 method objects, given to the CLI with ``--plugin MODULE_OR_FILE`` (or in the environment
 variable ``STOKESFIL_PLUGINS``, ``os.pathsep``-separated, which is how sweep workers in
@@ -42,18 +63,89 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..errors import IntegrationError
+from ..errors import IntegrationError, ParameterError
 from .base import STAT_NAMES
 from .controller import FACTOR_MAX, FACTOR_MIN, REJECT_FACTOR, SAFETY
 from .ode import OdeProblem
+from .peers import _record, _sample_times, integrate_peer
 from .result import EventLog, Recorder, RunResult, finish, progress_bar
 
 #: relative accuracy of the located switch time (of max(1, |t|))
 EVENT_XTOL = 1e-14
+
+
+class Stretch(NamedTuple):
+    """What a stretch plugin's ``stretch`` returns (module docstring).
+
+    t : where it stopped (t_end, or the switch time); y : (n,) the state there;
+    switch : index of the switch that fired at t (None: t = t_end, no switch);
+    t_samples : (S,) the sample times passed, t_samples[i] <= t (at t_end: t_end included;
+    at a switch: only those before it); y_samples : (S, n) the states there;
+    counts : the library's own counters for this stretch, any of "steps",
+    "rejected_steps", "lu_decompositions" (a missing one is None in the run's stats)
+    """
+
+    t: float
+    y: np.ndarray
+    switch: int | None
+    t_samples: np.ndarray
+    y_samples: np.ndarray
+    counts: dict[str, int]
+
+
+#: the counters a stretch plugin may report (Stretch.counts)
+STRETCH_COUNTS = ("steps", "rejected_steps", "lu_decompositions")
+
+
+class _StretchRunner:
+    """A stretch plugin as a runner of :func:`.peers.integrate_peer`: one ``stretch`` call
+    per stretch between switches."""
+
+    def __init__(self, method, mode, settings: dict[str, Any]):
+        self.method = method
+        self.mode = mode
+        self.settings = settings
+        self.name = method.info.name
+        self.totals: dict[str, int | None] = {key: 0 for key in STRETCH_COUNTS}
+
+    def segment(self, t0: float, y0: np.ndarray, rec: Recorder):
+        """Integrate from t0 to T or the first switch; returns (t, y, switch or None)."""
+        ode, alpha, t_end = self.mode.ode, self.mode.alpha, self.settings["T"]
+        t_eval = _sample_times(t0, t_end, self.settings["sample_dt"], include_stop=True)
+        out = self.method.stretch(ode, alpha.copy(), t0, y0.copy(), t_end, t_eval)
+        if not isinstance(out, Stretch):
+            raise IntegrationError(f"{self.name}: stretch must return a "
+                                   f"stokesfil.integrators.plugins.Stretch, got "
+                                   f"{type(out).__name__}")
+        t = float(out.t)
+        y = np.asarray(out.y, dtype=float)
+        ts = np.asarray(out.t_samples, dtype=float).reshape(-1)
+        ys = np.asarray(out.y_samples, dtype=float).reshape(ts.size, y0.size)
+        if y.shape != y0.shape or not t0 <= t <= t_end or (out.switch is None and t < t_end):
+            raise IntegrationError(f"{self.name}: stretch from t={t0:.6g} stopped at "
+                                   f"t={t:.6g} with no switch (or a state of shape "
+                                   f"{y.shape}, expected {y0.shape})")
+        if out.switch is not None and ts.size and ts[-1] >= t:
+            ts, ys = ts[ts < t], ys[ts < t]  # the event state is recorded after the flip
+        _record(rec, ode, self.name, ts, ys, alpha)
+        for key in STRETCH_COUNTS:
+            value = out.counts.get(key)
+            total = self.totals[key]
+            self.totals[key] = None if total is None or value is None else total + int(value)
+        steps = self.totals["steps"]
+        if steps is not None and steps > self.settings["max_steps"]:
+            raise IntegrationError(f"{self.name} stopped after {steps} steps at t={t:.6g} "
+                                   f"(max_steps={self.settings['max_steps']})")
+        return t, y.copy(), None if out.switch is None else int(out.switch)
+
+    def stats(self) -> dict[str, int | None]:
+        ode = self.mode.ode
+        return {**self.totals, "rhs_evals": ode.rhs_evals,
+                "jacobian_evals": ode.jacobian_evals, "event_location_steps": 0}
 
 
 def _factor(err: float, order: int, accepted: bool) -> float:
@@ -94,7 +186,22 @@ def integrate_plugin(scene, method, settings: dict[str, Any], *, y0=None, alpha0
                      progress: bool = False, stop_after_events: int | None = None,
                      on_start=None, on_running=None) -> RunResult:
     """Run a plugin method (module docstring) on a scene with resolved ``settings`` (see
-    :func:`stokesfil.integrate`); the same RunResult as the native driver's."""
+    :func:`stokesfil.integrate`); the same RunResult as the native driver's. A stretch
+    plugin runs as the peers run (:func:`.peers.integrate_peer`)."""
+    if callable(getattr(method, "stretch", None)):
+        if not settings["adaptive"]:
+            raise ParameterError(f"{method.info.name} runs a library that chooses its own "
+                                 "steps: it has no constant-step mode (adaptive=False)")
+        ode_tolerances = (settings.get("rtol"), settings.get("atol"))
+
+        def runner(mode, peer_settings):
+            mode.ode.tolerances = ode_tolerances
+            return _StretchRunner(method, mode, peer_settings)
+
+        return integrate_peer(scene, method, settings, y0=y0, alpha0=alpha0,
+                              progress=progress, stop_after_events=stop_after_events,
+                              on_start=on_start, on_running=on_running,
+                              runner_factory=runner)
     info = method.info
     name = info.name
     ode = OdeProblem(scene, y0, alpha0, settings["max_strain"])

@@ -105,9 +105,13 @@ def register(method: Any) -> None:
     if not isinstance(info, MethodInfo) or info.kind != "plugin":
         raise ParameterError(f"plugin method {method!r} must have an info = MethodInfo(..., "
                              "kind='plugin')")
-    if not callable(getattr(method, "step", None)):
+    stretch = callable(getattr(method, "stretch", None))
+    if not stretch and not callable(getattr(method, "step", None)):
         raise ParameterError(f"plugin method {info.name} must have a step(ode, alpha, t, y, "
-                             "h) method")
+                             "h) method (or stretch(ode, alpha, t, y, t_end, t_eval))")
+    if stretch and not info.adaptive:
+        raise ParameterError(f"plugin method {info.name} has stretch(): its library chooses "
+                             "its steps, so its MethodInfo needs adaptive=True")
     if info.adaptive and info.default_rtol is None:
         raise ParameterError(f"plugin method {info.name} is adaptive: its MethodInfo needs "
                              "default_rtol")
