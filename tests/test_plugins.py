@@ -18,12 +18,14 @@ import pytest
 import stokesfil as sf
 from stokesfil.errors import ParameterError
 from stokesfil.integrators import registry
+from stokesfil.model.scene import load_scene_file
 from tests.clihelpers import one_error_line, run_cli
 
 PLUGINS = Path(__file__).parent / "plugins"
 HEUN = str(PLUGINS / "heun.py")
 HEUN_EULER = str(PLUGINS / "heun_euler.py")
 BROKEN = str(PLUGINS / "broken_heun.py")
+DOP853 = str(PLUGINS / "scipy_dop853.py")
 
 
 @pytest.fixture
@@ -160,3 +162,105 @@ def test_manufactured_solution_grades_a_correct_plugin_and_fails_a_broken_one(cl
     assert located["heun"]["passed"] and abs(located["heun"]["state order"] - 2.0) < 0.1
     assert not located["broken-heun"]["passed"]
     assert abs(located["broken-heun"]["event order"] - 1.0) < 0.2
+
+
+TINY_SCENE = """
+[scene]
+N = 6
+
+[[filament]]
+Mb = 2.0
+
+[run]
+T = 1.2
+Tstar = 0.1
+"""
+
+
+@pytest.mark.slow
+def test_work_precision_study_runs_a_plugin_with_its_own_work_counts(clean_registry, tmp_path):
+    """study work-precision with the adaptive Heun-Euler plugin at two tolerances on a
+    coarse filament (N = 6, T = 1.2: omega over [0.1, 1.2]): its records carry the steps
+    and RHS evaluations that a direct run of the same setting counts (the driver's steps,
+    ode's RHS calls, two per step tried). Slow: about 50 s of Python steps under load."""
+    scene_file = tmp_path / "tiny6.toml"
+    scene_file.write_text(TINY_SCENE)
+    out = tmp_path / "wp"
+    assert run_cli(["study", "work-precision", "--plugin", HEUN_EULER, "--scene",
+                    str(scene_file), "--methods", "heun-euler", "--rtols", "1e-3,1e-4",
+                    "--repeats", "1", "--target", "0.1", "--no-costs", "--out",
+                    str(out)]) == 0
+    doc = json.loads((out / "work_precision.json").read_text())
+    tested = {r["rtol"]: r for r in doc["records"] if r["tested"]}
+    assert sorted(tested) == [1e-4, 1e-3]
+    assert {r["integrator"] for r in tested.values()} == {"heun-euler"}
+    assert "heun-euler" in (out / "work_precision.md").read_text()
+    scene, _ = load_scene_file(str(scene_file))
+    for rec in tested.values():
+        assert rec["status"] == "ok" and rec["error_omega"] is not None
+        s = rec["stats"]
+        assert rec["steps"] == s["steps"] > 0 and rec["rhs_evals"] == s["rhs_evals"]
+        assert s["rhs_evals"] == 2 * (s["steps"] + s["rejected_steps"]
+                                      + s["event_location_steps"])
+    direct = sf.integrate(scene, "heun-euler", 1.2, rtol=1e-3, atol=1e-3).stats
+    assert (direct["steps"], direct["rhs_evals"]) == (tested[1e-3]["steps"],
+                                                      tested[1e-3]["rhs_evals"])
+    # the tighter tolerance takes more steps
+    assert tested[1e-4]["steps"] > tested[1e-3]["steps"]
+
+
+def test_sweep_on_two_workers_records_the_plugin_and_its_work(clean_registry, tmp_path):
+    """A sweep of two single-filament runs on a pool of 2 worker processes: each row names
+    the plugin and carries its work counters (RHS = 2 per step tried, no Jacobians)."""
+    store = tmp_path / "s.sqlite"
+    assert run_cli(["sweep", "--plugin", HEUN_EULER, "--kind", "filament", "--integrator",
+                    "heun-euler", "--Mb", "1,2", "--N", "8", "--T", "0.05", "--workers", "2",
+                    "--quiet",
+                    "--store", str(store)]) == 0
+    from stokesfil.sweep.store import Store
+
+    rows = Store(store).rows()
+    assert len(rows) == 2 and {r["status"] for r in rows} == {"ok"}
+    for row in rows:
+        assert row["params"]["integrator"] == "heun-euler"
+        work = row["results"]
+        assert work["steps"] > 0 and work["jacobian_evals"] == 0
+        assert work["rhs_evals"] >= 2 * (work["steps"] + work["rejected_steps"])
+
+
+def test_a_stretch_plugin_wrapping_scipy_dop853_gives_bdfs_omega(clean_registry):
+    """scipy's DOP853 through sf.ode, one solve_ivp call per stretch between switches (its
+    own events): on a coarse filament (N = 6, M_b = 2, T = 1) its switch times and omega
+    over [0.4, 1] agree with bdf at rtol 1e-9 within 1e-4 (measured at N = 8, T = 2: 5.9e-5
+    in omega at rtol 1e-6, 6.1e-7 at 1e-8); the work counts are the library's steps and
+    ode's RHS calls."""
+    from stokesfil.observables import frequency
+
+    registry.load_plugin(DOP853)
+    scene = sf.single_scene(2.0, n_segments=6)
+    ref = sf.integrate(scene, "bdf", 1.0, rtol=1e-9)
+    run = sf.integrate(scene, "scipy-dop853", 1.0, rtol=1e-6)
+    assert run.event_t.size == ref.event_t.size >= 4
+    np.testing.assert_allclose(run.event_t, ref.event_t, rtol=0, atol=1e-4)
+    np.testing.assert_array_equal(run.event_alpha, ref.event_alpha)
+    w_ref, w = frequency(ref, 0, 0.4), frequency(run, 0, 0.4)
+    assert abs(w - w_ref) <= 1e-4 * w_ref
+    s = run.stats
+    assert s["steps"] > 0 and s["event_location_steps"] == 0 and s["jacobian_evals"] == 0
+    # DOP853: 12 RHS per step tried, 3 more per step for the dense output (events, samples)
+    assert 12 * s["steps"] <= s["rhs_evals"] <= 20 * s["steps"]
+    assert s["rejected_steps"] is None and s["lu_decompositions"] is None
+
+
+def test_a_stretch_plugin_has_no_constant_step_mode(clean_registry):
+    registry.load_plugin(DOP853)
+    with pytest.raises(ParameterError, match="no constant-step mode"):
+        sf.integrate(sf.single_scene(2.0, n_segments=6), "scipy-dop853", 0.1, adaptive=False,
+                     dt=1e-3)
+
+
+def test_a_stretch_plugin_must_be_adaptive(clean_registry, tmp_path):
+    text = Path(DOP853).read_text().replace('"explicit", True,', '"explicit", False,')
+    (tmp_path / "fixed_dop.py").write_text(text)
+    with pytest.raises(ParameterError, match="needs adaptive=True"):
+        registry.load_plugin(str(tmp_path / "fixed_dop.py"))
