@@ -209,9 +209,12 @@ def test_work_precision_study_runs_a_plugin_with_its_own_work_counts(clean_regis
     assert tested[1e-4]["steps"] > tested[1e-3]["steps"]
 
 
+@pytest.mark.slow
 def test_sweep_on_two_workers_records_the_plugin_and_its_work(clean_registry, tmp_path):
     """A sweep of two single-filament runs on a pool of 2 worker processes: each row names
-    the plugin and carries its work counters (RHS = 2 per step tried, no Jacobians)."""
+    the plugin and carries its work counters (RHS = 2 per step tried, no Jacobians). Slow:
+    36 s under load, mostly starting the workers (the one-worker test above is the quick
+    check that workers load a plugin)."""
     store = tmp_path / "s.sqlite"
     assert run_cli(["sweep", "--plugin", HEUN_EULER, "--kind", "filament", "--integrator",
                     "heun-euler", "--Mb", "1,2", "--N", "8", "--T", "0.05", "--workers", "2",
