@@ -217,21 +217,61 @@ def planar_mobility_matrix(kernel, coupling, pos, eps, nodes_per_group, out):
             out[2 * j + 1, 2 * i + 1] = out[2 * i + 1, 2 * j + 1]
 
 
+_PAIRS_3D = {Blakelet: blakelet_pair_3d, Stokeslet: stokeslet_pair_3d}
+
+
+def pair_tensor_3d(kernel, x1, x2, x3, y1, y2, y3, eps, out):
+    """out (3, 3) = the kernel's tensor S(x, y) for a target x and a source y in 3D."""
+    _PAIRS_3D[type(kernel)](x1, x2, x3, y1, y2, y3, eps, out)
+
+
+@overload(pair_tensor_3d, inline="always")
+def _pair_tensor_3d(kernel, x1, x2, x3, y1, y2, y3, eps, out):
+    fn = _PAIRS_3D.get(getattr(kernel, "instance_class", None))
+    if fn is not None:
+        return lambda kernel, x1, x2, x3, y1, y2, y3, eps, out: fn(x1, x2, x3, y1, y2, y3,
+                                                                   eps, out)
+
+
 @njit(cache=True)
-def mobility_matrix_3d(wall, coupling, pos, eps, nodes_per_group, out):
-    """Dense mobility M(pos), shape (3P, 3P), for nodes anywhere in 3D (pos shape (P, 3));
-    wall: bool (a test and verification path: both kernels compile)."""
+def mobility_product_3d(kernel, coupling, pos, force, eps, nodes_per_group, out):
+    """out = M(pos) force for nodes anywhere in 3D: pos, force, out (P, 3) C-contiguous,
+    kernel and coupling markers (module docstring; a ThreadedPairs coupling runs serially
+    here: all pairs)."""
+    n = pos.shape[0]
+    tmp = np.empty((3, 3))
+    for i in range(n):
+        first, stop = partners(coupling, i, n, nodes_per_group)
+        u0 = 0.0
+        u1 = 0.0
+        u2 = 0.0
+        for j in range(first, stop):
+            pair_tensor_3d(kernel, pos[i, 0], pos[i, 1], pos[i, 2], pos[j, 0], pos[j, 1],
+                           pos[j, 2], eps, tmp)
+            f0 = force[j, 0]
+            f1 = force[j, 1]
+            f2 = force[j, 2]
+            u0 += tmp[0, 0] * f0 + tmp[0, 1] * f1 + tmp[0, 2] * f2
+            u1 += tmp[1, 0] * f0 + tmp[1, 1] * f1 + tmp[1, 2] * f2
+            u2 += tmp[2, 0] * f0 + tmp[2, 1] * f1 + tmp[2, 2] * f2
+        out[i, 0] = u0
+        out[i, 1] = u1
+        out[i, 2] = u2
+
+
+@njit(cache=True)
+def mobility_matrix_3d(kernel, coupling, pos, eps, nodes_per_group, out):
+    """Dense mobility M(pos), shape (3P, 3P), for nodes anywhere in 3D (pos shape (P, 3)),
+    unknowns node-major (x_0, y_0, z_0, x_1, ...); kernel and coupling markers. Exactly
+    symmetric (the upper block triangle mirrored); uncoupled groups leave zeros between
+    them."""
     n = pos.shape[0]
     out[:, :] = 0.0
     tmp = np.empty((3, 3))
     for i in range(n):
         for j in range(i, partners(coupling, i, n, nodes_per_group)[1]):
-            if wall:
-                blakelet_pair_3d(pos[i, 0], pos[i, 1], pos[i, 2], pos[j, 0], pos[j, 1],
-                                 pos[j, 2], eps, tmp)
-            else:
-                stokeslet_pair_3d(pos[i, 0], pos[i, 1], pos[i, 2], pos[j, 0], pos[j, 1],
-                                  pos[j, 2], eps, tmp)
+            pair_tensor_3d(kernel, pos[i, 0], pos[i, 1], pos[i, 2], pos[j, 0], pos[j, 1],
+                           pos[j, 2], eps, tmp)
             for a in range(3):
                 for b in range(3):
                     out[3 * i + a, 3 * j + b] = tmp[a, b]
@@ -254,7 +294,7 @@ def mobility_matrix(
     if dim == 2:
         planar_mobility_matrix(pair_kernel(wall), link, pos, float(eps), group, out)
     elif dim == 3:
-        mobility_matrix_3d(bool(wall), link, pos, float(eps), group, out)
+        mobility_matrix_3d(pair_kernel(wall), link, pos, float(eps), group, out)
     else:
         raise ValueError(f"pos must have shape (P, 2) or (P, 3), got {pos.shape}")
     return out

@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ParameterError, check_int, check_range
 from ..jsonio import canonical_float
 from ..kernels.mobility import pair_coupling, pair_kernel
-from . import presets, rft, sbt
+from . import filament3d, presets, rft, sbt
 from .parameters import (
     BASE_MOMENT,
     MAX_FILAMENTS,
@@ -51,6 +51,12 @@ WALL_MOBILITIES = ("images", "damped")
 #: ``build_system(scene)`` (its compiled system); docs/methods.md "Adding a hydrodynamic model"
 HYDRODYNAMIC_MODELS = {"rft": rft, "sbt": sbt}
 HYDRODYNAMICS = ("stokeslets", *HYDRODYNAMIC_MODELS)
+#: the hydrodynamic models that have a three-dimensional problem (docs/model.md §10): each
+#: a module with ``check(scene)`` and ``build_system(scene)``, as above
+THREE_D_MODELS = {"stokeslets": filament3d}
+#: the drive axis of docs/model.md §3 (e2): a scene whose filaments all keep it, stand on
+#: the x axis and start in the x-z plane runs the planar problem
+PLANAR_DRIVE_AXIS = (0.0, 1.0, 0.0)
 #: the filament radius a of [Guo 2018] (l), and the range a scene may set
 PAPER_RADIUS = 0.05
 MAX_RADIUS = 0.2
@@ -68,6 +74,10 @@ class Filament:
     curvature : initial uniform curvature (1/l) of the starting arc (0 = straight)
     segment_angles : initial angles theta_n (rad) of all N segments instead of the arc
         (the ``limit-cycle-start`` preset sets them; None: the arc)
+    lean : initial angle (rad) of the start out of the beat plane, towards the drive axis
+        (docs/model.md §10; 0: in the plane)
+    drive_axis : axis a of the base motor, parallel to the wall (docs/model.md §10; the
+        default e2 drives the beat in the x-z plane)
     """
 
     base_x: float = 0.0
@@ -79,6 +89,14 @@ class Filament:
     alpha: int = 1
     curvature: float = 0.0
     segment_angles: tuple[float, ...] | None = None
+    lean: float = 0.0
+    drive_axis: tuple[float, float, float] = PLANAR_DRIVE_AXIS
+
+    @property
+    def in_beat_plane(self) -> bool:
+        """Whether the filament starts in the x-z plane with the planar drive axis."""
+        return (self.lean == 0.0 and filament3d.drive_axis_unit(self.drive_axis).tolist()
+                == list(PLANAR_DRIVE_AXIS))
 
     @property
     def mean_angle(self) -> float:
@@ -115,6 +133,11 @@ class Filament:
             if self.alpha not in (1, -1):
                 raise ParameterError(f"{name} alpha must be +1 or -1, got {self.alpha!r}")
         check_range(f"{name} curvature", self.curvature, -math.pi, math.pi)
+        check_range(f"{name} lean", self.lean, -math.pi / 2, math.pi / 2)
+        try:
+            filament3d.drive_axis_unit(self.drive_axis)
+        except ParameterError as exc:
+            raise ParameterError(f"{name} {exc}") from None
 
 
 def tilt_alpha_from_phase(phase: float, theta_left: float, theta_right: float) -> tuple[float, int]:
@@ -160,6 +183,10 @@ class Scene:
         the wall), docs/model.md §9
     radius : the filament radius a (l), a physical parameter independent of N, read by
         rft and sbt only (stokeslets' thickness is eps)
+    dimensions : None (the problem the scene needs: planar when every filament stands on
+        the x axis, starts in the x-z plane and keeps the drive axis e2, else 3D), 3 (the
+        3D problem on any scene, docs/model.md §10) or 2 (planar; refused for a scene that
+        needs 3D)
     threads : threads of the mobility product between coupled filaments (1 .. numba's
         thread count; the product agrees with the serial one to round-off): an execution
         setting, not part of the model, so it is left out of the scene's key
@@ -182,6 +209,19 @@ class Scene:
     hydrodynamics: str = "stokeslets"
     radius: float = PAPER_RADIUS
     threads: int = 1
+    dimensions: int | None = None
+
+    @property
+    def needs_3d(self) -> bool:
+        """Whether a filament leaves the x-z plane at the start or is driven about another
+        axis than e2 (so that the planar problem cannot represent the scene)."""
+        return not all(f.in_beat_plane for f in self.filaments)
+
+    @property
+    def dim(self) -> int:
+        """2 (the planar problem) or 3 (docs/model.md §10): the state has dim * F * N
+        entries."""
+        return 3 if self.dimensions == 3 or self.needs_3d else 2
 
     @property
     def ds(self) -> float:
@@ -204,7 +244,7 @@ class Scene:
 
     @property
     def dof(self) -> int:
-        return 2 * self.n_filaments * self.n_segments
+        return self.dim * self.n_filaments * self.n_segments
 
     @property
     def needs_coupling(self) -> bool:
@@ -244,7 +284,18 @@ class Scene:
                                  f"got {self.hydrodynamics!r}")
         check_range("a (filament radius)", self.radius, 0.0, MAX_RADIUS, high_open=False)
         check_int("threads", self.threads, 1, numba.config.NUMBA_NUM_THREADS)
-        if self.hydrodynamics in HYDRODYNAMIC_MODELS:
+        if self.dimensions not in (None, 2, 3):
+            raise ParameterError(f"dimensions must be 2, 3 or unset (as the scene needs), got "
+                                 f"{self.dimensions!r}")
+        if self.dim == 3:
+            if self.hydrodynamics not in THREE_D_MODELS:
+                raise ParameterError(
+                    f"hydrodynamics = {self.hydrodynamics} has no three-dimensional problem "
+                    f"yet (3D: {', '.join(THREE_D_MODELS)}); this scene needs 3D: "
+                    + ("dimensions = 3" if self.dimensions == 3 else
+                       "a filament leans out of the x-z plane or has another drive axis"))
+            THREE_D_MODELS[self.hydrodynamics].check(self)
+        elif self.hydrodynamics in HYDRODYNAMIC_MODELS:
             HYDRODYNAMIC_MODELS[self.hydrodynamics].check(self)
         if self.motor_length > 0 and self.tension != "constraint":
             raise ParameterError("motor length > 0 works with tension = constraint only")
@@ -294,6 +345,8 @@ class Scene:
         :class:`~.system.PlanarSystem` or one of its variants, or the system of the
         hydrodynamic model (:data:`HYDRODYNAMIC_MODELS`)."""
         self.validate()
+        if self.dim == 3:
+            return THREE_D_MODELS[self.hydrodynamics].build_system(self)
         if self.hydrodynamics in HYDRODYNAMIC_MODELS:
             return HYDRODYNAMIC_MODELS[self.hydrodynamics].build_system(self)
         kind, extra = PlanarSystem, {}
@@ -317,8 +370,11 @@ class Scene:
         return kind(**{**self.planar_fields(), "stiffness": stiffness}, **extra)
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """(y0, alpha0): nodes on an arc (straight by default) leaving the base at its tilt."""
+        """(y0, alpha0): nodes on an arc (straight by default) leaving the base at its tilt
+        (in 3D: :func:`.filament3d.start_nodes`, y0 of dim * F * N entries)."""
         self.validate()
+        if self.dim == 3:
+            return filament3d.start_nodes(self)
         n, ds = self.n_segments, self.ds
         y = np.empty((self.n_filaments, n, 2))
         alpha = np.empty(self.n_filaments)
@@ -409,6 +465,15 @@ def scene_to_json(scene: Scene) -> str:
     docs/model.md §9 are left out, so that the keys of stores written before them hold."""
     data = asdict(scene)
     data.pop("threads")  # how the product runs, not what it computes
+    # the fields of docs/model.md §10 are left out at their defaults (the planar scenes'
+    # keys of stores written before them hold)
+    if data.get("dimensions") is None:
+        data.pop("dimensions")
+    for f in data["filaments"]:
+        if f.get("lean") == 0.0:
+            f.pop("lean")
+        if tuple(f.get("drive_axis", PLANAR_DRIVE_AXIS)) == PLANAR_DRIVE_AXIS:
+            f.pop("drive_axis", None)
     if data.get("hydrodynamics") == "stokeslets":
         data.pop("hydrodynamics")
         data.pop("radius")
@@ -455,6 +520,8 @@ def scene_from_json(text: str, where: str = "--scene-json") -> Scene:
             raise bad(f"filament {i + 1} is not an object of Filament fields")
         if f.get("segment_angles") is not None:
             f = {**f, "segment_angles": tuple(f["segment_angles"])}
+        if isinstance(f.get("drive_axis"), list):
+            f = {**f, "drive_axis": tuple(f["drive_axis"])}
         filaments.append(Filament(**f))
     return Scene(filaments=tuple(filaments), **data)
 

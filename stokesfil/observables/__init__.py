@@ -19,13 +19,23 @@ from ..model.scene import phase_of
 from .row import phase_lag, row_observables
 
 
-def node_positions(result, filament: int) -> np.ndarray:
-    """Sampled nodes r_0..r_N of one filament, shape (S, N + 1, 2), base included."""
+def node_positions_3d(result, filament: int) -> np.ndarray:
+    """Sampled nodes r_0..r_N of one filament, shape (S, N + 1, 3): x, y, z, base included
+    (y = 0 for a planar run)."""
     sc = result.scene
     n = sc.n_segments
-    y = result.y.reshape(result.y.shape[0], sc.n_filaments, n, 2)[:, filament]
-    base = np.array([sc.filaments[filament].base_x, sc.base_height])
-    return np.concatenate([np.broadcast_to(base, (y.shape[0], 1, 2)), y], axis=1)
+    dim = result.y.shape[1] // (sc.n_filaments * n)
+    y = result.y.reshape(result.y.shape[0], sc.n_filaments, n, dim)[:, filament]
+    if dim == 2:
+        y = np.stack([y[..., 0], np.zeros_like(y[..., 0]), y[..., 1]], axis=-1)
+    base = np.array([sc.filaments[filament].base_x, 0.0, sc.base_height])
+    return np.concatenate([np.broadcast_to(base, (y.shape[0], 1, 3)), y], axis=1)
+
+
+def node_positions(result, filament: int) -> np.ndarray:
+    """Sampled nodes r_0..r_N of one filament, shape (S, N + 1, 2): x, z, base included (a
+    3D run's nodes projected on the x-z plane; :func:`node_positions_3d` has all three)."""
+    return node_positions_3d(result, filament)[..., [0, 2]]
 
 
 def segment_angles(nodes: np.ndarray) -> np.ndarray:
@@ -34,12 +44,24 @@ def segment_angles(nodes: np.ndarray) -> np.ndarray:
     return np.arctan2(d[..., 0], d[..., 1])
 
 
+def beat_direction(filament) -> np.ndarray:
+    """The unit beat direction b = a x e3 (3,) of a filament with drive axis a (e1 for the
+    planar a = e2; docs/model.md §10)."""
+    a = np.asarray(filament.drive_axis, dtype=float)
+    b = np.cross(a / np.linalg.norm(a), [0.0, 0.0, 1.0])
+    return b / np.linalg.norm(b)
+
+
 def base_angles(result) -> np.ndarray:
-    """theta_b(t) = arcsin(t_0 . e1), shape (S, F)."""
+    """theta_b(t) = arcsin(t_0 . b), shape (S, F) (b = e1 in the plane: arcsin(t_0 . e1))."""
     out = []
-    for k in range(result.scene.n_filaments):
-        d = node_positions(result, k)[:, 1] - node_positions(result, k)[:, 0]
-        out.append(np.arcsin(d[:, 0] / np.hypot(d[:, 0], d[:, 1])))
+    for k, f in enumerate(result.scene.filaments):
+        nodes = node_positions_3d(result, k)
+        d = nodes[:, 1] - nodes[:, 0]
+        if result.scene.dim == 2:  # the planar formula, to the last bit
+            out.append(np.arcsin(d[:, 0] / np.hypot(d[:, 0], d[:, 2])))
+        else:
+            out.append(np.arcsin(d @ beat_direction(f) / np.linalg.norm(d, axis=1)))
     return np.stack(out, axis=1)
 
 
@@ -47,8 +69,9 @@ def base_angle_rates(result, samples: np.ndarray | None = None) -> np.ndarray:
     """dtheta_b/dt (rad per T) at the given sample indices (default all), shape (S', F),
     from the model's own node velocities: the right-hand side evaluated at each sampled
     state and mode, not a finite difference of the samples (which misses the fast motion
-    right after a switch). With d = r_1 - r_0 and r_0 fixed,
-    dtheta_b/dt = (d_z v_x - d_x v_z) / |d|^2, v the velocity of node 1."""
+    right after a switch). With d = r_1 - r_0 (r_0 fixed), t_0 = d / |d| and v the velocity
+    of node 1, dtheta_b/dt = (b . v - (t_0 . b)(t_0 . v)) / (|d| cos theta_b); in the plane
+    (d_z v_x - d_x v_z) / |d|^2."""
     from .. import problem
 
     sc = result.scene
@@ -57,15 +80,25 @@ def base_angle_rates(result, samples: np.ndarray | None = None) -> np.ndarray:
     work = problem.make_work(system)
     idx = np.arange(result.t.size) if samples is None else np.asarray(samples, dtype=int)
     n = sc.n_segments
+    dim = result.y.shape[1] // (sc.n_filaments * n)
     out = np.empty((idx.size, sc.n_filaments))
     vel = np.empty(result.y.shape[1])
     for row, i in enumerate(idx):
         y = np.ascontiguousarray(result.y[i])
         rhs(system, work, np.ascontiguousarray(result.alpha[i], dtype=float), y, vel)
         for k, f in enumerate(sc.filaments):
-            j = 2 * k * n  # node 1 of filament k
-            dx, dz = y[j] - f.base_x, y[j + 1] - sc.base_height
-            out[row, k] = (dz * vel[j] - dx * vel[j + 1]) / (dx * dx + dz * dz)
+            j = dim * k * n  # node 1 of filament k
+            if dim == 2:
+                dx, dz = y[j] - f.base_x, y[j + 1] - sc.base_height
+                out[row, k] = (dz * vel[j] - dx * vel[j + 1]) / (dx * dx + dz * dz)
+                continue
+            d = y[j:j + 3] - np.array([f.base_x, 0.0, sc.base_height])
+            v = vel[j:j + 3]
+            length = np.linalg.norm(d)
+            t0 = d / length
+            b = beat_direction(f)
+            sin_b = t0 @ b
+            out[row, k] = (b @ v - sin_b * (t0 @ v)) / (length * math.sqrt(1.0 - sin_b ** 2))
     return out
 
 
