@@ -287,6 +287,9 @@ class Scene:
         if self.dimensions not in (None, 2, 3):
             raise ParameterError(f"dimensions must be 2, 3 or unset (as the scene needs), got "
                                  f"{self.dimensions!r}")
+        if self.dimensions == 2 and self.needs_3d:
+            raise ParameterError("dimensions = 2, but this scene needs 3D: a filament leans "
+                                 "out of the x-z plane or has another drive axis than e2")
         if self.dim == 3:
             if self.hydrodynamics not in THREE_D_MODELS:
                 raise ParameterError(
