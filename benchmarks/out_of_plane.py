@@ -4,7 +4,8 @@
 One filament at the paper's parameters (N = 20, K = 5000, eps = ds, wall, drive axis e2),
 started straight at the mean angle with alpha = +1 and leaned out of the x-z plane by
 ``--lean`` rad (the node y-coordinates are then ds * j * sin(lean)), run on the 3D problem
-with bdf at rtol --rtol, atol --atol for --beats beats (2 * beats switch events). The
+with bdf at rtol --rtol, atol --atol for --beats beats (2 * beats switch events, or
+T = 1.5 x beats periods of the planar beat, whichever comes first). The
 out-of-plane amplitude is A(t) = RMS over the free nodes of their y-coordinates. Its log is
 averaged over each beat (between two left switches), and the growth rate sigma (per T) is
 the least-squares slope of those beat means against the beats' mid times over the beats
@@ -76,7 +77,9 @@ def measure(mb: float, lean: float, beats: int, skip: int, rtol: float, atol: fl
     period = float(np.diff(left_switch_times(probe, 0))[-1]) if left_switch_times(
         probe, 0).size >= 2 else 2.0 * float(np.diff(probe.event_t)[-1])
     seconds = time.perf_counter()
-    result = integrate(scene, "bdf", 1e4, rtol=rtol, atol=atol, sample_dt=period / 40,
+    # T bounds the run once the filament has left its plane (its beat then slows a lot)
+    result = integrate(scene, "bdf", 1.5 * beats * period, rtol=rtol, atol=atol,
+                       sample_dt=period / 40,
                        stop_after_events=2 * beats + 1, max_steps=10**7)
     seconds = time.perf_counter() - seconds
     row = {"Mb": mb, "lean": lean, "wall": scene.wall, "T": float(result.t_end),

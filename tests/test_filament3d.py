@@ -22,7 +22,7 @@ from stokesfil import observables, problem
 from stokesfil.errors import ParameterError
 from stokesfil.integrators import integrate, registry
 from stokesfil.model import filament3d as f3
-from stokesfil.model.forces import planar_forces, planar_forces_jacobian
+from stokesfil.model.forces import planar_forces_jacobian
 from stokesfil.model.scene import pair_scene, scene_to_json, single_scene
 from stokesfil.model.system import PlanarSystem
 

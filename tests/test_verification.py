@@ -44,7 +44,7 @@ from stokesfil.studies.verification.suite import find_suite_dir
 
 REQUIRED = [
     "kernel_no_slip", "kernel_reciprocity", "kernel_divergence", "kernel_blake_limit",
-    "mobility_positive_definite", "convergence_dt", "mms_time", "mms_space_rft",
+    "mobility_positive_definite", "operator_3d", "convergence_dt", "mms_time", "mms_space_rft",
     "mms_space_sbt", "convergence_N",
     "convergence_N_convergent", "convergence_N_rft", "convergence_N_sbt", "length_vs_K",
     "frequency_vs_paper", "limit_cycle_independent_of_ic", "asymmetric_switch",
@@ -72,7 +72,7 @@ def test_cli_reports_a_bad_only_name_with_exit_code_2(capsys, tmp_path):
     assert len(err.splitlines()) == 1 and "bogus" in err and "kernel_no_slip" in err
 
 
-@pytest.mark.parametrize("name", ["kernel_no_slip", "kernel_reciprocity"])
+@pytest.mark.parametrize("name", ["kernel_no_slip", "kernel_reciprocity", "operator_3d"])
 def test_roundoff_kernel_checks_pass(name, tmp_path):
     result = run_check(name, "quick", tmp_path)
     assert result.passed, result.details

@@ -12,6 +12,7 @@ Groups (one module each):
 
 - :mod:`.kernel_checks`: kernel_no_slip, kernel_reciprocity, kernel_divergence,
   kernel_blake_limit, mobility_positive_definite
+- :mod:`.operator_3d`: operator_3d (the 3D problem's mobility)
 - :mod:`.time_convergence`: convergence_dt
 - :mod:`.space_convergence`: convergence_N, length_vs_K
 - :mod:`.paper_checks`: frequency_vs_paper, limit_cycle_independent_of_ic, asymmetric_switch
@@ -29,7 +30,7 @@ from ...errors import ParameterError
 from ..engine import MODES, StudyContext, StudyResult, Suite
 
 STUDY_MODULES = tuple(f"{__name__}.{m}" for m in (
-    "kernel_checks", "time_convergence", "manufactured", "manufactured_space",
+    "kernel_checks", "operator_3d", "time_convergence", "manufactured", "manufactured_space",
     "space_convergence", "paper_checks", "agreement"))
 SUITE = Suite("verification", STUDY_MODULES)
 register = SUITE.register
