@@ -181,7 +181,7 @@ def test_scene_picks_planar_unless_it_needs_3d():
 
 @pytest.mark.parametrize("make, pattern", [
     (lambda: replace(single_scene(1.0, lean=0.1), dimensions=2), "needs 3D"),
-    (lambda: single_scene(1.0, lean=0.1, hydrodynamics="sbt"), "no three-dimensional"),
+    (lambda: single_scene(1.0, lean=0.1, stokeslets="midpoints"), "3D filament problem"),
     (lambda: single_scene(1.0, drive_axis=(0.0, 0.0, 1.0)), "drive axis"),
     (lambda: single_scene(1.0, lean=2.0), "lean"),
     (lambda: replace(single_scene(1.0), dimensions=4), "dimensions"),
@@ -217,3 +217,57 @@ def test_3d_problem_reproduces_the_planar_trajectory(method):
     assert spatial.stats["steps"] == planar.stats["steps"]
     np.testing.assert_allclose(observables.base_angles(spatial), observables.base_angles(planar),
                                atol=1e-11)
+
+
+@pytest.mark.parametrize("model", ["sbt", "rft"])
+def test_slender_3d_on_a_planar_state_is_the_planar_slender_problem(model):
+    """RHS, A = M J_f and the switch of rft and sbt in 3D equal the planar ones in the
+    plane (y-components zero), and A matches finite differences of the RHS at frozen M."""
+    coupled = model == "sbt"
+    scene = pair_scene(0.7, 0.3, 2.0, n_segments=7, hydrodynamics=model, coupled=coupled)
+    planar, spatial = scene.system(), replace(scene, dimensions=3).system()
+    assert type(spatial).__name__ == "Slender3DSystem"
+    y2, alpha = scene.initial_state()
+    y3, _ = replace(scene, dimensions=3).initial_state()
+    fns2, fns3 = problem.functions_of(planar), problem.functions_of(spatial)
+    n2, n3 = y2.size, y3.size
+    f2, a2 = np.empty(n2), np.empty((n2, n2))
+    f3_, a3 = np.empty(n3), np.empty((n3, n3))
+    fns2.rhs_and_jacobian(planar, fns2.make_work(planar), alpha, y2, f2, a2)
+    work3 = fns3.make_work(spatial)
+    fns3.rhs_and_jacobian(spatial, work3, alpha, y3, f3_, a3)
+    xz = np.array([[3 * i, 3 * i + 2] for i in range(n2 // 2)]).ravel()
+    assert np.all(f3_[1::3] == 0.0)
+    assert np.abs(f3_[xz] - f2).max() <= 1e-12 * np.abs(f2).max()
+    assert np.abs(a3[np.ix_(xz, xz)] - a2).max() <= 1e-12 * np.abs(a2).max()
+    g2, g3 = np.empty(2), np.empty(2)
+    fns2.switch_functions(planar, alpha, y2, g2)
+    fns3.switch_functions(spatial, alpha, y3, g3)
+    np.testing.assert_allclose(g3, g2, atol=1e-14)
+    # out of the plane: the block Jacobian's diagonal blocks are the dense A's
+    leaning = replace(scene, filaments=tuple(replace(f, lean=0.2) for f in scene.filaments))
+    system = leaning.system()
+    y, alpha = leaning.initial_state()
+    work = fns3.make_work(system)
+    f_d, dense = np.empty(y.size), np.empty((y.size, y.size))
+    fns3.rhs_and_jacobian(system, work, alpha, y, f_d, dense)
+    f_b, block = np.empty(y.size), np.zeros((y.size, y.size))
+    blocks = problem.jacobian_blocks(system, y.size)
+    fns3.rhs_and_block_jacobian(system, work, alpha, y, blocks, f_b, block)
+    assert np.abs(f_b - f_d).max() <= 1e-12 * np.abs(f_d).max()
+    for k in range(2):
+        sl = slice(blocks[k], blocks[k + 1])
+        assert np.abs(block[sl, sl] - dense[sl, sl]).max() <= 1e-12 * np.abs(dense).max()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", ["sbt", "rft"])
+def test_slender_3d_reproduces_the_planar_slender_trajectory(model):
+    scene = single_scene(2.0, n_segments=8, hydrodynamics=model)
+    c = math.sqrt(2.0 / 3.0)
+    planar = integrate(scene, "bdf", 0.3, rtol=1e-5, atol=1e-5)
+    spatial = integrate(replace(scene, dimensions=3), "bdf", 0.3, rtol=1e-5 * c, atol=1e-5 * c)
+    assert planar.event_t.size >= 1
+    y3 = spatial.y_end.reshape(-1, 3)
+    assert np.abs(y3[:, [0, 2]] - planar.y_end.reshape(-1, 2)).max() <= 1e-11
+    assert spatial.stats["steps"] == planar.stats["steps"]

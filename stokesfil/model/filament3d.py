@@ -385,6 +385,13 @@ def rhs_and_jacobian_3d(system, work, alpha, y, f_out, jac_out):
     force_jacobians_3d(system, work, alpha, y)
     mobility_matrix_3d(system.kernel, system.coupling, y.reshape((-1, 3)), system.eps,
                        system.n_segments, work.mobility)
+    apply_mobility_3d(system, work, f_out, jac_out)
+
+
+@njit(cache=True)
+def apply_mobility_3d(system, work, f_out, jac_out):
+    """jac_out = M J_f and f_out = M f from the M in work.mobility and the f, J_f in
+    work.forces, work.jac_forces (J_f block diagonal by filament)."""
     m = 3 * system.n_segments
     for k in range(system.n_filaments):
         copy_block(jac_out, 0, k * m, np.dot(

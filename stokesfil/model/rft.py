@@ -40,10 +40,18 @@ def check(scene) -> None:
                              "of several filaments needs coupled = false (--no-coupling)")
 
 
-def build_system(scene) -> SlenderPlanarSystem:
-    """The compiled-system parameters of a validated scene under rft."""
+def local_mobilities(scene) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    """(p, q, eps, nonlocal_part) of a validated scene under rft: the local mobilities per
+    unit node force (F * N,), the radius (no blob: eps only sets the contact gap) and False
+    (no nonlocal part). The planar and the 3D problem (:mod:`.slender3d`) share them."""
     xi_perp, xi_par = drag_coefficients(scene.radius)
     w = np.tile(node_weights(scene.n_segments), scene.n_filaments)
+    return 1.0 / (xi_perp * w), 1.0 / (xi_par * w), float(scene.radius), False
+
+
+def build_system(scene) -> SlenderPlanarSystem:
+    """The compiled-system parameters of a validated scene under rft."""
+    perp, par, radius, _ = local_mobilities(scene)
     fields = scene.planar_fields()
-    fields["eps"] = float(scene.radius)  # no blob: eps only sets the contact gap
-    return slender_system(fields, 1.0 / (xi_perp * w), 1.0 / (xi_par * w), False)
+    fields["eps"] = radius
+    return slender_system(fields, perp, par, False)

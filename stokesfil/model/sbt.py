@@ -80,9 +80,12 @@ def check(scene) -> None:
     common_checks(scene, "sbt")
 
 
-def build_system(scene, nonlocal_part: bool = True) -> SlenderPlanarSystem:
-    """The compiled-system parameters of a validated scene under sbt (``nonlocal_part``
-    False: the local law alone, module docstring)."""
+def local_mobilities(scene, nonlocal_part: bool = True) -> tuple[np.ndarray, np.ndarray,
+                                                                  float, bool]:
+    """(p, q, delta, nonlocal_part) of a validated scene under sbt: the perpendicular and
+    parallel local mobilities per unit node force (F * N,), the blob of the nonlocal integral
+    and whether it is on (``nonlocal_part`` False: the local law alone, module docstring).
+    The planar and the 3D problem (:mod:`.slender3d`) share them."""
     n = scene.n_segments
     delta = regularization(scene.radius)
     lam_perp, lam_par = local_coefficients(scene.radius)
@@ -93,7 +96,14 @@ def build_system(scene, nonlocal_part: bool = True) -> SlenderPlanarSystem:
         perp -= a_perp
         par -= a_par
     scale = 1.0 / (8.0 * math.pi * node_weights(n))
+    return (np.tile(perp * scale, scene.n_filaments), np.tile(par * scale, scene.n_filaments),
+            delta, bool(nonlocal_part))
+
+
+def build_system(scene, nonlocal_part: bool = True) -> SlenderPlanarSystem:
+    """The compiled-system parameters of a validated scene under sbt (``nonlocal_part``
+    False: the local law alone, module docstring)."""
+    perp, par, delta, nonlocal_part = local_mobilities(scene, nonlocal_part)
     fields = scene.planar_fields()
     fields["eps"] = delta
-    return slender_system(fields, np.tile(perp * scale, scene.n_filaments),
-                          np.tile(par * scale, scene.n_filaments), nonlocal_part)
+    return slender_system(fields, perp, par, nonlocal_part)

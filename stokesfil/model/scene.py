@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ParameterError, check_int, check_range
 from ..jsonio import canonical_float
 from ..kernels.mobility import pair_coupling, pair_kernel
-from . import filament3d, presets, rft, sbt
+from . import filament3d, presets, rft, sbt, slender3d
 from .parameters import (
     BASE_MOMENT,
     MAX_FILAMENTS,
@@ -52,8 +52,8 @@ WALL_MOBILITIES = ("images", "damped")
 HYDRODYNAMIC_MODELS = {"rft": rft, "sbt": sbt}
 HYDRODYNAMICS = ("stokeslets", *HYDRODYNAMIC_MODELS)
 #: the hydrodynamic models that have a three-dimensional problem (docs/model.md §10): each
-#: a module with ``check(scene)`` and ``build_system(scene)``, as above
-THREE_D_MODELS = {"stokeslets": filament3d}
+#: has ``check(scene)`` and ``build_system(scene)``, as above
+THREE_D_MODELS = {"stokeslets": filament3d, "rft": slender3d.RFT_3D, "sbt": slender3d.SBT_3D}
 #: the drive axis of docs/model.md §3 (e2): a scene whose filaments all keep it, stand on
 #: the x axis and start in the x-z plane runs the planar problem
 PLANAR_DRIVE_AXIS = (0.0, 1.0, 0.0)
@@ -291,12 +291,6 @@ class Scene:
             raise ParameterError("dimensions = 2, but this scene needs 3D: a filament leans "
                                  "out of the x-z plane or has another drive axis than e2")
         if self.dim == 3:
-            if self.hydrodynamics not in THREE_D_MODELS:
-                raise ParameterError(
-                    f"hydrodynamics = {self.hydrodynamics} has no three-dimensional problem "
-                    f"yet (3D: {', '.join(THREE_D_MODELS)}); this scene needs 3D: "
-                    + ("dimensions = 3" if self.dimensions == 3 else
-                       "a filament leans out of the x-z plane or has another drive axis"))
             THREE_D_MODELS[self.hydrodynamics].check(self)
         elif self.hydrodynamics in HYDRODYNAMIC_MODELS:
             HYDRODYNAMIC_MODELS[self.hydrodynamics].check(self)
