@@ -271,3 +271,18 @@ def test_slender_3d_reproduces_the_planar_slender_trajectory(model):
     y3 = spatial.y_end.reshape(-1, 3)
     assert np.abs(y3[:, [0, 2]] - planar.y_end.reshape(-1, 2)).max() <= 1e-11
     assert spatial.stats["steps"] == planar.stats["steps"]
+
+
+def test_scene_file_reads_lean_and_dimensions(tmp_path):
+    from stokesfil.model.scene import load_scene_file, scene_from_json
+
+    path = tmp_path / "lean.toml"
+    path.write_text("[scene]\nN = 8\n\n[[filament]]\nMb = 2.0\nlean = 0.01\n")
+    scene, _ = load_scene_file(path)
+    assert scene.dim == 3 and scene.filaments[0].lean == 0.01
+    assert scene_from_json(scene_to_json(scene)) == scene  # the key round-trips
+    path.write_text("[scene]\nN = 8\ndimensions = 3\n\n[[filament]]\nMb = 2.0\n")
+    assert load_scene_file(path)[0].dim == 3
+    path.write_text("[scene]\ndimensions = 5\n\n[[filament]]\n")
+    with pytest.raises(ParameterError, match="dimensions"):
+        load_scene_file(path)

@@ -547,10 +547,12 @@ def load_json_scene(path: Path, preset: str | None) -> tuple[Scene, dict[str, An
 #: the tables of a scene file, and the keys and value types each takes (float: any number)
 SCENE_KEYS: dict[str, type] = {"N": int, "K": float, "eps": float, "wall": bool,
                                "coupled": bool, "base_height": float, "preset": str,
-                               "hydrodynamics": str, "a": float, "threads": int}
+                               "hydrodynamics": str, "a": float, "threads": int,
+                               "dimensions": int}
 FILAMENT_KEYS: dict[str, type] = {"x": float, "Mb": float, "theta": float,
                                   "theta_left": float, "theta_right": float, "tilt": float,
-                                  "alpha": int, "phase": float, "curvature": float}
+                                  "alpha": int, "phase": float, "curvature": float,
+                                  "lean": float}
 RUN_KEYS: dict[str, type] = {"T": float, "Tstar": float, "integrator": str, "dt": float,
                              "rtol": float, "atol": float, "events": str, "sample_dt": float,
                              "max_strain": float}
@@ -688,7 +690,7 @@ def load_scene_file(
             base_x=fd.get("x", 0.0), base_moment=fd.get("Mb", 1.0),
             theta_left=fd.get("theta_left", -theta), theta_right=fd.get("theta_right", theta),
             tilt=fd.get("tilt", 0.0), alpha=fd.get("alpha", 1), phase=fd.get("phase"),
-            curvature=fd.get("curvature", 0.0),
+            curvature=fd.get("curvature", 0.0), lean=fd.get("lean", 0.0),
         ))
     scene = Scene(
         filaments=tuple(filaments), n_segments=sc.get("N", 20),
@@ -699,6 +701,6 @@ def load_scene_file(
         tension=sc.get("tension", "penalty"), wall_mobility=sc.get("wall_mobility", "images"),
         motor_length=sc.get("motor_length", 0.0),
         hydrodynamics=sc.get("hydrodynamics", "stokeslets"), radius=sc.get("a", PAPER_RADIUS),
-        threads=sc.get("threads", 1),
+        threads=sc.get("threads", 1), dimensions=sc.get("dimensions"),
     )
     return scene.validate(), {**reading.run, **data["run"]}
