@@ -217,6 +217,8 @@ def test_3d_problem_reproduces_the_planar_trajectory(method):
     assert spatial.stats["steps"] == planar.stats["steps"]
     np.testing.assert_allclose(observables.base_angles(spatial), observables.base_angles(planar),
                                atol=1e-11)
+    assert observables.length_error_max(spatial) == pytest.approx(
+        observables.length_error_max(planar), abs=1e-9)
 
 
 @pytest.mark.parametrize("model", ["sbt", "rft"])
@@ -280,7 +282,9 @@ def test_scene_file_reads_lean_and_dimensions(tmp_path):
     path.write_text("[scene]\nN = 8\n\n[[filament]]\nMb = 2.0\nlean = 0.01\n")
     scene, _ = load_scene_file(path)
     assert scene.dim == 3 and scene.filaments[0].lean == 0.01
-    assert scene_from_json(scene_to_json(scene)) == scene  # the key round-trips
+    again = scene_from_json(scene_to_json(scene))  # the key round-trips
+    assert again.filaments[0].lean == 0.01 and again.dim == 3
+    assert scene_to_json(again) == scene_to_json(scene)
     path.write_text("[scene]\nN = 8\ndimensions = 3\n\n[[filament]]\nMb = 2.0\n")
     assert load_scene_file(path)[0].dim == 3
     path.write_text("[scene]\ndimensions = 5\n\n[[filament]]\n")

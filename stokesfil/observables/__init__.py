@@ -242,12 +242,17 @@ def waviness(result, filament: int = 0, t_from: float | None = None) -> dict[str
 
 
 def length_error_max(result) -> float:
-    """max over samples, filaments and segments of | |dr_n| - ds | / ds."""
+    """max over samples, filaments and segments of | |dr_n| - ds | / ds (3D lengths for a 3D
+    run)."""
     ds = result.scene.ds
     worst = 0.0
     for k in range(result.scene.n_filaments):
-        d = np.diff(node_positions(result, k), axis=1)
-        worst = max(worst, float(np.max(np.abs(np.hypot(d[..., 0], d[..., 1]) - ds)) / ds))
+        if result.scene.dim == 2:
+            d = np.diff(node_positions(result, k), axis=1)
+            length = np.hypot(d[..., 0], d[..., 1])
+        else:
+            length = np.linalg.norm(np.diff(node_positions_3d(result, k), axis=1), axis=-1)
+        worst = max(worst, float(np.max(np.abs(length - ds)) / ds))
     return worst
 
 
