@@ -15,7 +15,9 @@ beat is stable), > 1 grows. The spread is the largest deviation of the beat mean
 fitted line, in log units. Only beats whose mean amplitude is below --cap enter the fit
 (the linear regime: at larger amplitudes the filament leaves its plane altogether). Two
 more runs at --check-Mb: at --lean / 10 (the rate of the linearized dynamics does not
-depend on the amplitude) and without the wall (whether the wall causes what is seen).
+depend on the amplitude) and without the wall (whether the wall causes what is seen). The
+rigid-lean fraction says how much of the out-of-plane shape is a rigid rotation about the
+base (:func:`lean_fraction`).
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/out_of_plane.py --out reports/carpets
 """
@@ -42,6 +44,16 @@ def amplitude(result) -> np.ndarray:
     """A(t) (S,): RMS of the free nodes' y-coordinates (l) at each sample of a 3D run."""
     y = result.y.reshape(result.y.shape[0], -1, 3)[:, :, 1]
     return np.sqrt(np.mean(y * y, axis=1))
+
+
+def lean_fraction(result, cap: float) -> float:
+    """How much of the out-of-plane shape is a rigid lean about the base: (y . s)^2 /
+    (|y|^2 |s|^2) over the free nodes (s their arclengths) at the last sample whose
+    amplitude is below ``cap`` (1: y proportional to s)."""
+    below = np.nonzero(amplitude(result) < cap)[0]
+    y = result.y[below[-1]].reshape(-1, 3)[:, 1]
+    s = np.arange(1, y.size + 1, dtype=float)
+    return float((y @ s) ** 2 / ((y @ y) * (s @ s)))
 
 
 def growth_rate(result, skip: int, cap: float = math.inf) -> dict:
@@ -83,7 +95,9 @@ def measure(mb: float, lean: float, beats: int, skip: int, rtol: float, atol: fl
                        stop_after_events=2 * beats + 1, max_steps=10**7)
     seconds = time.perf_counter() - seconds
     row = {"Mb": mb, "lean": lean, "wall": scene.wall, "T": float(result.t_end),
-           "wall_s": seconds, "steps": result.stats["steps"], **growth_rate(result, skip, cap)}
+           "wall_s": seconds, "steps": result.stats["steps"],
+           "lean_fraction": lean_fraction(result, cap),
+           **growth_rate(result, skip, cap)}
     print(json.dumps(row), flush=True)
     return row
 
@@ -115,13 +129,14 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "out_of_plane.json").write_text(
         json.dumps({"meta": meta, "rows": rows, "checks": checks}, indent=1) + "\n")
     lines = ["| M_b | period P (T) | sigma (1/T) | factor per beat exp(sigma P) | fit spread "
-             "(log) | A first -> last fitted beat | beats fitted | T run | wall (s) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "(log) | A first -> last fitted beat | beats fitted | rigid-lean fraction | T run | "
+             "wall (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows + checks:
         tag = "" if r in rows else (f" (lean {r['lean']:g})" if r["wall"] else " (no wall)")
         lines.append(f"| {r['Mb']:g}{tag} | {r['period']:.4g} | {r['sigma']:+.4g} | "
                      f"{r['factor']:.4f} | {r['spread']:.2g} | {r['amplitude_start']:.3g} -> "
-                     f"{r['amplitude_end']:.3g} | {r['beats']} | {r['T']:.4g} | "
+                     f"{r['amplitude_end']:.3g} | {r['beats']} | {r['lean_fraction']:.4f} | "
+                     f"{r['T']:.4g} | "
                      f"{r['wall_s']:.0f} |")
     (args.out / "out_of_plane_table.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
