@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ParameterError, check_field_types, check_int, check_range
 from ..jsonio import canonical_float
 from ..kernels.mobility import pair_coupling, pair_kernel
-from . import presets, rft, sbt
+from . import filament3d, presets, rft, sbt, slender3d
 from .parameters import (
     BASE_MOMENT,
     MAX_FILAMENTS,
@@ -53,6 +53,14 @@ WALL_MOBILITIES = ("images", "damped")
 #: ``build_system(scene)`` (its compiled system); docs/methods.md "Adding a hydrodynamic model"
 HYDRODYNAMIC_MODELS = {"rft": rft, "sbt": sbt}
 HYDRODYNAMICS = ("stokeslets", *HYDRODYNAMIC_MODELS)
+#: the hydrodynamic models that have a three-dimensional problem (docs/model.md §10): each
+#: has ``check(scene)`` and ``build_system(scene)``, as above
+THREE_D_MODELS = {"stokeslets": filament3d, "rft": slender3d.RFT_3D, "sbt": slender3d.SBT_3D}
+#: the drive axis of docs/model.md §3 (e2): a scene whose filaments all keep it, stand on
+#: the x axis and start in the x-z plane runs the planar problem
+PLANAR_DRIVE_AXIS = (0.0, 1.0, 0.0)
+
+
 def has_wall(hydrodynamics: str) -> bool:
     """Does the hydrodynamic model have the wall (False for rft, a local drag law)?"""
     model = HYDRODYNAMIC_MODELS.get(hydrodynamics)
@@ -84,6 +92,10 @@ class Filament:
     curvature : initial uniform curvature (1/l) of the starting arc (0 = straight)
     segment_angles : initial angles theta_n (rad) of all N segments instead of the arc
         (the ``limit-cycle-start`` preset sets them; None: the arc)
+    lean : initial angle (rad) of the start out of the beat plane, towards the drive axis
+        (docs/model.md §10; 0: in the plane)
+    drive_axis : axis a of the base motor, parallel to the wall (docs/model.md §10; the
+        default e2 drives the beat in the x-z plane)
     """
 
     base_x: float = 0.0
@@ -95,6 +107,14 @@ class Filament:
     alpha: int = 1
     curvature: float = 0.0
     segment_angles: tuple[float, ...] | None = None
+    lean: float = 0.0
+    drive_axis: tuple[float, float, float] = PLANAR_DRIVE_AXIS
+
+    @property
+    def in_beat_plane(self) -> bool:
+        """Whether the filament starts in the x-z plane with the planar drive axis."""
+        return (self.lean == 0.0 and filament3d.drive_axis_unit(self.drive_axis).tolist()
+                == list(PLANAR_DRIVE_AXIS))
 
     def __post_init__(self) -> None:
         """Each field of its annotated type (one-line ParameterError): the API's check of what
@@ -138,6 +158,11 @@ class Filament:
             if self.alpha not in (1, -1):
                 raise ParameterError(f"{name} alpha must be +1 or -1, got {self.alpha!r}")
         check_range(f"{name} curvature", self.curvature, -math.pi, math.pi)
+        check_range(f"{name} lean", self.lean, -math.pi / 2, math.pi / 2)
+        try:
+            filament3d.drive_axis_unit(self.drive_axis)
+        except ParameterError as exc:
+            raise ParameterError(f"{name} {exc}") from None
 
 
 def tilt_alpha_from_phase(phase: float, theta_left: float, theta_right: float) -> tuple[float, int]:
@@ -184,6 +209,10 @@ class Scene:
         the wall), docs/model.md §9
     radius : the filament radius a (l), a physical parameter independent of N, read by
         rft and sbt only (stokeslets' thickness is eps)
+    dimensions : None (the problem the scene needs: planar when every filament stands on
+        the x axis, starts in the x-z plane and keeps the drive axis e2, else 3D), 3 (the
+        3D problem on any scene, docs/model.md §10) or 2 (planar; refused for a scene that
+        needs 3D)
     threads : threads of the mobility product between coupled filaments (1 .. numba's
         thread count; the product agrees with the serial one to round-off): an execution
         setting, not part of the model, so it is left out of the scene's key
@@ -206,6 +235,19 @@ class Scene:
     hydrodynamics: str = "stokeslets"
     radius: float = PAPER_RADIUS
     threads: int = 1
+    dimensions: int | None = None
+
+    @property
+    def needs_3d(self) -> bool:
+        """Whether a filament leaves the x-z plane at the start or is driven about another
+        axis than e2 (so that the planar problem cannot represent the scene)."""
+        return not all(f.in_beat_plane for f in self.filaments)
+
+    @property
+    def dim(self) -> int:
+        """2 (the planar problem) or 3 (docs/model.md §10): the state has dim * F * N
+        entries."""
+        return 3 if self.dimensions == 3 or self.needs_3d else 2
 
     def __post_init__(self) -> None:
         """Each field of its annotated type (one-line ParameterError naming the field as the
@@ -240,7 +282,7 @@ class Scene:
 
     @property
     def dof(self) -> int:
-        return 2 * self.n_filaments * self.n_segments
+        return self.dim * self.n_filaments * self.n_segments
 
     @property
     def needs_coupling(self) -> bool:
@@ -285,7 +327,15 @@ class Scene:
                                  f" only; hydrodynamics = {self.hydrodynamics} uses eps, got "
                                  f"a = {self.radius!r}")
         check_int("threads", self.threads, 1, numba.config.NUMBA_NUM_THREADS)
-        if self.hydrodynamics in HYDRODYNAMIC_MODELS:
+        if self.dimensions not in (None, 2, 3):
+            raise ParameterError(f"dimensions must be 2, 3 or unset (as the scene needs), got "
+                                 f"{self.dimensions!r}")
+        if self.dimensions == 2 and self.needs_3d:
+            raise ParameterError("dimensions = 2, but this scene needs 3D: a filament leans "
+                                 "out of the x-z plane or has another drive axis than e2")
+        if self.dim == 3:
+            THREE_D_MODELS[self.hydrodynamics].check(self)
+        elif self.hydrodynamics in HYDRODYNAMIC_MODELS:
             HYDRODYNAMIC_MODELS[self.hydrodynamics].check(self)
         if self.motor_length > 0 and self.tension != "constraint":
             raise ParameterError("motor length > 0 works with tension = constraint only")
@@ -341,6 +391,8 @@ class Scene:
         :class:`~.system.PlanarSystem` or one of its variants, or the system of the
         hydrodynamic model (:data:`HYDRODYNAMIC_MODELS`)."""
         self.validate()
+        if self.dim == 3:
+            return THREE_D_MODELS[self.hydrodynamics].build_system(self)
         if self.hydrodynamics in HYDRODYNAMIC_MODELS:
             return HYDRODYNAMIC_MODELS[self.hydrodynamics].build_system(self)
         kind, extra = PlanarSystem, {}
@@ -364,8 +416,11 @@ class Scene:
         return kind(**{**self.planar_fields(), "stiffness": stiffness}, **extra)
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """(y0, alpha0): nodes on an arc (straight by default) leaving the base at its tilt."""
+        """(y0, alpha0): nodes on an arc (straight by default) leaving the base at its tilt
+        (in 3D: :func:`.filament3d.start_nodes`, y0 of dim * F * N entries)."""
         self.validate()
+        if self.dim == 3:
+            return filament3d.start_nodes(self)
         n, ds = self.n_segments, self.ds
         y = np.empty((self.n_filaments, n, 2))
         alpha = np.empty(self.n_filaments)
@@ -460,6 +515,15 @@ def scene_to_json(scene: Scene) -> str:
     docs/model.md §9 are left out, so that the keys of stores written before them hold."""
     data = asdict(scene)
     data.pop("threads")  # how the product runs, not what it computes
+    # the fields of docs/model.md §10 are left out at their defaults (the planar scenes'
+    # keys of stores written before them hold)
+    if data.get("dimensions") is None:
+        data.pop("dimensions")
+    for f in data["filaments"]:
+        if f.get("lean") == 0.0:
+            f.pop("lean")
+        if tuple(f.get("drive_axis", PLANAR_DRIVE_AXIS)) == PLANAR_DRIVE_AXIS:
+            f.pop("drive_axis", None)
     if data.get("hydrodynamics") == "stokeslets":
         data.pop("hydrodynamics")
         data.pop("radius")
@@ -506,6 +570,8 @@ def scene_from_json(text: str, where: str = "--scene-json") -> Scene:
             raise bad(f"filament {i + 1} is not an object of Filament fields")
         if f.get("segment_angles") is not None:
             f = {**f, "segment_angles": tuple(f["segment_angles"])}
+        if isinstance(f.get("drive_axis"), list):
+            f = {**f, "drive_axis": tuple(f["drive_axis"])}
         filaments.append(Filament(**f))
     return Scene(filaments=tuple(filaments), **data)
 
@@ -534,10 +600,12 @@ def load_json_scene(path: Path, preset: str | None) -> tuple[Scene, dict[str, An
 #: the tables of a scene file, and the keys and value types each takes (float: any number)
 SCENE_KEYS: dict[str, type] = {"N": int, "K": float, "eps": float, "wall": bool,
                                "coupled": bool, "base_height": float, "preset": str,
-                               "hydrodynamics": str, "a": float, "threads": int}
+                               "hydrodynamics": str, "a": float, "threads": int,
+                               "dimensions": int}
 FILAMENT_KEYS: dict[str, type] = {"x": float, "Mb": float, "theta": float,
                                   "theta_left": float, "theta_right": float, "tilt": float,
-                                  "alpha": int, "phase": float, "curvature": float}
+                                  "alpha": int, "phase": float, "curvature": float,
+                                  "lean": float}
 RUN_KEYS: dict[str, type] = {"T": float, "Tstar": float, "integrator": str, "dt": float,
                              "rtol": float, "atol": float, "events": str, "sample_dt": float,
                              "max_strain": float}
@@ -679,7 +747,7 @@ def load_scene_file(
             base_x=fd.get("x", 0.0), base_moment=fd.get("Mb", 1.0),
             theta_left=fd.get("theta_left", -theta), theta_right=fd.get("theta_right", theta),
             tilt=fd.get("tilt", 0.0), alpha=fd.get("alpha", 1), phase=fd.get("phase"),
-            curvature=fd.get("curvature", 0.0),
+            curvature=fd.get("curvature", 0.0), lean=fd.get("lean", 0.0),
         ))
     scene = Scene(
         filaments=tuple(filaments), n_segments=sc.get("N", 20),
@@ -690,6 +758,6 @@ def load_scene_file(
         tension=sc.get("tension", "penalty"), wall_mobility=sc.get("wall_mobility", "images"),
         motor_length=sc.get("motor_length", 0.0),
         hydrodynamics=sc.get("hydrodynamics", "stokeslets"), radius=sc.get("a", PAPER_RADIUS),
-        threads=sc.get("threads", 1),
+        threads=sc.get("threads", 1), dimensions=sc.get("dimensions"),
     )
     return scene.validate(), {**reading.run, **data["run"]}
