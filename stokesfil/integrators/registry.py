@@ -40,8 +40,14 @@ _PEERS = {
         PeerMethod(MethodInfo("cvode", 5, "implicit", True,
                               "SUNDIALS CVODE BDF via scikit-sundae, dense Jacobian M J_f",
                               default_rtol=1e-6, kind="peer", requires="peers")),
+        PeerMethod(MethodInfo("cvode-compiled", 5, "implicit", True,
+                              "SUNDIALS CVODE BDF, compiled RHS/Jacobian/roots, no Python "
+                              "in its loop", default_rtol=1e-6, kind="peer",
+                              requires="peers")),
     )
 }
+#: peers whose whole run is compiled (:mod:`.cvode_compiled`)
+COMPILED_PEERS = ("cvode-compiled",)
 
 METHODS = {**_NATIVE, **_PEERS}
 #: what ``stokesfil run`` uses for one filament (pairs: :func:`default_for`); the cheapest

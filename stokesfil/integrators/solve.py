@@ -76,6 +76,12 @@ def integrate(
             raise ParameterError(
                 f"adaptive applies to native methods only; {info.name} always adapts its step"
             )
+        if info.name in registry.COMPILED_PEERS:
+            from .cvode_compiled import integrate_cvode_compiled
+
+            return integrate_cvode_compiled(
+                scene, method_obj, settings, y0=y0, alpha0=alpha0, progress=progress,
+                stop_after_events=stop_after_events, on_start=on_start, on_running=on_running)
         from .peers import integrate_peer
 
         return integrate_peer(scene, method_obj, settings, y0=y0, alpha0=alpha0,

@@ -1,0 +1,192 @@
+"""The compiled entry points of a problem: C functions a compiled solver calls with no Python
+in its loop (what ``sf.ode(scene).compiled()`` returns).
+
+:func:`compile_problem` turns a registered system (:mod:`stokesfil.problem`) into three
+numba ``cfunc`` callbacks with one C signature each (``n`` unknowns, ``F`` switches; every
+pointer is to contiguous doubles):
+
+.. code-block:: c
+
+    /* dy/dt for the mode alpha: ydot[0..n) */
+    int rhs(double t, const double *y, const double *alpha, double *ydot);
+    /* the Jacobian approximation A (n, n) of d(dy/dt)/dy, COLUMN-MAJOR (LAPACK / SUNDIALS
+       dense layout): jac[i + n*j] = A[i][j] */
+    int jac(double t, const double *y, const double *alpha, double *jac);
+    /* the switch functions g_k(y, alpha), g[0..F): switch k flips alpha_k when g_k
+       reaches 0 from below */
+    int switch_(double t, const double *y, const double *alpha, double *g);
+
+Each returns 0, or 1 when its output is not finite (a recoverable failure in the SUNDIALS
+convention: the solver retries with a smaller step). ``t`` is unused: the problem is
+autonomous within a mode. ``alpha`` (F,) of +-1 is the mode; the caller flips alpha_k at a
+root of g_k and restarts its method there (the RHS is discontinuous across a switch).
+
+How the callbacks reach the problem: the system (a NamedTuple of parameters) is frozen into
+the compiled code as a constant, and the problem's scratch (``make_work(system)``, plus a
+dense (n, n) Jacobian and an (n,) vector) is owned by the :class:`CompiledProblem` and read
+by its fixed addresses. So the callbacks are specific to one system instance (a new scene
+compiles anew, 30-90 s; numba cannot cache a function that holds such constants), and they
+are **not reentrant**: one solve at a time per CompiledProblem. The CompiledProblem keeps
+its cfuncs and scratch alive; the addresses are valid while it is.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import pickle
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba import carray, cfunc, njit, types
+from numba.extending import intrinsic
+
+from .. import problem as problem_contract
+
+#: the C signature shared by the three entry points (module docstring)
+ENTRY_SIGNATURE = types.intc(types.float64, types.CPointer(types.float64),
+                             types.CPointer(types.float64), types.CPointer(types.float64))
+#: the same as a ctypes prototype, pointers as addresses (same calling convention)
+ENTRY_PROTOTYPE = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_double, ctypes.c_size_t,
+                                   ctypes.c_size_t, ctypes.c_size_t)
+
+
+@intrinsic
+def pointer_at(typingctx, address, dtype):
+    """A typed pointer (CPointer(dtype)) to the memory at an integer address; dtype is a
+    numpy scalar class such as np.float64. For :func:`numba.carray` over foreign memory."""
+    target = dtype.instance_type
+    sig = types.CPointer(target)(address, dtype)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+    return sig, codegen
+
+
+def _scratch_loader(work: Any):
+    """An njit function of no arguments returning ``work`` rebuilt from its arrays'
+    addresses (the same NamedTuple class, the same shapes and dtypes, the same memory).
+
+    The loader is generated as source because a NamedTuple of arrays of different ranks
+    cannot be assembled field by field in a loop in compiled code.
+    """
+    namespace: dict[str, Any] = {"carray": carray, "pointer_at": pointer_at,
+                                 "work_class": type(work)}
+    parts = []
+    for i, array in enumerate(work):
+        if not (isinstance(array, np.ndarray) and array.flags.c_contiguous):
+            raise TypeError(f"scratch field {work._fields[i]} is not a C-contiguous array")
+        namespace[f"dtype_{i}"] = array.dtype.type
+        namespace[f"address_{i}"] = array.ctypes.data
+        parts.append(f"carray(pointer_at(address_{i}, dtype_{i}), {tuple(array.shape)!r})")
+    source = "def load_scratch():\n    return work_class(" + ", ".join(parts) + ")\n"
+    exec(compile(source, f"<scratch loader of {type(work).__name__}>", "exec"), namespace)
+    return njit(namespace["load_scratch"])
+
+
+@njit(inline="always")
+def _all_finite(values):
+    for v in values:
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+class JacobianScratch(NamedTuple):
+    """The Jacobian entry point's own scratch: a (n, n) row-major A, f (n,) dy/dt."""
+
+    a: np.ndarray
+    f: np.ndarray
+
+
+@dataclass
+class CompiledProblem:
+    """The compiled entry points of one system (module docstring) and what they use.
+
+    n_unknowns, n_switches : n and F; rhs_address, jac_address, switch_address : the C
+    function addresses (signature in the module docstring), valid while this object lives.
+    """
+
+    system: Any
+    n_unknowns: int
+    n_switches: int
+    rhs_address: int
+    jac_address: int
+    switch_address: int
+    _keep: tuple = field(repr=False, default=())
+
+    def as_ctypes(self) -> tuple[Any, Any, Any]:
+        """(rhs, jac, switch) as ctypes functions, pointers passed as addresses (tests, and
+        a check of the entry points from Python)."""
+        return (ENTRY_PROTOTYPE(self.rhs_address), ENTRY_PROTOTYPE(self.jac_address),
+                ENTRY_PROTOTYPE(self.switch_address))
+
+
+def compile_problem(system: Any, n_unknowns: int, n_switches: int) -> CompiledProblem:
+    """Compile the three entry points of a registered system (module docstring).
+
+    n_unknowns, n_switches : the sizes n of y and F of alpha (the scene's initial state).
+    Compiling costs 30-90 s for a filament scene (each call compiles anew).
+    """
+    fns = problem_contract.functions_of(system)
+    n = int(n_unknowns)
+    n_g = int(n_switches)
+    work = fns.make_work(system)
+    jac_rows = np.zeros((n, n))  # A, row-major, before the transpose into the caller's
+    f_scratch = np.zeros(n)
+    load_work = _scratch_loader(work)
+    load_jac = _scratch_loader(JacobianScratch(jac_rows, f_scratch))
+    rhs_fn, jac_fn, switch_fn = fns.rhs, fns.rhs_and_jacobian, fns.switch_functions
+    frozen = system  # a constant of the compiled code
+
+    @cfunc(ENTRY_SIGNATURE, nopython=True)
+    def rhs(t, y_ptr, alpha_ptr, out_ptr):
+        y = carray(y_ptr, (n,))
+        alpha = carray(alpha_ptr, (n_g,))
+        out = carray(out_ptr, (n,))
+        rhs_fn(frozen, load_work(), alpha, y, out)
+        return 0 if _all_finite(out) else 1
+
+    @cfunc(ENTRY_SIGNATURE, nopython=True)
+    def jac(t, y_ptr, alpha_ptr, out_ptr):
+        y = carray(y_ptr, (n,))
+        alpha = carray(alpha_ptr, (n_g,))
+        columns = carray(out_ptr, (n, n))  # row j of this view is column j of A
+        buffers = load_jac()
+        jac_fn(frozen, load_work(), alpha, y, buffers.f, buffers.a)
+        a = buffers.a
+        for i in range(n):
+            for j in range(n):
+                columns[j, i] = a[i, j]
+        return 0 if _all_finite(a.ravel()) else 1
+
+    @cfunc(ENTRY_SIGNATURE, nopython=True)
+    def switch_(t, y_ptr, alpha_ptr, g_ptr):
+        y = carray(y_ptr, (n,))
+        alpha = carray(alpha_ptr, (n_g,))
+        g = carray(g_ptr, (n_g,))
+        switch_fn(frozen, alpha, y, g)
+        return 0 if _all_finite(g) else 1
+
+    return CompiledProblem(system, n, n_g, rhs.address, jac.address, switch_.address,
+                           _keep=(rhs, jac, switch_, work, jac_rows, f_scratch))
+
+
+#: compiled problems of this process, by system parameters (a scene compiles once)
+_COMPILED: dict[tuple, CompiledProblem] = {}
+MAX_KEPT = 8
+
+
+def compiled_problem_for(system: Any, n_unknowns: int, n_switches: int) -> CompiledProblem:
+    """:func:`compile_problem`, kept per process for each distinct system (its class and the
+    digest of its parameters), so repeated runs of one scene compile once; at most
+    :data:`MAX_KEPT` are kept (the oldest is dropped)."""
+    key = (type(system).__qualname__, hashlib.sha1(pickle.dumps(tuple(system))).hexdigest(),
+           int(n_unknowns), int(n_switches))
+    if key not in _COMPILED:
+        if len(_COMPILED) >= MAX_KEPT:
+            _COMPILED.pop(next(iter(_COMPILED)))
+        _COMPILED[key] = compile_problem(system, n_unknowns, n_switches)
+    return _COMPILED[key]

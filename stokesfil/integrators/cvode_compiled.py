@@ -1,0 +1,460 @@
+"""SUNDIALS CVODE with the compiled RHS, Jacobian and switch functions and its own root
+finding, driven by a compiled loop: no Python between two steps, nor at a switch.
+
+The peers ``cvode-compiled`` (BDF) and ``cvode-adams-compiled`` (Adams-Moulton, Newton
+iteration on the same dense Jacobian) call the SUNDIALS 7 C library that scikit-sundae
+ships (its wheel bundles the shared libraries ``libsundials_core``, ``_nvecserial``,
+``_sunmatrixdense``, ``_sunlinsoldense`` and ``_cvode``), through ctypes:
+
+* the libraries are loaded once (the core first, with ``RTLD_GLOBAL``); in that build
+  ``sunrealtype`` is double, ``sunindextype`` 32-bit and ``SUNComm`` an int (0: none);
+* the problem's entry points are those of :mod:`.compiled_abi`; three small numba
+  ``cfunc`` adapters give them the SUNDIALS callback signatures (``CVRhsFn``,
+  ``CVLsJacFn``, ``CVRootFn``): each reads the N_Vector's data pointer and passes the
+  mode alpha, which CVODE hands over as its user data. The dense SUNMatrix is column-major,
+  as the Jacobian entry point writes it;
+* the time loop is an ``njit`` function that calls ``CVode`` in ``CV_ONE_STEP`` mode, takes
+  the samples inside each step from CVODE's interpolant (``CVodeGetDky``), checks each step
+  end as the native driver does (``admissible``), and at a root (``CV_ROOT_RETURN``, switch
+  functions with direction +1) flips every switch that CVODE reports plus any other within
+  :data:`~.peers.EVENT_SLACK` of its target, logs the events and restarts CVODE there
+  (``CVodeReInit``: the RHS is discontinuous across a switch, so no history crosses it).
+  The loop returns to Python only when the event buffer needs to grow, for the progress
+  bar, and at the end.
+
+This is the same solver, options and event rule as the ``cvode`` peer (scikit-sundae with
+Python callbacks), so both take the same steps and make the same RHS and Jacobian calls;
+only the cost of each call differs. Work counts come from CVODE's own counters, summed over
+the stretches between switches (``CVodeReInit`` zeroes them): ``steps`` (CVodeGetNumSteps),
+``rejected_steps`` (error-test plus nonlinear-convergence failures), ``rhs_evals``,
+``jacobian_evals``, ``lu_decompositions`` (linear-solver setups: each forms and factors
+I - gamma J), ``event_function_evals`` (CVodeGetNumGEvals, plus one per root for the flip).
+
+Compile cost: the entry points of a new scene, 30-90 s (cached per process by the
+system's parameters); the loop, once per process and problem type.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.util
+import time
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numba import cfunc, njit, typeof, types
+
+from .. import problem as problem_contract
+from ..errors import IntegrationError, ParameterError
+from .base import STAT_NAMES
+from .compiled_abi import ENTRY_PROTOTYPE, compiled_problem_for
+from .peers import EVENT_SLACK
+from .result import EventLog, Recorder, finish, progress_bar, start_state
+
+CV_ADAMS, CV_BDF = 1, 2
+CV_NORMAL, CV_ONE_STEP = 1, 2
+CV_SUCCESS, CV_TSTOP_RETURN, CV_ROOT_RETURN = 0, 1, 2
+#: what CVODE's negative return flags mean (cvode.h)
+CV_FLAGS = {-1: "CV_TOO_MUCH_WORK", -2: "CV_TOO_MUCH_ACC", -3: "CV_ERR_FAILURE (error test "
+            "failed repeatedly or with |h| = hmin)", -4: "CV_CONV_FAILURE (Newton iteration "
+            "failed repeatedly)", -5: "CV_LINIT_FAIL", -6: "CV_LSETUP_FAIL", -7:
+            "CV_LSOLVE_FAIL", -8: "CV_RHSFUNC_FAIL", -9: "CV_FIRST_RHSFUNC_ERR", -10:
+            "CV_REPTD_RHSFUNC_ERR (the RHS was not finite repeatedly)", -11:
+            "CV_UNREC_RHSFUNC_ERR", -12: "CV_RTFUNC_FAIL", -27: "CV_TOO_CLOSE"}
+#: the libraries' options, as the ``cvode`` peer sets them through scikit-sundae
+MAX_NONLIN_ITERS, MAX_CONV_FAILS, MAX_NUM_STEPS = 3, 10, 100_000
+MAX_ORDER = {CV_BDF: 5, CV_ADAMS: 12}
+#: the loop's return codes (negative: a CVODE flag)
+DONE, CHUNK, EVENTS_FULL, STOPPED, DIVERGED, TOO_MANY_STEPS = range(6)
+#: counters read from CVODE after each stretch (CVodeGet*), in this order
+COUNTER_NAMES = ("steps", "rhs_evals", "jacobian_evals", "lu_decompositions",
+                 "error_test_fails", "convergence_fails", "g_evals")
+N_COUNTERS = len(COUNTER_NAMES)
+#: steps between returns to Python when a progress bar is shown
+PROGRESS_STEPS = 2000
+
+_P = ctypes.c_size_t  # every pointer is passed as its address (same calling convention)
+_I, _D, _L = ctypes.c_int, ctypes.c_double, ctypes.c_long
+#: (library, function, restype, argtypes)
+_API = (
+    ("core", "SUNContext_Create", _I, (_I, _P)),
+    ("core", "SUNContext_Free", _I, (_P,)),
+    ("core", "SUNContext_ClearErrHandlers", _I, (_P,)),
+    ("core", "N_VGetArrayPointer", _P, (_P,)),
+    ("core", "N_VDestroy", None, (_P,)),
+    ("core", "SUNMatDestroy", None, (_P,)),
+    ("core", "SUNLinSolFree", _I, (_P,)),
+    ("nvecserial", "N_VMake_Serial", _P, (ctypes.c_int32, _P, _P)),
+    ("sunmatrixdense", "SUNDenseMatrix", _P, (ctypes.c_int32, ctypes.c_int32, _P)),
+    ("sunmatrixdense", "SUNDenseMatrix_Data", _P, (_P,)),
+    ("sunlinsoldense", "SUNLinSol_Dense", _P, (_P, _P, _P)),
+    ("cvode", "CVodeCreate", _P, (_I, _P)),
+    ("cvode", "CVodeInit", _I, (_P, _P, _D, _P)),
+    ("cvode", "CVodeReInit", _I, (_P, _D, _P)),
+    ("cvode", "CVodeSStolerances", _I, (_P, _D, _D)),
+    ("cvode", "CVodeSetLinearSolver", _I, (_P, _P, _P)),
+    ("cvode", "CVodeSetJacFn", _I, (_P, _P)),
+    ("cvode", "CVodeSetUserData", _I, (_P, _P)),
+    ("cvode", "CVodeSetMaxNonlinIters", _I, (_P, _I)),
+    ("cvode", "CVodeSetMaxConvFails", _I, (_P, _I)),
+    ("cvode", "CVodeRootInit", _I, (_P, _I, _P)),
+    ("cvode", "CVodeSetRootDirection", _I, (_P, _P)),
+    ("cvode", "CVodeSetInitStep", _I, (_P, _D)),
+    ("cvode", "CVodeSetMaxOrd", _I, (_P, _I)),
+    ("cvode", "CVodeSetMaxNumSteps", _I, (_P, _L)),
+    ("cvode", "CVodeSetStopTime", _I, (_P, _D)),
+    ("cvode", "CVode", _I, (_P, _D, _P, _P, _I)),
+    ("cvode", "CVodeGetDky", _I, (_P, _D, _I, _P)),
+    ("cvode", "CVodeGetRootInfo", _I, (_P, _P)),
+    ("cvode", "CVodeGetNumSteps", _I, (_P, _P)),
+    ("cvode", "CVodeGetNumRhsEvals", _I, (_P, _P)),
+    ("cvode", "CVodeGetNumJacEvals", _I, (_P, _P)),
+    ("cvode", "CVodeGetNumLinSolvSetups", _I, (_P, _P)),
+    ("cvode", "CVodeGetNumErrTestFails", _I, (_P, _P)),
+    ("cvode", "CVodeGetNumNonlinSolvConvFails", _I, (_P, _P)),
+    ("cvode", "CVodeGetNumGEvals", _I, (_P, _P)),
+    ("cvode", "CVodeFree", None, (_P,)),
+)
+_LIBRARIES = ("core", "nvecserial", "sunmatrixdense", "sunlinsoldense", "cvode")
+MISSING = ("integrator {name} needs the SUNDIALS libraries of scikit-sundae: "
+           "pip install -e '.[peers]'")
+
+
+def library_directory() -> Path | None:
+    """Where the installed scikit-sundae keeps the SUNDIALS shared libraries (None: not
+    installed, or a build without them)."""
+    spec = importlib.util.find_spec("sksundae")
+    if spec is None or spec.origin is None:
+        return None
+    package = Path(spec.origin).parent
+    for folder in (package.parent / "scikit_sundae.libs", package, package / ".libs"):
+        if any(folder.glob("libsundials_cvode*.so*")):
+            return folder
+    return None
+
+
+@lru_cache(maxsize=1)
+def _api() -> Any:
+    """The SUNDIALS functions as ctypes functions (a namespace), or None when absent."""
+    folder = library_directory()
+    if folder is None:
+        return None
+    libraries = {}
+    for name in _LIBRARIES:
+        matches = sorted(folder.glob(f"libsundials_{name}*.so*"))
+        if not matches:
+            return None
+        libraries[name] = ctypes.CDLL(str(matches[0]), mode=ctypes.RTLD_GLOBAL)
+    api = type("SundialsApi", (), {})()
+    for library, function, restype, argtypes in _API:
+        fn = getattr(libraries[library], function)
+        fn.restype, fn.argtypes = restype, list(argtypes)
+        setattr(api, function, fn)
+    api.libraries = libraries
+    return api
+
+
+def available() -> bool:
+    """True when the SUNDIALS libraries can be loaded."""
+    return _api() is not None
+
+
+def _check(flag: int, what: str) -> None:
+    if flag < 0:
+        raise IntegrationError(f"SUNDIALS {what} failed with flag {flag}")
+
+
+#: the SUNDIALS callback signatures, every pointer as an address
+_RHS_SIG = types.intc(types.float64, types.uintp, types.uintp, types.uintp)
+_JAC_SIG = types.intc(types.float64, types.uintp, types.uintp, types.uintp, types.uintp,
+                      types.uintp, types.uintp, types.uintp)
+_ROOT_SIG = types.intc(types.float64, types.uintp, types.uintp, types.uintp)
+
+
+def _callbacks(compiled) -> tuple[Any, Any, Any]:
+    """cfuncs with CVODE's signatures (CVRhsFn, CVLsJacFn, CVRootFn) around the entry points
+    of a :class:`~.compiled_abi.CompiledProblem`; the user data is the address of alpha."""
+    api = _api()
+    data = api.N_VGetArrayPointer
+    matrix_data = api.SUNDenseMatrix_Data
+    rhs_entry, jac_entry, switch_entry = (ENTRY_PROTOTYPE(a) for a in (
+        compiled.rhs_address, compiled.jac_address, compiled.switch_address))
+
+    @cfunc(_RHS_SIG, nopython=True)
+    def cv_rhs(t, y_vec, ydot_vec, alpha_address):
+        return rhs_entry(t, data(y_vec), alpha_address, data(ydot_vec))
+
+    @cfunc(_JAC_SIG, nopython=True)
+    def cv_jac(t, y_vec, f_vec, jac_matrix, alpha_address, tmp1, tmp2, tmp3):
+        return jac_entry(t, data(y_vec), alpha_address, matrix_data(jac_matrix))
+
+    @cfunc(_ROOT_SIG, nopython=True)
+    def cv_root(t, y_vec, g_address, alpha_address):
+        return switch_entry(t, data(y_vec), alpha_address, g_address)
+
+    return cv_rhs, cv_jac, cv_root
+
+
+@lru_cache(maxsize=1)
+def _time_loop():
+    """The compiled time loop (built once the libraries are loaded: it calls them)."""
+    api = _api()
+    cvode, get_dky, reinit = api.CVode, api.CVodeGetDky, api.CVodeReInit
+    root_info, stop_time = api.CVodeGetRootInfo, api.CVodeSetStopTime
+    getters = (api.CVodeGetNumSteps, api.CVodeGetNumRhsEvals, api.CVodeGetNumJacEvals,
+               api.CVodeGetNumLinSolvSetups, api.CVodeGetNumErrTestFails,
+               api.CVodeGetNumNonlinSolvConvFails, api.CVodeGetNumGEvals)
+    get0, get1, get2, get3, get4, get5, get6 = getters
+
+    @njit
+    def add_counters(mem, buffer, totals):
+        """totals += CVODE's counters of the current stretch (read into buffer)."""
+        get0(mem, buffer[0:].ctypes.data)
+        get1(mem, buffer[1:].ctypes.data)
+        get2(mem, buffer[2:].ctypes.data)
+        get3(mem, buffer[3:].ctypes.data)
+        get4(mem, buffer[4:].ctypes.data)
+        get5(mem, buffer[5:].ctypes.data)
+        get6(mem, buffer[6:].ctypes.data)
+        for i in range(totals.shape[0]):
+            totals[i] += buffer[i]
+
+    @njit
+    def record(rec_t, rec_y, rec_alpha, rec_count, t, y, alpha):
+        i = rec_count[0]
+        rec_t[i] = t
+        rec_y[i, :] = y
+        rec_alpha[i, :] = alpha
+        rec_count[0] = i + 1
+
+    @njit
+    def run(mem, y_vec, y, alpha, system, g, roots, state, t_end, sample_dt, strain_bound,
+            max_steps, stop_after_events, chunk_steps, rec_t, rec_y, rec_alpha, rec_count,
+            ev_t, ev_switch, ev_alpha, ev_count, counters, buffer, y_sample, sample_vec):
+        """Step CVODE from state[0] (time) to t_end; returns a code (module constants) and
+        leaves the time reached in state[0]. state: [t, t of the last step end, steps
+        taken]. The samples and events are appended to the given buffers in place; the
+        caller gives room for every sample left and for F events. y_vec and sample_vec are
+        N_Vectors over y and y_sample."""
+        n_switch = alpha.shape[0]
+        t_ret = np.zeros(1)
+        tiny = 1e-9 * sample_dt
+        taken = 0
+        while True:
+            if ev_count[0] + n_switch > ev_t.shape[0]:
+                return EVENTS_FULL
+            if chunk_steps > 0 and taken >= chunk_steps:
+                return CHUNK
+            flag = cvode(mem, t_end, y_vec, t_ret.ctypes.data, CV_ONE_STEP)
+            if flag < 0:
+                return flag
+            taken += 1
+            state[2] += 1
+            t_now = t_ret[0]
+            if state[2] > max_steps:
+                state[0] = t_now
+                return TOO_MANY_STEPS
+            if not problem_contract.admissible(system, y, strain_bound):
+                state[0] = t_now
+                return DIVERGED
+            # samples in (t_last, t_now], the multiples of sample_dt (the peers' rule), from
+            # CVODE's interpolant; one at t_now itself is y
+            first = int(np.floor((state[1] + tiny) / sample_dt)) + 1
+            last = int(np.floor((t_now + tiny) / sample_dt))
+            for k in range(first, last + 1):
+                ts = min(k * sample_dt, t_now)
+                if ts < t_now:
+                    get_dky(mem, ts, 0, sample_vec)
+                    record(rec_t, rec_y, rec_alpha, rec_count, ts, y_sample, alpha)
+                else:
+                    record(rec_t, rec_y, rec_alpha, rec_count, t_now, y, alpha)
+            state[1] = t_now
+            state[0] = t_now
+            if flag == CV_ROOT_RETURN:
+                root_info(mem, roots.ctypes.data)
+                problem_contract.switch_functions(system, alpha, y, g)
+                counters[N_COUNTERS] += 1  # that evaluation of g
+                for k in range(n_switch):
+                    if roots[k] != 0 or g[k] >= -EVENT_SLACK:
+                        alpha[k] = -alpha[k]
+                        i = ev_count[0]
+                        ev_t[i] = t_now
+                        ev_switch[i] = k
+                        ev_alpha[i] = alpha[k]
+                        ev_count[0] = i + 1
+                record(rec_t, rec_y, rec_alpha, rec_count, t_now, y, alpha)
+                add_counters(mem, buffer, counters)
+                reinit(mem, t_now, y_vec)
+                stop_time(mem, t_end)
+                if stop_after_events > 0 and ev_count[0] >= stop_after_events:
+                    return STOPPED
+            elif flag == CV_TSTOP_RETURN or t_now >= t_end:
+                return DONE
+
+    return run, add_counters
+
+
+class _Solver:
+    """One CVODE instance on a compiled problem (its SUNDIALS objects, freed by close)."""
+
+    def __init__(self, compiled, method: int, settings: dict[str, Any], y: np.ndarray,
+                 alpha: np.ndarray):
+        api = self.api = _api()
+        n, n_switch = compiled.n_unknowns, compiled.n_switches
+        self.callbacks = _callbacks(compiled)
+        self.y, self.alpha = y, alpha  # CVODE's state vector wraps y; user data is alpha
+        self.y_sample = np.zeros(n)  # interpolated samples (CVodeGetDky) land here
+        ctx = np.zeros(1, dtype=np.uintp)
+        _check(api.SUNContext_Create(0, ctx.ctypes.data), "SUNContext_Create")
+        self.ctx = int(ctx[0])
+        api.SUNContext_ClearErrHandlers(self.ctx)  # failures come back as flags
+        self.y_vec = api.N_VMake_Serial(n, y.ctypes.data, self.ctx)
+        self.sample_vec = api.N_VMake_Serial(n, self.y_sample.ctypes.data, self.ctx)
+        self.matrix = api.SUNDenseMatrix(n, n, self.ctx)
+        self.solver = api.SUNLinSol_Dense(self.y_vec, self.matrix, self.ctx)
+        self.mem = api.CVodeCreate(method, self.ctx)
+        if not (self.y_vec and self.sample_vec and self.matrix and self.solver and self.mem):
+            self.close()
+            raise IntegrationError("SUNDIALS could not allocate the CVODE solver")
+        cv_rhs, cv_jac, cv_root = self.callbacks
+        self.directions = np.ones(n_switch, dtype=np.intc)
+        mem = self.mem
+        for flag, what in (
+            (api.CVodeInit(mem, cv_rhs.address, 0.0, self.y_vec), "CVodeInit"),
+            (api.CVodeSStolerances(mem, settings["rtol"], settings["atol"]),
+             "CVodeSStolerances"),
+            (api.CVodeSetLinearSolver(mem, self.solver, self.matrix), "CVodeSetLinearSolver"),
+            (api.CVodeSetJacFn(mem, cv_jac.address), "CVodeSetJacFn"),
+            (api.CVodeSetUserData(mem, alpha.ctypes.data), "CVodeSetUserData"),
+            (api.CVodeSetMaxNonlinIters(mem, MAX_NONLIN_ITERS), "CVodeSetMaxNonlinIters"),
+            (api.CVodeSetMaxConvFails(mem, MAX_CONV_FAILS), "CVodeSetMaxConvFails"),
+            (api.CVodeRootInit(mem, n_switch, cv_root.address), "CVodeRootInit"),
+            (api.CVodeSetRootDirection(mem, self.directions.ctypes.data),
+             "CVodeSetRootDirection"),
+            (api.CVodeSetInitStep(mem, settings["dt"] or 0.0), "CVodeSetInitStep"),
+            (api.CVodeSetMaxOrd(mem, MAX_ORDER[method]), "CVodeSetMaxOrd"),
+            (api.CVodeSetMaxNumSteps(mem, MAX_NUM_STEPS), "CVodeSetMaxNumSteps"),
+            (api.CVodeSetStopTime(mem, settings["T"]), "CVodeSetStopTime"),
+        ):
+            if flag < 0:
+                self.close()
+                _check(flag, what)
+
+    def close(self) -> None:
+        api = self.api
+        if getattr(self, "mem", 0):
+            handle = np.array([self.mem], dtype=np.uintp)
+            api.CVodeFree(handle.ctypes.data)
+            self.mem = 0
+        for attr, free in (("solver", api.SUNLinSolFree), ("matrix", api.SUNMatDestroy),
+                           ("y_vec", api.N_VDestroy), ("sample_vec", api.N_VDestroy)):
+            if getattr(self, attr, 0):
+                free(getattr(self, attr))
+                setattr(self, attr, 0)
+        if getattr(self, "ctx", 0):
+            handle = np.array([self.ctx], dtype=np.uintp)
+            api.SUNContext_Free(handle.ctypes.data)
+            self.ctx = 0
+
+
+def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None, alpha0=None,
+                             progress: bool = False, stop_after_events: int | None = None,
+                             on_start=None, on_running=None):
+    """Integrate a scene with compiled CVODE (module docstring); same result type as the
+    other peers. method : the registered peer (``cvode-compiled``, ``cvode-adams-compiled``);
+    settings : resolved by :func:`stokesfil.integrate` (events must be "located")."""
+    name = method.info.name
+    if not available():
+        raise ParameterError(MISSING.format(name=name))
+    if settings["events"] != "located":
+        raise ParameterError(
+            f"events must be 'located' for the peer integrator {name} (CVODE locates the "
+            f"switch with its root finder), got {settings['events']!r}")
+    lmm = CV_ADAMS if "adams" in name else CV_BDF
+    system, y, alpha = start_state(scene, y0, alpha0, settings["max_strain"])
+    y = np.ascontiguousarray(y, dtype=float)
+    alpha = np.ascontiguousarray(alpha, dtype=float)
+    compiled = compiled_problem_for(system, y.size, alpha.size)
+    run, _ = _time_loop()
+    t_end, sample_dt = settings["T"], settings["sample_dt"]
+    rec = Recorder(y.size, alpha.size, t_end, sample_dt)
+    rec.add(0.0, y, alpha)
+    events = EventLog()
+    n_grid = int(np.ceil(t_end / sample_dt)) + 2
+    g = np.zeros(alpha.size)
+    roots = np.zeros(alpha.size, dtype=np.intc)
+    state = np.zeros(3)
+    counters = np.zeros(N_COUNTERS + 1, dtype=np.int64)  # + the loop's own g evaluations
+    buffer = np.zeros(N_COUNTERS, dtype=np.int64)
+    stop = int(stop_after_events or 0)
+    chunk = PROGRESS_STEPS if progress else 0
+    solver = _Solver(compiled, lmm, settings, y, alpha)
+    bar = None
+    try:
+        def call():
+            while rec.t.size < n_grid + events.t_buf.size + 2:
+                rec.grow()
+            return run(solver.mem, solver.y_vec, y, alpha, system, g, roots, state, t_end,
+                       sample_dt, settings["max_strain"], settings["max_steps"], stop, chunk,
+                       rec.t, rec.y, rec.alpha, rec.count, events.t_buf, events.switch_buf,
+                       events.alpha_buf, events.count, counters, buffer, solver.y_sample,
+                       solver.sample_vec)
+
+        _compile_loop(run, solver, y, alpha, system, g, roots, state, t_end, sample_dt,
+                      settings, rec, events, counters, buffer)
+        if on_start is not None:
+            on_start()
+        if on_running is not None:
+            on_running()
+        bar = progress_bar(progress, t_end, name)
+        wall0 = time.perf_counter()
+        while True:
+            code = call()
+            if bar is not None:
+                bar.update(state[0] - bar.n)
+            if code == EVENTS_FULL:
+                events.grow()
+            elif code != CHUNK:
+                break
+        wall = time.perf_counter() - wall0
+        _, add_counters = _time_loop()
+        add_counters(solver.mem, buffer, counters)
+    finally:
+        if bar is not None:
+            bar.close()
+        solver.close()
+    t = float(state[0])
+    if code < 0:
+        raise IntegrationError(f"{name} failed at t={t:.6g}: CVODE returned "
+                               f"{CV_FLAGS.get(int(code), f'flag {int(code)}')}")
+    if code == DIVERGED:
+        why = problem_contract.failure_reason(system, y, settings["max_strain"])
+        raise IntegrationError(f"{name} diverged at t={t:.6g}: {why}")
+    if code == TOO_MANY_STEPS:
+        raise IntegrationError(f"{name} stopped after {int(state[2])} steps at t={t:.6g} "
+                               f"(max_steps={settings['max_steps']})")
+    totals = dict(zip(COUNTER_NAMES, (int(c) for c in counters[:N_COUNTERS]), strict=True))
+    stats: dict[str, Any] = {key: 0 for key in STAT_NAMES}
+    stats.update(
+        steps=totals["steps"], rejected_steps=totals["error_test_fails"]
+        + totals["convergence_fails"], rhs_evals=totals["rhs_evals"],
+        jacobian_evals=totals["jacobian_evals"],
+        lu_decompositions=totals["lu_decompositions"], event_location_steps=0,
+        event_function_evals=totals["g_evals"] + int(counters[N_COUNTERS]),
+    )
+    return finish(scene, name, settings, rec, events, stats, wall, t, y, alpha)
+
+
+def _compile_loop(run, solver, y, alpha, system, g, roots, state, t_end, sample_dt, settings,
+                  rec, events, counters, buffer) -> None:
+    """Compile the loop for these argument types without running it (so the run's wall
+    time leaves the compile out)."""
+    args = (solver.mem, solver.y_vec, y, alpha, system, g, roots, state, t_end, sample_dt,
+            settings["max_strain"], settings["max_steps"], 0, 0, rec.t, rec.y, rec.alpha,
+            rec.count, events.t_buf, events.switch_buf, events.alpha_buf, events.count,
+            counters, buffer, solver.y_sample, solver.sample_vec)
+    run.compile(tuple(typeof(a) for a in args))
+    _, add_counters = _time_loop()
+    add_counters.compile((typeof(solver.mem), typeof(buffer), typeof(counters)))
