@@ -46,8 +46,16 @@ _PEERS = {
                               requires="peers")),
     )
 }
-#: peers whose whole run is compiled (:mod:`.cvode_compiled`)
-COMPILED_PEERS = ("cvode-compiled",)
+#: CVODE's Adams-Moulton (Newton iteration on the same dense Jacobian), compiled like
+#: cvode-compiled. Measured, not listed: not competitive on this stiff problem (2.8x the
+#: time of cvode-compiled on one filament; reports/peers/compiled.md), so it is not offered
+#: by name; benchmarks/compiled_peers.py runs it as this object.
+CVODE_ADAMS_COMPILED = PeerMethod(MethodInfo(
+    "cvode-adams-compiled", 12, "implicit", True,
+    "SUNDIALS CVODE Adams-Moulton (Newton, dense Jacobian), compiled", default_rtol=1e-6,
+    kind="peer", requires="peers"))
+#: peers whose whole run is compiled (:mod:`.cvode_compiled`), by name
+COMPILED_PEERS = ("cvode-compiled", CVODE_ADAMS_COMPILED.info.name)
 
 METHODS = {**_NATIVE, **_PEERS}
 #: what ``stokesfil run`` uses for one filament (pairs: :func:`default_for`); the cheapest
