@@ -1,0 +1,117 @@
+"""Compiled CVODE (``cvode-compiled``) and the compiled entry points of a problem.
+
+The compiled peer runs the same CVODE with the same options and event rule as the ``cvode``
+peer (scikit-sundae, Python callbacks): on the same scene both must make the same RHS and
+Jacobian calls, find the same switches and end in the same state (measured: identical to
+the last bit on one filament to T = 2 at rtol 1e-6, 6,893 RHS and 189 Jacobians each).
+The tolerance on the state, 1e-10, leaves room for a different order of floating-point
+operations in the compiled RHS; a different step sequence would differ by ~rtol.
+
+A new scene compiles its entry points in 30-90 s, so the default run has one compiled scene
+(one filament, shared by the tests below through the per-process cache); the pair and the
+Adams variant are slow tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stokesfil import problem
+from stokesfil.errors import ParameterError
+from stokesfil.integrators import cvode_compiled, integrate
+from stokesfil.integrators.compiled_abi import compiled_problem_for
+from stokesfil.integrators.registry import CVODE_ADAMS_COMPILED, names
+from stokesfil.model.scene import pair_scene, single_scene
+
+pytest.importorskip("sksundae")
+if not cvode_compiled.available():
+    pytest.skip("scikit-sundae without its SUNDIALS libraries", allow_module_level=True)
+
+STATE_TOL = 1e-10
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return single_scene(2.0)
+
+
+def _assert_same_run(compiled, peer) -> None:
+    for key in ("rhs_evals", "jacobian_evals"):
+        assert compiled.stats[key] == peer.stats[key], key
+    np.testing.assert_array_equal(compiled.event_filament, peer.event_filament)
+    np.testing.assert_allclose(compiled.event_t, peer.event_t, rtol=0, atol=STATE_TOL)
+    np.testing.assert_allclose(compiled.y_end, peer.y_end, rtol=0, atol=STATE_TOL)
+    assert compiled.t.size == peer.t.size
+    np.testing.assert_allclose(compiled.y, peer.y, rtol=0, atol=STATE_TOL)
+
+
+def test_listed_and_adams_not_offered():
+    assert "cvode-compiled" in names()
+    assert CVODE_ADAMS_COMPILED.info.name not in names()
+
+
+def test_same_work_and_answer_as_the_python_callback_peer(scene):
+    compiled = integrate(scene, "cvode-compiled", 0.3, rtol=1e-6)
+    peer = integrate(scene, "cvode", 0.3, rtol=1e-6)
+    assert compiled.event_t.size >= 3  # switches at 0.046, 0.123, 0.193, 0.266
+    _assert_same_run(compiled, peer)
+    s = compiled.stats
+    # CVODE's own counters: each setup factors I - gamma J, a Jacobian is reused
+    assert 0 < s["jacobian_evals"] <= s["lu_decompositions"] < s["steps"] < s["rhs_evals"]
+    assert s["event_function_evals"] >= s["steps"]
+
+
+def test_entry_points_match_the_problem_functions(scene):
+    """The C entry points (compiled_abi) give the problem's RHS, its Jacobian column-major
+    and its switch functions."""
+    system = scene.system()
+    y, alpha = (np.array(a, dtype=float) for a in scene.initial_state())
+    y = y + 1e-3 * np.sin(np.arange(y.size))  # off the symmetric start
+    rhs, jac, switch = compiled_problem_for(system, y.size, alpha.size).as_ctypes()
+    out, g = np.empty(y.size), np.empty(alpha.size)
+    columns = np.empty(y.size * y.size)
+    assert rhs(0.0, y.ctypes.data, alpha.ctypes.data, out.ctypes.data) == 0
+    assert jac(0.0, y.ctypes.data, alpha.ctypes.data, columns.ctypes.data) == 0
+    assert switch(0.0, y.ctypes.data, alpha.ctypes.data, g.ctypes.data) == 0
+    fns = problem.functions_of(system)
+    work = fns.make_work(system)
+    f_ref, jac_ref, g_ref = np.empty(y.size), np.empty((y.size, y.size)), np.empty(alpha.size)
+    fns.rhs_and_jacobian(system, work, alpha, y, f_ref, jac_ref)
+    fns.switch_functions(system, alpha, y, g_ref)
+    np.testing.assert_allclose(out, f_ref, rtol=1e-12, atol=1e-12 * np.abs(f_ref).max())
+    np.testing.assert_array_equal(columns.reshape(y.size, y.size).T, jac_ref)
+    np.testing.assert_array_equal(g, g_ref)
+    # a non-finite state is reported as a recoverable failure (1), not returned as NaN
+    y[3] = np.nan
+    assert rhs(0.0, y.ctypes.data, alpha.ctypes.data, out.ctypes.data) == 1
+
+
+def test_missing_libraries_give_one_line_install_hint(scene, monkeypatch):
+    monkeypatch.setattr(cvode_compiled, "available", lambda: False)
+    with pytest.raises(ParameterError, match=r"cvode-compiled needs the SUNDIALS libraries "
+                                             r"of scikit-sundae: pip install -e '\.\[peers\]'"):
+        integrate(scene, "cvode-compiled", 0.1)
+
+
+def test_step_end_events_refused(scene):
+    with pytest.raises(ParameterError, match="events must be 'located'"):
+        integrate(scene, "cvode-compiled", 0.1, events="step-end")
+
+
+@pytest.mark.slow
+def test_pair_same_work_and_answer_as_the_python_callback_peer():
+    scene = pair_scene(0.7, 0.49, 3.0)
+    compiled = integrate(scene, "cvode-compiled", 1.0, rtol=1e-5)
+    peer = integrate(scene, "cvode", 1.0, rtol=1e-5)
+    assert compiled.event_t.size >= 4
+    _assert_same_run(compiled, peer)
+
+
+@pytest.mark.slow
+def test_adams_finds_the_same_switches(scene):
+    """Adams-Moulton takes other steps but locates the same switches (to its tolerance)."""
+    adams = integrate(scene, CVODE_ADAMS_COMPILED, 0.3, rtol=1e-8)
+    bdf = integrate(scene, "cvode-compiled", 0.3, rtol=1e-8)
+    np.testing.assert_array_equal(adams.event_filament, bdf.event_filament)
+    np.testing.assert_allclose(adams.event_t, bdf.event_t, rtol=0, atol=1e-6)
