@@ -30,7 +30,10 @@ CASES = {
     "one filament, M_b = 2": lambda: single_scene(2.0),
     "pair, M_b = 3, d = 0.7, dphi0 = 0.49": lambda: pair_scene(0.7, 0.49, 3.0),
 }
-METHODS = ("bdf", "cvode-compiled", CVODE_ADAMS_COMPILED, "cvode")
+METHODS = {"bdf": "bdf", "cvode-compiled": "cvode-compiled",
+           "cvode-adams-compiled": CVODE_ADAMS_COMPILED, "cvode": "cvode",
+           "lsoda-compiled": "lsoda-compiled"}
+DEFAULT_METHODS = ("bdf", "cvode-compiled", "cvode-adams-compiled", "cvode")
 COUNTS = ("steps", "rejected_steps", "rhs_evals", "jacobian_evals", "lu_decompositions")
 
 
@@ -38,16 +41,19 @@ def _name(method) -> str:
     return method if isinstance(method, str) else method.info.name
 
 
-def measure(rounds: int, t_end: float, rtol: float) -> dict[str, dict[str, dict]]:
-    """case -> method -> {"times": [s], "stats": {...}, "events": int}."""
+def measure(rounds: int, t_end: float, rtol: float, methods: tuple = DEFAULT_METHODS
+            ) -> dict[str, dict[str, dict]]:
+    """case -> method -> {"times": [s], "stats": {...}, "events": int}; methods: names of
+    METHODS (bdf first: the ratios are to it)."""
+    chosen = [METHODS[m] for m in methods]
     scenes = {case: make() for case, make in CASES.items()}
     results: dict[str, dict[str, dict]] = {case: {} for case in CASES}
     for scene in scenes.values():
-        for method in METHODS:
+        for method in chosen:
             integrate(scene, method, 0.2, rtol=rtol)  # warm-up: compiles
     for r in range(rounds):
         for case, scene in scenes.items():
-            for method in METHODS:
+            for method in chosen:
                 run = integrate(scene, method, t_end, rtol=rtol)
                 entry = results[case].setdefault(_name(method), {"times": []})
                 entry["times"].append(run.wall_seconds)
@@ -80,11 +86,15 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--T", type=float, default=20.0)
     parser.add_argument("--rtol", type=float, default=3.16e-6)
+    parser.add_argument("--methods", default=",".join(DEFAULT_METHODS),
+                        help=f"comma-separated, bdf first, of {', '.join(METHODS)} "
+                             f"(lsoda-compiled needs numbalsoda)")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
+    methods = tuple(args.methods.split(","))
     prov = Provenance.start(f"python benchmarks/compiled_peers.py --rounds {args.rounds} "
-                            f"--T {args.T:g} --rtol {args.rtol:g}")
-    results = measure(args.rounds, args.T, args.rtol)
+                            f"--T {args.T:g} --rtol {args.rtol:g} --methods {args.methods}")
+    results = measure(args.rounds, args.T, args.rtol, methods)
     prov.finish()
     text = (f"## Compiled peers: rtol = atol = {args.rtol:g}, T = {args.T:g}, "
             f"{args.rounds} interleaved rounds\n\n{prov.markdown()}\n{table(results)}")

@@ -50,6 +50,10 @@ ENTRY_SIGNATURE = types.intc(types.float64, types.CPointer(types.float64),
 #: the same as a ctypes prototype, pointers as addresses (same calling convention)
 ENTRY_PROTOTYPE = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_double, ctypes.c_size_t,
                                    ctypes.c_size_t, ctypes.c_size_t)
+#: the same with typed pointers (for a caller that holds ``double *``, as a cfunc does)
+_DOUBLES = ctypes.POINTER(ctypes.c_double)
+ENTRY_POINTER_PROTOTYPE = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_double, _DOUBLES, _DOUBLES,
+                                           _DOUBLES)
 
 
 @intrinsic

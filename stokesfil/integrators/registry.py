@@ -44,6 +44,10 @@ _PEERS = {
                               "SUNDIALS CVODE BDF, compiled RHS/Jacobian/roots, no Python "
                               "in its loop", default_rtol=1e-6, kind="peer",
                               requires="peers")),
+        PeerMethod(MethodInfo("lsoda-compiled", 12, "implicit", True,
+                              "LSODA via numbalsoda, compiled RHS (FD Jacobian), switches by "
+                              "bisection on restarts", default_rtol=1e-6, kind="peer",
+                              requires="lsoda")),
     )
 }
 #: CVODE's Adams-Moulton (Newton iteration on the same dense Jacobian), compiled like
@@ -56,6 +60,8 @@ CVODE_ADAMS_COMPILED = PeerMethod(MethodInfo(
     kind="peer", requires="peers"))
 #: peers whose whole run is compiled (:mod:`.cvode_compiled`), by name
 COMPILED_PEERS = ("cvode-compiled", CVODE_ADAMS_COMPILED.info.name)
+#: the peer run by :mod:`.lsoda_compiled`
+LSODA_COMPILED = "lsoda-compiled"
 
 METHODS = {**_NATIVE, **_PEERS}
 #: what ``stokesfil run`` uses for one filament (pairs: :func:`default_for`); the cheapest

@@ -82,6 +82,12 @@ def integrate(
             return integrate_cvode_compiled(
                 scene, method_obj, settings, y0=y0, alpha0=alpha0, progress=progress,
                 stop_after_events=stop_after_events, on_start=on_start, on_running=on_running)
+        if info.name == registry.LSODA_COMPILED:
+            from .lsoda_compiled import integrate_lsoda_compiled
+
+            return integrate_lsoda_compiled(
+                scene, method_obj, settings, y0=y0, alpha0=alpha0, progress=progress,
+                stop_after_events=stop_after_events, on_start=on_start, on_running=on_running)
         from .peers import integrate_peer
 
         return integrate_peer(scene, method_obj, settings, y0=y0, alpha0=alpha0,
