@@ -2,14 +2,15 @@
 footing", the compiled peers).
 
 On one filament (M_b = 2) and the pair (M_b = 3, d = 0.7, dphi0 = 0.49), both to T = 20 at
-one rtol = atol (default 3.16e-6, the package default for both sizes), this runs
-``bdf``, ``cvode-compiled``, CVODE's Adams-Moulton compiled the same way (not offered by
-name: :data:`stokesfil.integrators.registry.CVODE_ADAMS_COMPILED`) and the ``cvode`` peer
-(scikit-sundae, Python callbacks) in interleaved rounds: every round runs every method on
-every case once, after one untimed warm-up run each (the compiles). Times are each run's own
-loop time (``RunResult.wall_seconds``: compile and set-up excluded); the table gives their
-median over the rounds with the spread (max - min), the ratio of medians to ``bdf`` and the
-work counts (identical in every round; CVODE's from its own counters)::
+one rtol = atol (default 3.16e-6, the package default for both sizes), this runs ``bdf``,
+``cvode-compiled``, CVODE's Adams-Moulton compiled the same way (not offered by name:
+:data:`stokesfil.integrators.registry.CVODE_ADAMS_COMPILED`) and the ``cvode`` peer
+(scikit-sundae, Python callbacks), and on request (``--methods``) ``lsoda-compiled`` (numbalsoda),
+in interleaved rounds: every round runs every method on every case once, after one untimed
+warm-up run each (the compiles). Times are each run's own loop time
+(``RunResult.wall_seconds``: compile and set-up excluded); the table gives their median over
+the rounds with the spread (max - min), the ratio of medians to ``bdf`` and the work counts
+(identical in every round; CVODE's from its own counters)::
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/compiled_peers.py --rounds 3 \\
         --out reports/peers/compiled.md
