@@ -15,7 +15,14 @@ import pytest
 from stokesfil.integrators import integrate
 from stokesfil.integrators.base import STAT_NAMES, MethodInfo, NativeMethod
 from stokesfil.integrators.native import STEPS
-from stokesfil.integrators.registry import DEFAULT_INTEGRATOR, METHODS, get, names
+from stokesfil.integrators.registry import (
+    COMPILED_PEERS,
+    DEFAULT_INTEGRATOR,
+    LSODA_COMPILED,
+    METHODS,
+    get,
+    names,
+)
 from stokesfil.integrators.result import DEFAULTS, RunResult
 from stokesfil.model.scene import single_scene
 
@@ -90,17 +97,25 @@ def test_integrate_without_a_method_uses_the_default_of_the_scene_size():
         assert result.integrator == name and result.settings["rtol"] == rtol
 
 
-@pytest.mark.parametrize("name", names())
+#: peers whose entry points compile for each new scene (30-90 s): slow here, and the default
+#: run checks cvode-compiled in tests/test_cvode_compiled.py
+COMPILED = {*COMPILED_PEERS, LSODA_COMPILED}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in COMPILED
+                                  else n for n in names()])
 def test_tiny_run_returns_a_complete_run_result(name):
     info = get(name).info
     if info.requires:
         # an optional extra (pip install 'stokesfil[...]'); its import name is the library's
-        pytest.importorskip({"peers": "sksundae"}.get(info.requires, info.requires))
+        pytest.importorskip({"peers": "sksundae", "lsoda": "numbalsoda"}.get(info.requires,
+                                                                           info.requires))
     result = integrate(TINY, name, TINY_T, sample_dt=0.01)
     assert isinstance(result, RunResult)
     assert result.integrator == name
     assert set(STAT_NAMES) <= set(result.stats)  # peers add counts of their own
-    assert result.stats["steps"] is not None and result.stats["steps"] > 0
+    if name != LSODA_COMPILED:  # numbalsoda does not report its steps
+        assert result.stats["steps"] is not None and result.stats["steps"] > 0
     assert result.stats["rhs_evals"] is not None and result.stats["rhs_evals"] > 0
     assert result.t[0] == 0.0 and result.t_end == pytest.approx(TINY_T)
     assert result.y.shape == (result.t.size, 2 * TINY.n_segments)
