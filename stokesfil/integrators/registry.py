@@ -51,9 +51,10 @@ _PEERS = {
     )
 }
 #: CVODE's Adams-Moulton (Newton iteration on the same dense Jacobian), compiled like
-#: cvode-compiled. Measured, not listed: not competitive on this stiff problem (2.8x the
-#: time of cvode-compiled on one filament; reports/peers/compiled.md), so it is not offered
-#: by name; benchmarks/compiled_peers.py runs it as this object.
+#: cvode-compiled. Measured, not listed: not competitive on this stiff problem (2.2x the
+#: time of cvode-compiled on one filament, 1.6x its steps on the pair;
+#: reports/peers/compiled.md), so it is not offered by name; benchmarks/compiled_peers.py
+#: runs it as this object.
 CVODE_ADAMS_COMPILED = PeerMethod(MethodInfo(
     "cvode-adams-compiled", 12, "implicit", True,
     "SUNDIALS CVODE Adams-Moulton (Newton, dense Jacobian), compiled", default_rtol=1e-6,
