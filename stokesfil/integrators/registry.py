@@ -51,8 +51,29 @@ _PEERS = {
         PeerMethod(MethodInfo("cvode", 5, "implicit", True,
                               "SUNDIALS CVODE BDF via scikit-sundae, dense Jacobian M J_f",
                               default_rtol=1e-6, kind="peer", requires="peers")),
+        PeerMethod(MethodInfo("cvode-compiled", 5, "implicit", True,
+                              "SUNDIALS CVODE BDF, compiled RHS/Jacobian/roots, no Python "
+                              "in its loop", default_rtol=1e-6, kind="peer",
+                              requires="peers")),
+        PeerMethod(MethodInfo("lsoda-compiled", 12, "implicit", True,
+                              "LSODA via numbalsoda, compiled RHS (FD Jacobian), switches by "
+                              "bisection on restarts", default_rtol=1e-6, kind="peer",
+                              requires="lsoda")),
     )
 }
+#: CVODE's Adams-Moulton (Newton iteration on the same dense Jacobian), compiled like
+#: cvode-compiled. Measured, not listed: not competitive on this stiff problem (2.2x the
+#: time of cvode-compiled on one filament, 1.6x its steps on the pair;
+#: reports/peers/compiled.md), so it is not offered by name; benchmarks/compiled_peers.py
+#: runs it as this object.
+CVODE_ADAMS_COMPILED = PeerMethod(MethodInfo(
+    "cvode-adams-compiled", 12, "implicit", True,
+    "SUNDIALS CVODE Adams-Moulton (Newton, dense Jacobian), compiled", default_rtol=1e-6,
+    kind="peer", requires="peers"))
+#: peers whose whole run is compiled (:mod:`.cvode_compiled`), by name
+COMPILED_PEERS = ("cvode-compiled", CVODE_ADAMS_COMPILED.info.name)
+#: the peer run by :mod:`.lsoda_compiled`
+LSODA_COMPILED = "lsoda-compiled"
 
 METHODS = {**_NATIVE, **_PEERS}
 #: what ``stokesfil run`` uses for one filament (pairs: :func:`default_for`); the cheapest
