@@ -14,7 +14,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import stokesfil as sf
-from stokesfil.errors import ParameterError, StokesfilError
+from stokesfil.errors import ParameterError
 from stokesfil.observables import summarize
 from stokesfil.problem import rhs_jacobian_fd
 
@@ -101,9 +101,7 @@ def test_flip_rule_flips_the_fired_switch_and_leaves_it_strictly_negative():
     assert ode.switch(y, alpha)[0] == pytest.approx(-2 * half_width, abs=1e-7)
 
 
-def test_bad_start_is_refused_and_compiled_entry_points_are_not_wired():
+def test_bad_start_is_refused():
     scene = sf.single_scene(1.0)
     with pytest.raises(ParameterError, match="y0 must have shape"):
         sf.ode(scene, y0=np.zeros(3))
-    with pytest.raises(StokesfilError, match="compiled entry points need"):
-        sf.ode(scene).compiled()

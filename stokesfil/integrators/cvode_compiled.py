@@ -235,7 +235,7 @@ def _time_loop():
             ev_t, ev_switch, ev_alpha, ev_count, counters, buffer, y_sample, sample_vec):
         """Step CVODE from state[0] (time) to t_end; returns a code (module constants) and
         leaves the time reached in state[0]. state: [t, t of the last step end, steps
-        taken]. The samples and events are appended to the given buffers in place; the
+        taken, 1 when CVODE was just (re)initialised]. The samples and events are appended to the given buffers in place; the
         caller gives room for every sample left and for F events. y_vec and sample_vec are
         N_Vectors over y and y_sample."""
         n_switch = alpha.shape[0]
@@ -247,7 +247,13 @@ def _time_loop():
                 return EVENTS_FULL
             if chunk_steps > 0 and taken >= chunk_steps:
                 return CHUNK
-            flag = cvode(mem, t_end, y_vec, t_ret.ctypes.data, CV_ONE_STEP)
+            # on the first call after an (re)init, tout scales CVODE's first-step estimate:
+            # the next sample time, as the cvode peer's output times give it
+            t_out = t_end
+            if state[3] != 0.0:
+                t_out = min((np.floor((state[0] + tiny) / sample_dt) + 1.0) * sample_dt, t_end)
+                state[3] = 0.0
+            flag = cvode(mem, t_out, y_vec, t_ret.ctypes.data, CV_ONE_STEP)
             if flag < 0:
                 return flag
             taken += 1
@@ -288,6 +294,7 @@ def _time_loop():
                 add_counters(mem, buffer, counters)
                 reinit(mem, t_now, y_vec)
                 stop_time(mem, t_end)
+                state[3] = 1.0
                 if stop_after_events > 0 and ev_count[0] >= stop_after_events:
                     return STOPPED
             elif flag == CV_TSTOP_RETURN or t_now >= t_end:
@@ -385,7 +392,7 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
     n_grid = int(np.ceil(t_end / sample_dt)) + 2
     g = np.zeros(alpha.size)
     roots = np.zeros(alpha.size, dtype=np.intc)
-    state = np.zeros(3)
+    state = np.array([0.0, 0.0, 0.0, 1.0])  # t, t of the last step end, steps, fresh
     counters = np.zeros(N_COUNTERS + 1, dtype=np.int64)  # + the loop's own g evaluations
     buffer = np.zeros(N_COUNTERS, dtype=np.int64)
     stop = int(stop_after_events or 0)

@@ -34,7 +34,7 @@ import numpy as np
 
 from .. import observables as obs
 from .. import problem as problem_contract
-from ..errors import StokesfilError
+from .compiled_abi import CompiledProblem, compiled_problem_for
 from .result import MAX_STRAIN, start_state
 
 #: at an event, every other switch whose g is within this of zero flips too (round-off of g:
@@ -188,13 +188,13 @@ class OdeProblem:
                                        obs.left_switch_times(run, 1), t_from, run.t_end)
         return out
 
-    def compiled(self) -> Any:
-        """The compiled entry points (numba cfunc addresses with a documented C signature)
-        of rhs, Jacobian and switch functions, for a compiled solver with no Python in its
-        loop. Not available in this build: raises StokesfilError."""
-        raise StokesfilError("compiled entry points need the compiled ABI module "
-                             "(stokesfil.integrators.compiled_abi), which is not part of "
-                             "this build; use the Python callables rhs, jac and switch")
+    def compiled(self) -> CompiledProblem:
+        """The compiled entry points of rhs, Jacobian and switch functions (numba cfunc
+        addresses with the C signature of :mod:`stokesfil.integrators.compiled_abi`), for a
+        compiled solver with no Python in its loop. The first call for a system compiles
+        (30-90 s); later calls in this process return the kept one. Not reentrant: one
+        solve at a time on the returned object."""
+        return compiled_problem_for(self.system, self.n, self.n_switches)
 
 
 def ode(scene: Any, y0: np.ndarray | None = None, alpha0: np.ndarray | None = None,

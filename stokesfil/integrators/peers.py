@@ -34,7 +34,9 @@ Work counts (``RunResult.stats``) are the libraries' own counters, summed over t
 calls (CVodeReInit zeroes CVODE's): ``rhs_evals`` = nfev, ``jacobian_evals`` = njev, for
 scipy ``lu_decompositions`` = nlu and ``steps`` the accepted steps (successful
 ``OdeSolver.step`` calls, counted by the subclass); for CVODE ``steps`` =
-CVodeGetNumSteps, ``rejected_steps`` = CVodeGetNumErrTestFails and ``lu_decompositions`` =
+CVodeGetNumSteps, ``rejected_steps`` = CVodeGetNumErrTestFails + CVodeGetNumNonlinSolvConvFails
+(a step retried after a failed error test or a failed Newton iteration; cvode-compiled
+counts the same) and ``lu_decompositions`` =
 CVodeGetNumLinSolvSetups (each setup factors the dense iteration matrix), read from the
 solver's memory through the SUNDIALS library that scikit-sundae ships (checked against
 scikit-sundae's own nfev; None when they disagree or the library is not found). Counts a
@@ -293,7 +295,8 @@ class _ScipyRunner:
 
 #: the counters read from CVODE's memory (RunResult.stats name -> SUNDIALS getter)
 CVODE_COUNTERS = {"steps": "CVodeGetNumSteps", "rhs_evals": "CVodeGetNumRhsEvals",
-                  "rejected_steps": "CVodeGetNumErrTestFails",
+                  "error_test_fails": "CVodeGetNumErrTestFails",
+                  "convergence_fails": "CVodeGetNumNonlinSolvConvFails",
                   "lu_decompositions": "CVodeGetNumLinSolvSetups",
                   "jacobian_evals": "CVodeGetNumJacEvals"}
 
@@ -404,4 +407,7 @@ class _CvodeRunner:
         return t_end, ys[-1].copy(), None
 
     def stats(self) -> dict[str, int | None]:
-        return {**self.totals, "event_location_steps": 0}
+        stats = dict(self.totals)
+        error_fails, newton_fails = stats.pop("error_test_fails"), stats.pop("convergence_fails")
+        rejected = None if error_fails is None or newton_fails is None else error_fails + newton_fails
+        return {**stats, "rejected_steps": rejected, "event_location_steps": 0}
