@@ -409,5 +409,6 @@ class _CvodeRunner:
     def stats(self) -> dict[str, int | None]:
         stats = dict(self.totals)
         error_fails, newton_fails = stats.pop("error_test_fails"), stats.pop("convergence_fails")
-        rejected = None if error_fails is None or newton_fails is None else error_fails + newton_fails
+        rejected = (None if error_fails is None or newton_fails is None
+                    else error_fails + newton_fails)
         return {**stats, "rejected_steps": rejected, "event_location_steps": 0}
