@@ -236,8 +236,8 @@ def _time_loop():
         """Step CVODE from state[0] (time) to t_end; returns a code (module constants) and
         leaves the time reached in state[0]. state: [t, t of the last step end, steps
         taken, 1 when CVODE was just (re)initialised]. The samples and events are appended
-        to the given buffers in place; the caller gives room for every sample left and for F events. y_vec and sample_vec are
-        N_Vectors over y and y_sample."""
+        to the given buffers in place; the caller gives room for every sample left and
+        for F events. y_vec and sample_vec are N_Vectors over y and y_sample."""
         n_switch = alpha.shape[0]
         t_ret = np.zeros(1)
         tiny = 1e-9 * sample_dt
