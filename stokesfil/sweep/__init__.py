@@ -29,7 +29,8 @@ Pieces, each generic over run kinds:
   the run key (hash of the kind, its model version and the resolved parameters).
 - :mod:`.store`: SQLite in WAL mode, one transaction per finished run, schema version in a
   meta table; foreign, corrupt, truncated or newer-schema files are refused untouched.
-- :mod:`.executors`: a spawn process pool whose workers die with the parent (SIGKILL
+- :mod:`.executors`: a process pool (forked from the warmed parent on Linux, spawned
+  elsewhere) whose workers die with the parent (SIGKILL
   included), and a dask ``distributed.Client`` executor; only the parent writes the store.
 - :mod:`.engine`: :func:`run_sweep`: skip what the store has (``retry_failed`` reruns
   failures), warm the kernels once, keep a few runs in flight, write each as it finishes,

@@ -114,11 +114,6 @@ def _compute(todo: list[Point], db: Store, executor, counts: dict[str, int], pro
                     pass
     commit = package_commit()
     bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(todo), desc="sweep", unit="run", file=sys.stderr,
-                   smoothing=0.1, dynamic_ncols=True)
     pending = iter(todo)
     in_flight: dict[Any, Point] = {}
     limit = 2 * executor.workers  # few in flight: a kill loses little, the bar is honest
@@ -132,7 +127,12 @@ def _compute(todo: list[Point], db: Store, executor, counts: dict[str, int], pro
             in_flight[executor.submit(kind.run, point.params, kind.model_version)] = point
 
     try:
-        fill()
+        fill()  # starts the pool: forked workers are started before the bar's thread
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(todo), desc="sweep", unit="run", file=sys.stderr,
+                       smoothing=0.1, dynamic_ncols=True)
         while in_flight:
             for future in executor.wait_any(in_flight):
                 point = in_flight.pop(future)

@@ -1,10 +1,18 @@
 """Executors: where the runs of a sweep are computed. The parent always writes the store.
 
-:class:`LocalPool` is a process pool over this machine's cores (``spawn`` start method: a
-forked child would inherit numba's and the BLAS's threads and locks). Its workers die with
-the parent: on Linux each asks the kernel for SIGKILL when its parent dies
-(``prctl(PR_SET_PDEATHSIG)``), and on every platform a watchdog thread exits the worker
-once its parent process is gone, so killing a sweep with SIGKILL leaves no orphans.
+:class:`LocalPool` is a process pool over this machine's cores. On Linux its workers are
+forked from the parent once the parent has loaded (or compiled) the kernels of the sweep's
+runs: each starts as a copy with the modules imported and the compiled code in memory, so a
+worker costs no interpreter start, no imports and no cache load (about a second each, which
+a sweep of short runs paid once per worker and once more in the parent). The parent forks
+them before it starts any thread of its own (the progress bar comes after), with one BLAS
+thread and without numba's threading layer (a sweep of threaded kernels spawns instead:
+a forked child of a process that runs GNU OpenMP threads cannot use them). Elsewhere, and
+with threaded kernels, the workers are spawned (a fresh interpreter each, which loads the
+kernels itself). Its workers die with the parent: on Linux each asks the kernel for SIGKILL
+when its parent dies (``prctl(PR_SET_PDEATHSIG)``), and on every platform a watchdog thread
+exits the worker once its parent process is gone, so killing a sweep with SIGKILL leaves no
+orphans.
 
 :class:`DaskExecutor` sends the same calls to a ``distributed.Client`` (a running cluster,
 ``--scheduler tcp://HOST:PORT``). :class:`InlineExecutor` runs in this process
@@ -58,10 +66,14 @@ def execute_point(run: Callable[[dict], dict], params: dict[str, Any],
 
 
 def _start_worker(parent_pid: int, warm_fn=None, warm_params=None) -> None:
-    """Worker initializer: exit when the parent dies, single-threaded BLAS, then load (or
-    compile) the kernels of the sweep's runs once, so the first run a worker takes is not
-    slowed by it and no warm-up runs in the parent (:meth:`LocalPool.warm`)."""
+    """Worker initializer: exit when the parent dies, single-threaded BLAS, the default
+    action of SIGTERM and SIGHUP (a forked worker would otherwise run the parent's handlers
+    of them), then, in a spawned worker, load (or compile) the kernels of the sweep's runs
+    once, so the first run a worker takes is not slowed by it (:meth:`LocalPool.warm`)."""
     _die_with_parent(parent_pid)
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_DFL)
     atexit.register(_exit_at_once)
     if warm_fn is not None:
         try:
@@ -106,6 +118,21 @@ def _die_with_parent(parent_pid: int) -> None:
         pass
 
 
+def threading_layer_started() -> bool:
+    """True once numba's threading layer (the threads of ``parallel=True`` kernels) runs in
+    this process."""
+    parallel = sys.modules.get("numba.np.ufunc.parallel")
+    return bool(getattr(parallel, "_is_initialized", False))
+
+
+def start_method() -> str:
+    """How :class:`LocalPool` starts its workers now: ``fork`` on Linux unless numba's
+    threading layer runs in this process, else ``spawn`` (module docstring)."""
+    if sys.platform.startswith("linux") and not threading_layer_started():
+        return "fork"
+    return "spawn"
+
+
 class LocalPool:
     """A pool of ``workers`` processes (default: the machine's cores)."""
 
@@ -118,9 +145,12 @@ class LocalPool:
 
     def _executor(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
+            method = start_method()
+            # a forked worker has the parent's kernels already (warm): nothing to load
+            warm = self._warm if method == "spawn" else (None, None)
             self._pool = cf.ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                initializer=_start_worker, initargs=(os.getpid(), *self._warm))
+                max_workers=self.workers, mp_context=multiprocessing.get_context(method),
+                initializer=_start_worker, initargs=(os.getpid(), *warm))
         return self._pool
 
     def submit(self, run, params, model_version):
@@ -141,11 +171,17 @@ class LocalPool:
                     "results": {}, "wall_seconds": None}
 
     def warm(self, warm_fn, params) -> None:
-        """Each worker warms itself when it starts (:func:`_start_worker`), all of them at
-        once: with the cache warm that is one load of the compiled code per worker, in
-        parallel, and nothing in the parent; with a cold cache the workers compile side by
-        side (no longer than one compile, on as many cores). Call before the first submit."""
+        """Load (or compile) the kernels of runs with ``params`` once. Forked workers
+        (:func:`start_method`): here, in the parent, before the workers start, and they
+        inherit them (a cold cache compiles once, on one core). Spawned workers: each warms
+        itself when it starts (:func:`_start_worker`), all at once, nothing here. Call
+        before the first submit; a warm-up that raises is left to the runs to report."""
         self._warm = (warm_fn, params)
+        if self._pool is None and start_method() == "fork":
+            try:
+                warm_fn(params)
+            except Exception:  # noqa: S110 - the runs themselves record what fails
+                pass
 
     def close(self, kill: bool = False) -> None:
         """Shut the pool down; ``kill`` first SIGKILLs its workers (Ctrl-C, a dead worker).
