@@ -278,10 +278,12 @@ class _BackgroundImport:
 
 
 def _save_trajectory(path: Path, result) -> None:
+    """trajectory.npz, not compressed: for a pair run at T = 20 deflate took 20 times the
+    CPU of the write itself to shrink its float arrays by 40 % (reports/speed/waiting.md)."""
     from . import observables as obs
 
     with open(path, "wb") as fh:
-        np.savez_compressed(
+        np.savez(
             fh, t=result.t, y=result.y, alpha=result.alpha, theta_b=obs.base_angles(result),
             phi=obs.phases(result), event_t=result.event_t,
             event_filament=result.event_filament, event_alpha=result.event_alpha,

@@ -20,7 +20,6 @@ from stokesfil import observables as obs
 from stokesfil.integrators import integrate
 from stokesfil.model.scene import pair_scene, single_scene
 from stokesfil.sweep import Grid, Store, StoreError, get_kind, parse_values, run_sweep
-from stokesfil.sweep.pair import event_phase_difference
 from stokesfil.sweep.store import SCHEMA_VERSION
 
 REPO = Path(__file__).resolve().parents[1]
@@ -422,7 +421,7 @@ def test_far_apart_pair_keeps_its_phase_difference_and_the_single_omega():
     pair = integrate(pair_scene(separation=20.0, phase_difference=0.2, base_moment=1.0),
                      t_end=20.0, rtol=1e-5)
     single = integrate(single_scene(base_moment=1.0), t_end=20.0)
-    times, lag = event_phase_difference(pair)
+    times, lag = obs.event_phase_difference(pair)
     assert times.size >= 10
     assert abs(lag[-1] - lag[0]) < 1e-3
     omega = obs.frequency(single, 0, 15.0)

@@ -84,6 +84,24 @@ def left_switch_times(result, filament: int) -> np.ndarray:
     return result.event_t[sel]
 
 
+def event_phase_difference(result, first: int = 0, second: int = 1
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """Phase difference from the exact switch events: for each left switch of ``first`` at
+    t_k (but the last), (t' - t_k) / (t_{k+1} - t_k) of the next left switch t' of ``second``,
+    wrapped to [-0.5, 0.5). Unlike phi_2 - phi_1 of the sampled phases it does not oscillate
+    within a beat (the phase is not uniform in time). Returns (t_k, dphi_k) arrays."""
+    t1 = left_switch_times(result, first)
+    t2 = left_switch_times(result, second)
+    times, lags = [], []
+    for k in range(t1.size - 1):
+        j = np.searchsorted(t2, t1[k])
+        if j < t2.size:
+            times.append(t1[k])
+            lags.append((t2[j] - t1[k]) / (t1[k + 1] - t1[k]))
+    lags_arr = np.asarray(lags)
+    return np.asarray(times), (lags_arr + 0.5) % 1.0 - 0.5
+
+
 def periods(result, filament: int, t_from: float = 0.0) -> np.ndarray:
     """Successive beat periods (differences of left-switch times after t_from)."""
     ts = left_switch_times(result, filament)

@@ -91,9 +91,7 @@ def pair_figure(result, path: str | Path, t_from: float | None = None) -> Path:
     ax_th.legend(fontsize=7, loc="upper right")
     ax_dp = fig.add_subplot(grid[1, 2:])
     ax_dp.plot(t, wrapped_difference(phi), color="0.3", lw=0.8, label="|phi_2 - phi_1|")
-    from ..sweep.pair import event_phase_difference
-
-    te, lag = event_phase_difference(result)
+    te, lag = obs.event_phase_difference(result)
     if te.size:
         ax_dp.plot(te, np.abs(lag), "o", color="tab:red", ms=3 if te.size < 60 else 1.2,
                    label="|lag| of the left switches / period")

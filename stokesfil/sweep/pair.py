@@ -234,27 +234,6 @@ def wrapped_phase_difference(phi1: float, phi2: float) -> float:
     return (phi2 - phi1 + 0.5) % 1.0 - 0.5
 
 
-def event_phase_difference(result, first: int = 0, second: int = 1):
-    """Phase difference from the exact switch events: for each left switch of ``first`` at
-    t_k (but the last), (t' - t_k) / (t_{k+1} - t_k) of the next left switch t' of ``second``,
-    wrapped to [-0.5, 0.5). Unlike phi_2 - phi_1 of the sampled phases it does not oscillate
-    within a beat (the phase is not uniform in time). Returns (t_k, dphi_k) arrays."""
-    import numpy as np
-
-    from .. import observables as obs
-
-    t1 = obs.left_switch_times(result, first)
-    t2 = obs.left_switch_times(result, second)
-    times, lags = [], []
-    for k in range(t1.size - 1):
-        j = np.searchsorted(t2, t1[k])
-        if j < t2.size:
-            times.append(t1[k])
-            lags.append((t2[j] - t1[k]) / (t1[k + 1] - t1[k]))
-    lags_arr = np.asarray(lags)
-    return np.asarray(times), (lags_arr + 0.5) % 1.0 - 0.5
-
-
 def run_pair(p: dict[str, Any]) -> dict[str, Any]:
     """One pair run: Q over [T*, T] and over its last two quarters, omega of each
     filament, the locked phase lag over [T*, T] (observables.phase_lag), dphi at T, work."""
