@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shlex
 import statistics
 import subprocess
@@ -33,17 +34,25 @@ DEFAULT_COMMAND = "run --Mb 1 --quiet"
 
 def first_run_seconds(checkout: str, command: list[str]) -> float:
     """Whole-process seconds of ``python -m stokesfil COMMAND`` in checkout, cache empty."""
+    return first_run_wall_cpu(checkout, command)[0]
+
+
+def first_run_wall_cpu(checkout: str, command: list[str]) -> tuple[float, float]:
+    """(wall, CPU) seconds of ``python -m stokesfil COMMAND`` in checkout, cache empty; CPU:
+    user + system of the process and its children (the figure writers)."""
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
         env = dict(os.environ, PYTHONPATH=os.path.abspath(checkout), XDG_CACHE_HOME=cache,
                    OPENBLAS_NUM_THREADS="1")
         env.pop("NUMBA_CACHE_DIR", None)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         proc = subprocess.run([sys.executable, "-m", "stokesfil", *command, "--out", out],
                               env=env, cwd=out, capture_output=True, text=True)
         seconds = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         raise SystemExit(f"{checkout}: exit {proc.returncode}\n{proc.stderr[-2000:]}")
-    return seconds
+    return seconds, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def main() -> int:
@@ -57,12 +66,16 @@ def main() -> int:
     command = shlex.split(a.command)
     load0 = os.getloadavg()
     times: dict[str, list[float]] = {c: [] for c in a.checkouts}
+    cpu: dict[str, list[float]] = {c: [] for c in a.checkouts}
     for r in range(a.repeats):
         for c in a.checkouts:
-            times[c].append(first_run_seconds(c, command))
-            print(f"round {r + 1}: {c}: {times[c][-1]:.1f} s", flush=True)
+            wall, used = first_run_wall_cpu(c, command)
+            times[c].append(wall)
+            cpu[c].append(used)
+            print(f"round {r + 1}: {c}: {wall:.1f} s wall, {used:.1f} s CPU", flush=True)
     load1 = os.getloadavg()
     base = statistics.median(times[a.checkouts[0]])
+    base_cpu = statistics.median(cpu[a.checkouts[0]])
     lines = [
         "# First run after a fresh install (compile time)",
         "",
@@ -73,13 +86,17 @@ def main() -> int:
         f"Command: `python benchmarks/compile_time.py --repeats {a.repeats} "
         f"{' '.join(a.checkouts)}`",
         "",
-        "| checkout | repeats (s) | median (s) | spread (s) | ratio to first |",
-        "|---|---|---|---|---|",
+        "| checkout | repeats, wall (s) | median (s) | spread (s) | ratio to first | "
+        "CPU, repeats (s) | CPU median (s) | CPU ratio to first |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for c, ts in times.items():
         med = statistics.median(ts)
+        med_cpu = statistics.median(cpu[c])
         lines.append(f"| {c} | {', '.join(f'{t:.1f}' for t in ts)} | {med:.1f} | "
-                     f"{max(ts) - min(ts):.1f} | {med / base:.2f} |")
+                     f"{max(ts) - min(ts):.1f} | {med / base:.2f} | "
+                     f"{', '.join(f'{t:.1f}' for t in cpu[c])} | {med_cpu:.1f} | "
+                     f"{med_cpu / base_cpu:.2f} |")
     text = "\n".join(lines) + "\n"
     print(text)
     if a.out:

@@ -7,6 +7,14 @@ median and spread of each and the ratio of medians, with the load average before
 
     python benchmarks/test_sweep_speedup.py --repeats 2 --out reports/sweep/speedup.json
     python benchmarks/test_sweep_speedup.py --grid "--Mb 1,2 --dphi0 0,0.49 --T 5"
+    python benchmarks/test_sweep_speedup.py --grid "$SHORT" --repeats 6 \
+        --checkouts /path/to/before,.        # several checkouts, every one in every round
+
+With ``--checkouts`` each round runs every checkout at 1 and at 2 workers (the order of the
+worker counts alternating between rounds); it reports per checkout and worker count the
+median and spread of the wall seconds and of the CPU seconds of the sweep and its workers,
+and the speed-up (1 worker over 2) per round and of the medians. ``SHORT`` (the grid of
+8 pair runs of about 0.4 to 1 s on an idle Zen 5 core) is :data:`SHORT_GRID`.
 
 The test (marked slow: ``pytest benchmarks -m slow -k speedup``) runs a small grid and checks
 that both worker counts store the same rows; it asserts no time.
@@ -17,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shlex
 import statistics
 import subprocess
@@ -32,6 +41,8 @@ from stokesfil.studies.engine.provenance import cpu_model, cpu_target
 REPO = Path(__file__).resolve().parents[1]
 #: the paper's figure 6a grid at T = 20
 FIG6A_GRID = "--Mb 0.6:3.0:0.2 --d 0.7 --dphi0 0,0.01,0.49,0.5 --T 20 --Tstar 15"
+#: 8 short pair runs (0.4 to 1 s each on an idle Zen 5 core)
+SHORT_GRID = "--Mb 2,3 --d 0.7 --dphi0 0,0.1,0.25,0.49 --T 8 --Tstar 6"
 
 
 def _load() -> list[float]:
@@ -39,14 +50,57 @@ def _load() -> list[float]:
         if Path("/proc/loadavg").exists() else []
 
 
-def time_sweep(grid: str, workers: int, store: Path) -> float:
+def time_sweep(grid: str, workers: int, store: Path, checkout: Path = REPO) -> float:
     """Wall seconds of one sweep subprocess into a fresh store."""
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    return time_sweep_cpu(grid, workers, store, checkout)[0]
+
+
+def time_sweep_cpu(grid: str, workers: int, store: Path,
+                   checkout: Path = REPO) -> tuple[float, float]:
+    """(wall, CPU) seconds of one sweep subprocess of ``checkout`` into a fresh store; CPU:
+    user + system of the sweep and its workers."""
+    env = {**os.environ, "PYTHONPATH": str(Path(checkout).resolve())}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "stokesfil", "sweep", *shlex.split(grid),
                     "--workers", str(workers), "--quiet", "--store", str(store)],
                    env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def compare_checkouts(grid: str, checkouts: list[str], repeats: int) -> dict:
+    """Every checkout at 1 and 2 workers in every round (module docstring)."""
+    seconds = {c: {1: [], 2: []} for c in checkouts}
+    cpu = {c: {1: [], 2: []} for c in checkouts}
+    load_before = _load()
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, c in enumerate(checkouts):  # warm each checkout's compile cache
+            time_sweep_cpu(grid, 1, Path(tmp) / f"warm_{i}.sqlite", c)
+        for r in range(repeats):
+            for i, c in enumerate(checkouts):
+                for w in ((1, 2) if r % 2 == 0 else (2, 1)):
+                    wall, used = time_sweep_cpu(grid, w, Path(tmp) / f"r{r}_c{i}_w{w}.sqlite",
+                                                c)
+                    seconds[c][w].append(wall)
+                    cpu[c][w].append(used)
+                    print(f"round {r + 1} {c} workers {w}: {wall:.2f} s wall, {used:.2f} s "
+                          "CPU", file=sys.stderr, flush=True)
+    out = {"grid": grid, "repeats": repeats, "load_before": load_before, "load_after": _load(),
+           "cores": os.cpu_count(), "cpu": cpu_model(), "cpu_target": cpu_target(),
+           "seconds": seconds, "cpu_seconds": cpu, "checkouts": {}}
+    for c in checkouts:
+        med = {w: statistics.median(seconds[c][w]) for w in (1, 2)}
+        per_round = [a / b for a, b in zip(seconds[c][1], seconds[c][2], strict=True)]
+        out["checkouts"][c] = {
+            "median_wall": med, "spread_wall": {w: max(v) - min(v) for w, v in
+                                               seconds[c].items()},
+            "median_cpu": {w: statistics.median(v) for w, v in cpu[c].items()},
+            "speedup_of_medians": med[1] / med[2], "speedup_per_round": per_round,
+            "speedup_median": statistics.median(per_round),
+            "speedup_spread": max(per_round) - min(per_round)}
+    return out
 
 
 def measure(grid: str, workers: tuple[int, ...] = (1, 2), repeats: int = 2,
@@ -88,8 +142,13 @@ def main() -> None:
     ap.add_argument("--grid", default=FIG6A_GRID, help="sweep flags (default: figure 6a)")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--out", help="write the result as JSON here")
+    ap.add_argument("--checkouts", help="comma-separated checkout directories to compare "
+                    "(default: this one alone, as before)")
     args = ap.parse_args()
-    result = measure(args.grid, repeats=args.repeats)
+    if args.checkouts:
+        result = compare_checkouts(args.grid, args.checkouts.split(","), args.repeats)
+    else:
+        result = measure(args.grid, repeats=args.repeats)
     text = json.dumps(result, indent=1)
     if args.out:
         Path(args.out).write_text(text + "\n")
