@@ -15,6 +15,10 @@ from .. import observables as obs  # noqa: E402
 
 #: beats shown in the time panels
 TIME_PANEL_BEATS = 3
+#: height of every panel title (axes fraction): given, it spares matplotlib measuring each
+#: tick label to place the title above them (a sixth of drawing the pair figure), and no
+#: panel has tick labels above it
+TITLE_Y = 1.0
 #: seconds of RHS evaluations allowed for the dtheta_b/dt panel (it thins the samples at
 #: large N instead of taking minutes)
 RATE_BUDGET_SECONDS = 5.0
@@ -101,7 +105,7 @@ def beat_figure(result, path: str | Path, t_from: float | None = None) -> Path:
     ax_shape.set_xlabel("x / l")
     ax_shape.set_ylabel("z / l (wall at z = 0)")
     ax_shape.set_title(f"{beats_label(result, 0, t0, t1)}: t in [{t0:.2f}, {t1:.2f}] T",
-                       fontsize=10)
+                       fontsize=10, y=TITLE_Y)
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1))
     fig.colorbar(sm, ax=ax_shape, label="phase phi (cycles)", shrink=0.6, location="bottom")
     win = t >= w0
@@ -122,7 +126,7 @@ def beat_figure(result, path: str | Path, t_from: float | None = None) -> Path:
             ax.axvline(t_from, color="0.5", ls="--", lw=0.8)
     axes[0].set_title(f"{beats_label(result, 0, w0, w1)}, t in [{w0:.2f}, {w1:.2f}] T"
                       + (f"; dashed: T* = {t_from:g}" if t_from is not None and w0 < t_from
-                         < w1 else ""), fontsize=10)
+                         < w1 else ""), fontsize=10, y=TITLE_Y)
     axes[0].set_ylabel("M_b alpha\n(B / l)")
     axes[1].set_ylabel("dtheta_b/dt\n(rad / T)")
     axes[2].set_ylabel("theta_b (rad)")

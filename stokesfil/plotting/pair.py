@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .. import observables as obs  # noqa: E402
-from .beat import last_cycle_window  # noqa: E402
+from .beat import TITLE_Y, last_cycle_window  # noqa: E402
 
 SNAPSHOT_PHASES = (0.0, 0.25, 0.5, 0.75)
 #: the paper's base-angle window starts at t = 0 and lasts 0.3 T; a slow beat gets at least
@@ -72,7 +72,7 @@ def pair_figure(result, path: str | Path, t_from: float | None = None) -> Path:
         ax.set_xlim(lo, hi)
         ax.set_ylim(-0.05, 1.05)
         ax.set_aspect("equal")
-        ax.set_title(f"phi_1 = {target:g} (t = {t[i]:.3f})", fontsize=9)
+        ax.set_title(f"phi_1 = {target:g} (t = {t[i]:.3f})", fontsize=9, y=TITLE_Y)
         ax.set_xlabel("x / l")
         if j == 0:
             ax.set_ylabel("z / l")
@@ -87,7 +87,7 @@ def pair_figure(result, path: str | Path, t_from: float | None = None) -> Path:
         ax_th.axhline(target, color="0.6", ls=":", lw=1)
     ax_th.set_xlabel("t / T")
     ax_th.set_ylabel("theta_b (rad)")
-    ax_th.set_title(f"base angles, 0 < t < {window:.3g}", fontsize=9)
+    ax_th.set_title(f"base angles, 0 < t < {window:.3g}", fontsize=9, y=TITLE_Y)
     ax_th.legend(fontsize=7, loc="upper right")
     ax_dp = fig.add_subplot(grid[1, 2:])
     ax_dp.plot(t, wrapped_difference(phi), color="0.3", lw=0.8, label="|phi_2 - phi_1|")
@@ -100,7 +100,7 @@ def pair_figure(result, path: str | Path, t_from: float | None = None) -> Path:
     ax_dp.set_ylim(-0.02, 0.52)
     ax_dp.set_xlabel("t / T")
     ax_dp.set_ylabel("|dphi|")
-    ax_dp.set_title("phase difference (0 in phase, 0.5 anti-phase)", fontsize=9)
+    ax_dp.set_title("phase difference (0 in phase, 0.5 anti-phase)", fontsize=9, y=TITLE_Y)
     ax_dp.legend(fontsize=7, loc="center right")
     f = sc.filaments
     d = f[1].base_x - f[0].base_x
