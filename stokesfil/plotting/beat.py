@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
 
 from .. import observables as obs  # noqa: E402
 
@@ -88,13 +89,21 @@ def beat_figure(result, path: str | Path, t_from: float | None = None) -> Path:
                             top=0.86, bottom=0.08, wspace=0.22, hspace=0.14)
     ax_shape = fig.add_subplot(grid[:, 0])
     cmap = plt.get_cmap("twilight")
+    shapes, colours = [], []
     for k in range(sc.n_filaments):
         nodes = obs.node_positions(result, k)
         sel = np.flatnonzero((t >= t0) & (t <= t1))
         if sel.size > 24:
             sel = sel[np.linspace(0, sel.size - 1, 24).astype(int)]
-        for i in sel:
-            ax_shape.plot(nodes[i, :, 0], nodes[i, :, 1], color=cmap(ph[i, k]), lw=1.4)
+        shapes.extend(nodes[i] for i in sel)
+        colours.extend(cmap(ph[i, k]) for i in sel)
+    # one artist for every snapshot, drawn as the lines of ax.plot are (same caps, joins,
+    # order): 24 snapshots per filament were as many artists, each drawn on its own
+    ax_shape.add_collection(LineCollection(
+        shapes, colors=colours, linewidths=1.4, zorder=2,
+        capstyle=matplotlib.rcParams["lines.solid_capstyle"],
+        joinstyle=matplotlib.rcParams["lines.solid_joinstyle"]))
+    ax_shape.autoscale_view()
     ax_shape.axhline(0.0, color="0.3", lw=2)
     # at least +-0.3 l around the bases, so a small-amplitude beat is not squeezed into a
     # sliver with overlapping tick labels
