@@ -62,9 +62,11 @@ def time_sweep_cpu(grid: str, workers: int, store: Path,
     env = {**os.environ, "PYTHONPATH": str(Path(checkout).resolve())}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
+    # cwd: the store's directory, not a checkout (python -m puts the cwd first on the path)
     subprocess.run([sys.executable, "-m", "stokesfil", "sweep", *shlex.split(grid),
                     "--workers", str(workers), "--quiet", "--store", str(store)],
-                   env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                   env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                   cwd=Path(store).parent)
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
