@@ -97,15 +97,32 @@ def _parents() -> dict[int, int]:
 
 
 def pool_workers(pid: int) -> set[int]:
-    """The spawned multiprocessing workers among pid's children."""
+    """The multiprocessing workers among pid's children: those seen twice, 0.2 s apart (a
+    fork that is about to exec another program, as the start of the resource tracker, is
+    not one)."""
+    first = _worker_children(pid)
+    if not first:
+        return first
+    time.sleep(0.2)
+    return first & _worker_children(pid)
+
+
+def _worker_children(pid: int) -> set[int]:
+    """pid's children that look like pool workers: spawned ones (``spawn_main`` in their
+    command line) and forked ones (the parent's own command line; the pool forks on Linux),
+    not the resource tracker."""
     workers = set()
+    try:
+        own = Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return workers
     for child, parent in _parents().items():
         if parent == pid:
             try:
                 cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
             except OSError:
                 continue
-            if b"spawn_main" in cmdline:
+            if b"spawn_main" in cmdline or cmdline == own:
                 workers.add(child)
     return workers
 

@@ -10,11 +10,16 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
 
 from .. import observables as obs  # noqa: E402
 
 #: beats shown in the time panels
 TIME_PANEL_BEATS = 3
+#: height of every panel title (axes fraction): given, it spares matplotlib measuring each
+#: tick label to place the title above them (a sixth of drawing the pair figure), and no
+#: panel has tick labels above it
+TITLE_Y = 1.0
 #: seconds of RHS evaluations allowed for the dtheta_b/dt panel (it thins the samples at
 #: large N instead of taking minutes)
 RATE_BUDGET_SECONDS = 5.0
@@ -84,13 +89,21 @@ def beat_figure(result, path: str | Path, t_from: float | None = None) -> Path:
                             top=0.86, bottom=0.08, wspace=0.22, hspace=0.14)
     ax_shape = fig.add_subplot(grid[:, 0])
     cmap = plt.get_cmap("twilight")
+    shapes, colours = [], []
     for k in range(sc.n_filaments):
         nodes = obs.node_positions(result, k)
         sel = np.flatnonzero((t >= t0) & (t <= t1))
         if sel.size > 24:
             sel = sel[np.linspace(0, sel.size - 1, 24).astype(int)]
-        for i in sel:
-            ax_shape.plot(nodes[i, :, 0], nodes[i, :, 1], color=cmap(ph[i, k]), lw=1.4)
+        shapes.extend(nodes[i] for i in sel)
+        colours.extend(cmap(ph[i, k]) for i in sel)
+    # one artist for every snapshot, drawn as the lines of ax.plot are (same caps, joins,
+    # order): 24 snapshots per filament were as many artists, each drawn on its own
+    ax_shape.add_collection(LineCollection(
+        shapes, colors=colours, linewidths=1.4, zorder=2,
+        capstyle=matplotlib.rcParams["lines.solid_capstyle"],
+        joinstyle=matplotlib.rcParams["lines.solid_joinstyle"]))
+    ax_shape.autoscale_view()
     ax_shape.axhline(0.0, color="0.3", lw=2)
     # at least +-0.3 l around the bases, so a small-amplitude beat is not squeezed into a
     # sliver with overlapping tick labels
@@ -101,7 +114,7 @@ def beat_figure(result, path: str | Path, t_from: float | None = None) -> Path:
     ax_shape.set_xlabel("x / l")
     ax_shape.set_ylabel("z / l (wall at z = 0)")
     ax_shape.set_title(f"{beats_label(result, 0, t0, t1)}: t in [{t0:.2f}, {t1:.2f}] T",
-                       fontsize=10)
+                       fontsize=10, y=TITLE_Y)
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, 1))
     fig.colorbar(sm, ax=ax_shape, label="phase phi (cycles)", shrink=0.6, location="bottom")
     win = t >= w0
@@ -122,7 +135,7 @@ def beat_figure(result, path: str | Path, t_from: float | None = None) -> Path:
             ax.axvline(t_from, color="0.5", ls="--", lw=0.8)
     axes[0].set_title(f"{beats_label(result, 0, w0, w1)}, t in [{w0:.2f}, {w1:.2f}] T"
                       + (f"; dashed: T* = {t_from:g}" if t_from is not None and w0 < t_from
-                         < w1 else ""), fontsize=10)
+                         < w1 else ""), fontsize=10, y=TITLE_Y)
     axes[0].set_ylabel("M_b alpha\n(B / l)")
     axes[1].set_ylabel("dtheta_b/dt\n(rad / T)")
     axes[2].set_ylabel("theta_b (rad)")

@@ -31,7 +31,8 @@ Pieces, each generic over run kinds:
   meta table; foreign, corrupt, truncated or newer-schema files are refused untouched;
   every row is checked on read (``check_row``): a bad one is named and left out, and
   computed again by a resumed sweep.
-- :mod:`.executors`: a spawn process pool whose workers die with the parent (SIGKILL
+- :mod:`.executors`: a process pool (forked from the warmed parent on Linux, spawned
+  elsewhere) whose workers ignore the ending signals and die with the parent (SIGKILL
   included), and a dask ``distributed.Client`` executor; only the parent writes the store.
 - :mod:`.engine`: :func:`run_sweep`: skip what the store has (``retry_failed`` reruns
   failures), warm the kernels once, keep a few runs in flight, write each as it finishes,
