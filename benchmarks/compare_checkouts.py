@@ -8,7 +8,9 @@ first time by running this once), then::
 
 runs v0, v1, v2, v0, v1, v2, ... (a round of every version, then the next round, so load
 changes hit all versions alike), each a fresh ``python`` with PYTHONPATH set to the
-checkout: an untimed warm-up run of T = 0.05, then the timed T = 20 run. Prints per version
+checkout: an untimed warm-up run of T = 0.05, then the timed run (T = 20 and sample_dt =
+1e-3 unless --T / --sample-dt say otherwise; --rtol 0 for a fixed-step method). Prints
+per version
 the wall and process-CPU times of every repeat, their medians and the ratio of the median
 CPU time to the first version's, with the work counts and omega (the same step counts in
 two versions mean the change did not touch the numerics). The machine load is printed
@@ -32,12 +34,14 @@ from stokesfil.observables import frequency
 mb, d, method, rtol = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3], float(sys.argv[4])
 scene = (pair_scene(separation=d, base_moment=mb) if sys.argv[5] == "2"
          else single_scene(base_moment=mb))
+t_end, sample_dt = float(sys.argv[6]), float(sys.argv[7])
+rtol = rtol if rtol > 0 else None  # a fixed-step method takes no tolerance
 integrate(scene, method, 0.05, rtol=rtol)
 c0, t0 = time.process_time(), time.perf_counter()
-r = integrate(scene, method, 20.0, rtol=rtol)
+r = integrate(scene, method, t_end, rtol=rtol, sample_dt=sample_dt)
 print(json.dumps({"wall": time.perf_counter() - t0, "cpu": time.process_time() - c0,
-                  "stats": r.stats,
-                  "omega": [frequency(r, k, 15.0) for k in range(scene.n_filaments)]}))
+                  "stats": r.stats, "samples": int(r.t.size),
+                  "omega": [frequency(r, k, 0.75 * t_end) for k in range(scene.n_filaments)]}))
 """
 
 
@@ -51,6 +55,9 @@ def main() -> int:
     p.add_argument("--rtol", type=float, default=3e-6)
     p.add_argument("--filaments", type=int, choices=(1, 2), default=2,
                    help="2: the pair at separation d (default); 1: one filament")
+    p.add_argument("--T", type=float, default=20.0, help="end time of the timed run")
+    p.add_argument("--sample-dt", type=float, default=1e-3,
+                   help="sampling interval of the timed run (default 1e-3, the run default)")
     a = p.parse_args()
     print(f"load before {os.getloadavg()}")
     runs: dict[str, list[dict]] = {c: [] for c in a.checkouts}
@@ -58,7 +65,8 @@ def main() -> int:
         for c in a.checkouts:
             env = dict(os.environ, PYTHONPATH=os.path.abspath(c))
             out = subprocess.run([sys.executable, "-c", CHILD, str(a.Mb), str(a.d), a.method,
-                                  str(a.rtol), str(a.filaments)], cwd=c, env=env,
+                                  str(a.rtol), str(a.filaments), str(a.T),
+                                  str(a.sample_dt)], cwd=c, env=env,
                                  capture_output=True, text=True, check=True)
             runs[c].append(json.loads(out.stdout.strip().splitlines()[-1]))
     print(f"load after {os.getloadavg()}")
@@ -69,7 +77,7 @@ def main() -> int:
         print(f"{c}: wall {[round(r['wall'], 2) for r in rs]} median "
               f"{statistics.median(r['wall'] for r in rs):.2f} s | cpu "
               f"{[round(r['cpu'], 2) for r in rs]} median {cpu:.2f} s ({base / cpu:.2f}x) | "
-              f"{rs[0]['stats']} omega {rs[0]['omega'][0]:.8f}")
+              f"{rs[0]['stats']} samples {rs[0]['samples']} omega {rs[0]['omega'][0]:.8f}")
     return 0
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
+import time
 from pathlib import Path
 
 from numba.core import caching, config
@@ -113,6 +114,21 @@ def cache_is_cold(dispatcher, args: tuple) -> bool:
     except (AttributeError, OSError):  # no disk cache for it (uncacheable, or unwritable)
         return True
     return cache._index_key(sig, dispatcher.targetctx.codegen()) not in index
+
+
+def load_compiled(dispatcher, args: tuple) -> float:
+    """Compile, or load from the disk cache, the version of a numba function for ``args``
+    without calling it; returns the seconds that took (about 0 when it is in memory
+    already; 0 without numba's compiler, NUMBA_DISABLE_JIT). A run times this apart from
+    its integration."""
+    compile_ = getattr(dispatcher, "compile", None)
+    if compile_ is None:
+        return 0.0
+    t0 = time.perf_counter()
+    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+    if sig not in dispatcher.overloads:
+        compile_(sig)
+    return time.perf_counter() - t0
 
 
 # on import: every module of this package that defines a cached kernel imports this module

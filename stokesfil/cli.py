@@ -72,7 +72,9 @@ def _add_run_parser(sub, help_text: str) -> None:
         "length l, time in T = l^4 mu / B (0.2 s at the paper's values), moments in B / l.")
     add_scene_arguments(p)
     add_integration_arguments(p)
-    p.add_argument("--sample-dt", type=float, help="sampling interval of the trajectory in T "
+    p.add_argument("--sample-dt", type=float, help="trajectory.npz holds the state at t = 0, "
+                   "at every multiple k SAMPLE_DT <= T (inside a step from the method's "
+                   "interpolant, docs/methods.md), at every switch event and at T; in T "
                    f"(default {DEFAULTS['sample_dt']:g})")
     p.add_argument("--out", default="stokesfil-run", help="output directory "
                    "(default ./stokesfil-run); the outputs of an earlier run there are "
@@ -327,7 +329,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         summary.update(
             steps=result.stats["steps"], rhs_evals=result.stats["rhs_evals"],
             stats=result.stats, wall_seconds=result.wall_seconds,
-            wall_seconds_total=total, integrator=result.integrator,
+            compile_seconds=result.compile_seconds, wall_seconds_total=total,
+            integrator=result.integrator,
             dt=result.settings.get("dt"), rtol=result.settings.get("rtol"),
             atol=result.settings.get("atol"), events=result.settings["events"],
             T=t_end, Tstar=t_star,
@@ -350,7 +353,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         run_dir.fail(exc)
         raise
     omegas = ", ".join(_measured(w, ".5g") for w in summary["omega"])
-    line = (f"{result.integrator}: T={t_end:g} in {result.wall_seconds:.2f} s, "
+    line = (f"{result.integrator}: T={t_end:g} in {result.wall_seconds:.2f} s "
+            f"(+ {result.compile_seconds:.2f} s compile or cache load), "
             f"{result.stats['steps']} steps, omega = {omegas} cycles/T, "
             f"Sp = {', '.join(_measured(s, '.4g') for s in summary['sperm_number'])}")
     if scene.n_filaments == 2:
@@ -485,25 +489,30 @@ def make_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 
 
 def join_negative_values(argv: list[str]) -> list[str]:
-    """``--dt -1e-5`` as ``--dt=-1e-5``: argparse takes a token that starts with '-' for an
-    option unless it looks like -1 or -.5, so a negative number in exponent form would be
-    refused as a missing value instead of reaching the range check that names it."""
+    """``--dt -1e-5`` as ``--dt=-1e-5`` and ``--dphi0 -0.5:0.5:0.25`` as
+    ``--dphi0=-0.5:0.5:0.25``: argparse takes a token that starts with '-' for an option
+    unless it looks like -1 or -.5, so a negative number in exponent form, or a sweep grid
+    (list or range) that starts with a negative number, would be refused as a missing
+    value instead of reaching the check that names it."""
     out: list[str] = []
     for tok in argv:
         prev = out[-1] if out else ""
         if (tok.startswith("-") and prev.startswith("--") and "=" not in prev
-                and _is_number(tok)):
+                and _is_numeric_value(tok)):
             out[-1] = f"{prev}={tok}"
         else:
             out.append(tok)
     return out
 
 
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
+def _is_numeric_value(text: str) -> bool:
+    """A number, or a sweep grid of numbers: a comma list whose items are numbers or
+    start:stop:step ranges of them."""
+    for piece in text.replace(":", ",").split(","):
+        try:
+            float(piece)
+        except ValueError:
+            return False
     return True
 
 

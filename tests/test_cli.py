@@ -20,6 +20,25 @@ SUMMARY_KEYS = {"omega", "sperm_number", "Q", "length_error_max", "steps", "rhs_
 
 
 
+def test_run_times_the_compile_apart_and_keeps_the_state_at_t(tmp_path, capsys):
+    """The summary line and summary.json give the compile (or cache load) and the
+    integration apart, both inside the command's wall time; --sample-dt longer than T
+    still records the state at T."""
+    code = run_cli(["run", "--T", "0.1", "--sample-dt", "5", "--quiet", "--no-figures",
+                    "--out", str(tmp_path)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    compile_s, integrate_s = summary["compile_seconds"], summary["wall_seconds"]
+    assert compile_s >= 0.0 and integrate_s >= 0.0
+    assert compile_s + integrate_s <= summary["wall_seconds_total"]
+    line = captured.out.splitlines()[0]
+    assert re.match(rf"bdf: T=0.1 in {integrate_s:.2f} s \(\+ {compile_s:.2f} s compile or "
+                    r"cache load\), \d+ steps", line), line
+    with np.load(tmp_path / "trajectory.npz") as traj:
+        np.testing.assert_array_equal(traj["t"], [0.0, 0.1])
+
+
 def test_short_single_run_writes_outputs(tmp_path, capsys):
     code = run_cli(["run", "--T", "0.5", "--quiet", "--out", str(tmp_path)])
     captured = capsys.readouterr()

@@ -489,6 +489,13 @@ def test_negative_numbers_reach_the_range_check():
     assert join_negative_values(["run", "--quiet", "--T", "-3"]) == ["run", "--quiet",
                                                                        "--T=-3"]
     assert join_negative_values(["run", "--out", "-x"]) == ["run", "--out", "-x"]
+    # sweep grids: a range or a list that starts with a negative number
+    assert join_negative_values(["sweep", "--dphi0", "-0.5:0.5:0.25", "--quiet"]) == [
+        "sweep", "--dphi0=-0.5:0.5:0.25", "--quiet"]
+    assert join_negative_values(["sweep", "--dphi0", "-0.5,0.49"]) == ["sweep",
+                                                                    "--dphi0=-0.5,0.49"]
+    assert join_negative_values(["sweep", "--dphi0", "-0.5:x"]) == ["sweep", "--dphi0",
+                                                                 "-0.5:x"]
 
 
 # --- runs that cannot be stopped or never end --------------------------------------------

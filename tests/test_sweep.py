@@ -267,6 +267,18 @@ def test_dry_run_counts_what_a_store_lacks(tmp_path, capsys):
     assert path.read_bytes() == before
 
 
+@pytest.mark.parametrize("spelling", [["--dphi0", "-0.5:0.5:0.25"], ["--dphi0=-0.5:0.5:0.25"],
+                                      ["--dphi0", "-0.5,-0.25,0,0.25,0.5"]])
+def test_a_grid_that_starts_negative_parses_as_typed(spelling, tmp_path, capsys):
+    """argparse takes '-0.5:...' for an option; the plain spelling works as the = one."""
+    path = tmp_path / "neg.sqlite"
+    assert run_cli(["sweep", *spelling, "--N", "10", "--T", "0.6", "--dry-run", "--store",
+                    str(path)]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert "dphi0: -0.5, -0.25, 0, 0.25, 0.5 (5 values)" in out
+    assert out[-1] == f"5 runs in the grid, 0 in {path}, 5 to run"
+
+
 def test_failed_run_is_recorded_and_retried_on_request(tmp_path):
     path = tmp_path / "fail.sqlite"
     # explicit Euler at dt = 0.05 is far beyond its stability limit: the strain check stops it

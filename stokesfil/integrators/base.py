@@ -46,10 +46,12 @@ from .. import _numba_cache  # noqa: F401 - installs the cache locator before th
 from .linalg import PIVOT_DTYPE, lu_factor, lu_solve
 
 # indices into the stats array
-STEPS, REJECTED, RHS_EVALS, JAC_EVALS, LU_DECOMPS, EVENT_STEPS = range(6)
-N_STATS = 6
+STEPS, REJECTED, RHS_EVALS, JAC_EVALS, LU_DECOMPS, EVENT_STEPS, SAMPLE_RHS_EVALS = range(7)
+N_STATS = 7
+#: sample_rhs_evals: RHS evaluations of the driver's cubic Hermite sampling (the end
+#: derivatives of a step with a sample inside it; not in rhs_evals, the method's own work)
 STAT_NAMES = ("steps", "rejected_steps", "rhs_evals", "jacobian_evals", "lu_decompositions",
-              "event_location_steps")
+              "event_location_steps", "sample_rhs_evals")
 
 
 @dataclass(frozen=True)

@@ -49,6 +49,7 @@ from .base import (
     EVENT_STEPS,
     N_STATS,
     REJECTED,
+    SAMPLE_RHS_EVALS,
     STAT_NAMES,
     STEPS,
     drop_jacobian,
@@ -57,7 +58,13 @@ from .base import (
     restart_history,
 )
 from .controller import factor_after_accept, factor_after_reject
-from .native import after_accept, after_reject, native_step
+from .native import (
+    after_accept,
+    after_reject,
+    has_dense_output,
+    native_step,
+    step_dense_output,
+)
 from .result import EventLog, Recorder, RunResult, finish, progress_bar, start_state
 
 #: switches within this of their target at a located event flip together (round-off of g)
@@ -254,6 +261,76 @@ def _record_sample(samples_t, samples_y, samples_alpha, n_samples, t, y, alpha):
     n_samples[0] = ns + 1
 
 
+@njit(cache=True, nogil=True, inline="always")
+def hermite(y0, f0, y1, f1, h, theta, out):
+    """out (n,) <- the cubic Hermite interpolant at t0 + theta h of the step of size h from
+    (y0, f0 = y'(t0)) to (y1, f1 = y'(t0 + h)), 0 <= theta <= 1 (error O(h^4))."""
+    t2 = theta * theta
+    t3 = t2 * theta
+    w_y0 = 2.0 * t3 - 3.0 * t2 + 1.0
+    w_y1 = 3.0 * t2 - 2.0 * t3
+    w_f0 = h * (t3 - 2.0 * t2 + theta)
+    w_f1 = h * (t3 - t2)
+    for i in range(out.shape[0]):
+        out[i] = w_y0 * y0[i] + w_y1 * y1[i] + w_f0 * f0[i] + w_f1 * f1[i]
+
+
+#: event_state field: 1 when derivs[0] (sample_step) holds y'(t) of the current state
+DERIV_VALID = 3
+N_EVENT_STATE = 4
+
+
+@njit(cache=True, nogil=True, inline="always")
+def sample_step(system, work, method_work, alpha, t_prev, y_prev, t, y, t_end, sample_dt,
+                tiny, samples_t, samples_y, samples_alpha, n_samples, derivs, event_state,
+                stats):
+    """Record the samples at the multiples k sample_dt in (t_prev, t] (to tiny) of the step
+    from (t_prev, y_prev) to (t, y), taken with the mode alpha; n_samples[1] is the next k.
+
+    A multiple within tiny of t takes the state y; one inside the step the method's
+    continuous extension (:func:`.native.step_dense_output`) or, for a method without one,
+    the cubic Hermite interpolant :func:`hermite` of the step's ends, with the derivatives
+    y' = F(y, alpha) there (derivs (2, n): [start, end]; the end's carries to the next step
+    as its start, event_state[DERIV_VALID], so a run whose steps each hold a sample
+    evaluates one RHS per step for it, counted in stats[SAMPLE_RHS_EVALS]). Sample times
+    past t_end (round-off of k sample_dt) are recorded as t_end. The caller checked that
+    the buffers have room for every multiple in the step.
+    """
+    k = n_samples[1]
+    s = k * sample_dt
+    have_ends = False
+    while s <= t + tiny:
+        ns = n_samples[0]
+        row = samples_y[ns]
+        if s >= t - tiny:
+            for i in range(y.shape[0]):
+                row[i] = y[i]
+        elif has_dense_output(method_work):
+            step_dense_output(method_work, s - t_prev, row)
+        else:
+            if not have_ends:
+                if event_state[DERIV_VALID] == 0.0:
+                    problem.rhs(system, work, alpha, y_prev, derivs[0])
+                    stats[SAMPLE_RHS_EVALS] += 1
+                problem.rhs(system, work, alpha, y, derivs[1])
+                stats[SAMPLE_RHS_EVALS] += 1
+                have_ends = True
+            hermite(y_prev, derivs[0], y, derivs[1], t - t_prev, (s - t_prev) / (t - t_prev),
+                    row)
+        samples_t[ns] = min(s, t_end)
+        copy_row(samples_alpha, ns, alpha)
+        n_samples[0] = ns + 1
+        k += 1
+        s = k * sample_dt
+    n_samples[1] = k
+    if have_ends:
+        for i in range(y.shape[0]):
+            derivs[0, i] = derivs[1, i]
+        event_state[DERIV_VALID] = 1.0
+    else:
+        event_state[DERIV_VALID] = 0.0  # derivs[0] is of an earlier state
+
+
 @njit(cache=True, nogil=True)
 def run_segment(system, work, method_work, alpha, t, y, t_end, h, adaptive, tols,
                 error_order, chunk_steps, stats, y_prev, y_new, g_new, sample_dt, samples_t,
@@ -266,19 +343,25 @@ def run_segment(system, work, method_work, alpha, t, y, t_end, h, adaptive, tols
     EVENTS_DONE once max_events (> 0) switch events are logged, BUFFER_FULL when the
     sample or event buffers need to grow (before a step, so nothing is lost), DIVERGED /
     STEP_UNDERFLOW on failure (y_new then holds the refused state, h_taken its step).
-    Samples are taken at the first step end at or after each multiple of sample_dt and at
-    every event. At a switch event (g_k >= 0 after a step) the crossing is located inside
-    the step (:func:`locate_event`; with step_end_events, the paper's policy, at the step
-    end), the switches flip, the event and a sample are logged (events_* buffers,
-    n_events[0] of them), A and any multistep history are dropped (A depends on alpha, and
-    the RHS is discontinuous there) and integration restarts from the event.
+    Samples are taken at every multiple of sample_dt (:func:`sample_step`: from the step
+    that holds it, inside a step by the method's continuous extension or a cubic Hermite
+    interpolant) and at every event (the state there, with the new alpha); a multiple in a
+    step that crosses a switch is taken from the part of the step before the event. The
+    caller records t = 0 and t_end. At a switch event (g_k >= 0 after a step) the
+    crossing is located inside the step (:func:`locate_event`; with step_end_events, the
+    paper's policy, at the step end), the switches flip, the event and a sample are logged
+    (events_* buffers, n_events[0] of them), A and any multistep history are dropped (A
+    depends on alpha, and the RHS is discontinuous there) and integration restarts from
+    the event.
 
-    event_state (3,) carries between calls: [post_event_h, after_event, grid_stop].
-    post_event_h is the first step accepted after the last event (0: none yet): the beat
-    right after a switch is much faster than just before it, so that step starts the next
-    restart instead of the pre-switch step, which the controller would reject several
-    times. grid_stop > 0: a fixed-step run returns to its grid there after an event.
-    scratch (3, n): y_trial, g rows; flips (F,) int64.
+    event_state (4,) carries between calls: [post_event_h, after_event, grid_stop,
+    DERIV_VALID (sample_step)]. post_event_h is the first step accepted after the last
+    event (0: none yet): the beat right after a switch is much faster than just before it,
+    so that step starts the next restart instead of the pre-switch step, which the
+    controller would reject several times. grid_stop > 0: a fixed-step run returns to its
+    grid there after an event.
+    scratch (5, n): y_trial, two g rows, the two derivative rows of sample_step;
+    flips (F,) int64.
     """
     n_taken = 0
     h_taken = 0.0
@@ -290,6 +373,7 @@ def run_segment(system, work, method_work, alpha, t, y, t_end, h, adaptive, tols
     y_trial = scratch[0]
     g_prev = scratch[1, :nsw]
     g_trial = scratch[2, :nsw]
+    derivs = scratch[3:5]
     while True:
         grid_stop = event_state[2]
         t_stop = min(grid_stop, t_end) if grid_stop > 0.0 else t_end
@@ -301,14 +385,15 @@ def run_segment(system, work, method_work, alpha, t, y, t_end, h, adaptive, tols
             return DONE, t_end, h, h_taken
         if n_taken >= chunk_steps:
             return CHUNK, t, h, h_taken
-        if (n_samples[0] >= samples_t.shape[0]
-                or n_events[0] + nsw > events_t.shape[0]):
-            return BUFFER_FULL, t, h, h_taken
         h_try = h
         last = False
         if t + h_try >= t_stop - tiny:
             h_try = t_stop - t
             last = True
+        # room for the samples of this step (its multiples of sample_dt and an event)
+        if (n_events[0] + nsw > events_t.shape[0]
+                or n_samples[0] + int(h_try / sample_dt) + 3 > samples_t.shape[0]):
+            return BUFFER_FULL, t, h, h_taken
         if not adaptive and uses_jacobian:
             drop_jacobian(method_work)  # no error estimate to catch a stale A: form it anew
         err = native_step(system, work, method_work, alpha, t, y, h_try, tols, y_new,
@@ -360,6 +445,11 @@ def run_segment(system, work, method_work, alpha, t, y, t_end, h, adaptive, tols
                 if not adaptive and tau < h_taken:
                     event_state[2] = t_prev + h_taken
                 t = t_prev + tau
+            # the multiples up to the event, from the step before it (the old alpha)
+            sample_step(system, work, method_work, alpha, t_prev, y_prev, t, y, t_end,
+                        sample_dt, tiny, samples_t, samples_y, samples_alpha, n_samples,
+                        derivs, event_state, stats)
+            event_state[DERIV_VALID] = 0.0  # alpha flips: y' changes
             for k in range(nsw):
                 if flips[k] != 0:
                     alpha[k] = -alpha[k]
@@ -378,13 +468,14 @@ def run_segment(system, work, method_work, alpha, t, y, t_end, h, adaptive, tols
             if max_events > 0 and n_events[0] >= max_events:
                 return EVENTS_DONE, t, h, h_taken
             continue
+        # before after_accept: BDF's continuous extension is of the step as taken (at its
+        # order, which after_accept may change)
+        sample_step(system, work, method_work, alpha, t_prev, y_prev, t, y, t_end,
+                    sample_dt, tiny, samples_t, samples_y, samples_alpha, n_samples, derivs,
+                    event_state, stats)
         if adaptive:
             h = next_step_size(h_before, h_try,
                                after_accept(method_work, tols, fac), last)
-        # sampling
-        if t >= n_samples[1] * sample_dt - tiny:
-            _record_sample(samples_t, samples_y, samples_alpha, n_samples, t, y, alpha)
-            n_samples[1] = int(np.floor(t / sample_dt + 1e-9)) + 1
 
 
 def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
@@ -408,9 +499,10 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
     n, n_switch = y.size, alpha.size
     y_prev, y_new = np.empty(n), np.empty(n)
     g_new = np.empty(n_switch)
-    scratch = np.empty((3, n))  # y_trial and two rows of switch functions for the search
+    # y_trial and two rows of switch functions for the search, two of sample derivatives
+    scratch = np.empty((5, n))
     flips = np.zeros(n_switch, dtype=np.int64)
-    event_state = np.zeros(3)  # post_event_h, after_event, grid_stop (run_segment)
+    event_state = np.zeros(N_EVENT_STATE)  # post_event_h, after_event, grid_stop, deriv
     rec = Recorder(n, n_switch, t_end, settings["sample_dt"])
     rec.add(0.0, y, alpha)
     rec.count[1] = 1
@@ -442,13 +534,13 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
                 events.alpha_buf, events.count, max_events, scratch, flips, event_state)
 
     # the first run of a method on a kind of problem compiles its loop (tens of seconds):
-    # say so, and restart the bar's clock afterwards so that its ETA does not count it
-    compiling = progress and _numba_cache.cache_is_cold(run_segment, segment_args())
-    if compiling:
+    # say so; the compile (or the load from the disk cache) is timed apart from the run
+    if progress and _numba_cache.cache_is_cold(run_segment, segment_args()):
         print(f"stokesfil: compiling {info.name} for {type(system).__name__} (first run "
               f"of this method on this kind of problem; cached on disk after that)...",
               file=sys.stderr)
-    bar = progress_bar(progress, t_end, info.name + (" (compiling)" if compiling else ""))
+    compile_seconds = call(_numba_cache.load_compiled, run_segment, segment_args())
+    bar = progress_bar(progress, t_end, info.name)
     wall0 = time.perf_counter()
     try:
         while True:
@@ -457,10 +549,6 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
             status, t, h_next, h_taken = call(run_segment, *segment_args())
             if adaptive:
                 h = h_next
-            if compiling:
-                compiling = False
-                bar.reset(total=t_end)
-                bar.set_description(info.name)
             if on_running is not None:  # the compiled code is loaded and running
                 on_running()
                 on_running = None
@@ -469,8 +557,7 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
             if status in (DONE, EVENTS_DONE):
                 break
             if status == CHUNK:
-                # size the next chunk from the time this one took (compilation included
-                # the first time, which only makes it smaller once)
+                # size the next chunk from the time this one took
                 taken = stats[STEPS] - steps_before
                 if taken > 0:
                     chunk = chunk_steps_for((time.perf_counter() - chunk_start) / taken)
@@ -480,11 +567,11 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
                         f"(max_steps={max_steps})"
                     )
                 continue
-            if status == BUFFER_FULL:
-                if rec.count[0] >= rec.t.size:
-                    rec.grow()
+            if status == BUFFER_FULL:  # (run_segment checks the events first)
                 if events.count[0] + n_switch > events.t_buf.size:
                     events.grow()
+                else:
+                    rec.grow()
                 continue
             raise divergence_error(info, system, alpha, y_new, t, stats[STEPS], h_taken,
                                    status, strain_bound)
@@ -492,8 +579,11 @@ def integrate_native(scene, method, settings: dict, *, y0=None, alpha0=None,
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - wall0
+    if status == DONE:
+        rec.add_end(t_end, y, alpha)
     return finish(scene, info.name, settings, rec, events,
-                  dict(zip(STAT_NAMES, map(int, stats), strict=True)), wall, t, y, alpha)
+                  dict(zip(STAT_NAMES, map(int, stats), strict=True)), wall, t, y, alpha,
+                  compile_seconds)
 
 
 def check_step_count(info, system, alpha, y, settings: dict, step_seconds: float) -> list[str]:

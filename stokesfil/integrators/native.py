@@ -12,6 +12,11 @@ step adds one entry to :data:`STEPS` (``tests/test_registry.py`` checks every me
 The driver also calls two hooks after each step (:func:`after_accept`, :func:`after_reject`):
 they are how a multistep method (BDF) commits its history and chooses its next step and
 order; for the one-step methods they return the controller's factor unchanged.
+
+Sampling: a method with a continuous extension of its last step names it in
+:attr:`StepFunctions.dense_output` (BDF: its interpolating polynomial); the driver samples
+inside a step with it (:func:`has_dense_output`, :func:`step_dense_output`), and with a
+cubic Hermite interpolant of the step's end states and derivatives for the others.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from numba.extending import overload
 from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
 from ..problem import direct_implementation
 from .base import drop_jacobian, jacobian_was_reused
-from .bdf import BDFWork, bdf_after_accept, bdf_after_reject, bdf_step
+from .bdf import BDFWork, bdf_after_accept, bdf_after_reject, bdf_step, dense_output
 from .euler import EulerWork, euler_step
 from .rk4 import RK4Work, rk4_step
 from .rosenbrock import RosenbrockWWork, rosenbrock_w_step
@@ -45,11 +50,14 @@ def one_step_after_reject(method_work, state_ok, factor):
 
 
 class StepFunctions(NamedTuple):
-    """The compiled functions of one kind of step."""
+    """The compiled functions of one kind of step. dense_output(method_work, tau, y_out):
+    the method's continuous extension of its last accepted step at t_prev + tau (None: the
+    method has none, and the driver samples with a cubic Hermite interpolant)."""
 
     step: Any
     after_accept: Any = one_step_after_accept
     after_reject: Any = one_step_after_reject
+    dense_output: Any = None
 
 
 #: scratch class -> its compiled step and hooks
@@ -59,7 +67,7 @@ STEPS: dict[type, StepFunctions] = {
     RosenbrockWWork: StepFunctions(rosenbrock_w_step),
     # BDF keeps A after a reject (its Newton iteration re-forms A when it converges
     # slowly) and uses its own factor at its current order
-    BDFWork: StepFunctions(bdf_step, bdf_after_accept, bdf_after_reject),
+    BDFWork: StepFunctions(bdf_step, bdf_after_accept, bdf_after_reject, dense_output),
 }
 
 
@@ -91,6 +99,19 @@ def after_reject(method_work, state_ok, factor):
     return STEPS[type(method_work)].after_reject(method_work, state_ok, factor)
 
 
+def has_dense_output(method_work):
+    """True when method_work's method has a continuous extension of its steps."""
+    return STEPS[type(method_work)].dense_output is not None
+
+
+def step_dense_output(method_work, tau, y_out):
+    """y_out <- the method's continuous extension of its last accepted step at t_prev + tau
+    (0 <= tau <= h); does nothing for a method without one (:func:`has_dense_output`)."""
+    fn = STEPS[type(method_work)].dense_output
+    if fn is not None:
+        fn(method_work, tau, y_out)
+
+
 @overload(native_step, strict=False)
 def _native_step(system, work, method_work, alpha, t, y, h, tols, y_out, stats):
     fns = _functions(method_work)
@@ -117,3 +138,23 @@ def _after_reject(method_work, state_ok, factor):
         hook = fns.after_reject
         return direct_implementation(
             hook, lambda method_work, state_ok, factor: hook(method_work, state_ok, factor))
+
+
+@overload(has_dense_output, strict=False)
+def _has_dense_output(method_work):
+    fns = _functions(method_work)
+    if fns is not None:
+        value = fns.dense_output is not None
+        return lambda method_work: value
+
+
+@overload(step_dense_output, strict=False)
+def _step_dense_output(method_work, tau, y_out):
+    fns = _functions(method_work)
+    if fns is None:
+        return None
+    fn = fns.dense_output
+    if fn is None:
+        return lambda method_work, tau, y_out: None
+    return direct_implementation(
+        fn, lambda method_work, tau, y_out: fn(method_work, tau, y_out))

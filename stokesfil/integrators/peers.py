@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _numba_cache
 from .. import problem as problem_contract
 from ..errors import IntegrationError, ParameterError
 from .base import STAT_NAMES
@@ -84,6 +85,17 @@ class _Problem:
         if not self._admissible_fn(self.system, self._load(y), self.strain_bound):
             why = problem_contract.failure_reason(self.system, self._y, self.strain_bound)
             raise IntegrationError(f"{name} diverged at t={t:.6g}: {why}")
+
+    def load_compiled(self, y: np.ndarray) -> float:
+        """Compile (or load from the disk cache) the compiled callbacks for these types
+        without calling them; returns the seconds that took."""
+        y = self._load(y)
+        calls = ((self._rhs_fn, (self.system, self.work, self.alpha, y, self._rhs)),
+                 (self._rhs_jac_fn, (self.system, self.work, self.alpha, y, self._rhs,
+                                     self._jac)),
+                 (self._switch_fn, (self.system, self.alpha, y, self._g)),
+                 (self._admissible_fn, (self.system, y, self.strain_bound)))
+        return sum(_numba_cache.load_compiled(fn, args) for fn, args in calls)
 
     def _load(self, y: np.ndarray) -> np.ndarray:
         self._y[:] = y  # contiguous, writable copy (views from scipy / sksundae)
@@ -158,10 +170,12 @@ def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=N
         on_start()
     if on_running is not None:
         on_running()
+    compile_seconds = prob.load_compiled(y)
     bar = progress_bar(progress, settings["T"], name)
     runner.bar = bar
     t = 0.0
     stalled = 0
+    event = None
     wall0 = time.perf_counter()
     try:
         while t < settings["T"]:
@@ -191,10 +205,13 @@ def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=N
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - wall0
+    if event is None:  # the run reached T (CVODE samples only the multiples of sample_dt)
+        rec.add_end(t, y, alpha)
     stats: dict[str, Any] = {name: 0 for name in STAT_NAMES}
     stats.update(runner.stats())
     stats["event_function_evals"] = prob.event_evals
-    return finish(scene, name, settings, rec, events, stats, wall, t, y, alpha)
+    return finish(scene, name, settings, rec, events, stats, wall, t, y, alpha,
+                  compile_seconds)
 
 
 def _too_many_steps(name: str, steps: int, t: float, max_steps: int) -> IntegrationError:

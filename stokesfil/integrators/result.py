@@ -81,8 +81,15 @@ class RunResult:
     t : (S,) sample times; y : (S, n) states; alpha : (S, F) switch states
     event_t, event_filament, event_alpha : (E,) time, switch index (the filament) and the
     new alpha of every switch (alpha -> +1 is a left-side switch, at theta_L)
+    The samples are the state at t = 0, at every multiple k sample_dt <= t_end (inside a
+    step from the method's continuous extension or a cubic Hermite interpolant; the peers
+    from their library's dense output), at every switch event (the state there with the
+    new alpha; a multiple equal to an event time also appears with the old alpha), and at
+    t_end.
     stats : work counts (stokesfil.integrators.base.STAT_NAMES; None where a peer library
-    does not report one); wall_seconds : time in the integration loop
+    does not report one); wall_seconds : time in the integration loop, without
+    compile_seconds : time to compile, or load from the disk cache, the run's compiled
+    code (native methods: the time loop; peers: their callbacks)
     """
 
     scene: Any
@@ -99,6 +106,7 @@ class RunResult:
     t_end: float
     y_end: np.ndarray
     alpha_end: np.ndarray
+    compile_seconds: float = 0.0
 
 
 def resolve_settings(info, t_end, dt, rtol, atol, events, sample_dt,
@@ -188,6 +196,15 @@ class Recorder:
         self.t[i], self.y[i], self.alpha[i] = t, y, alpha
         self.count[0] += 1
 
+    def add_end(self, t_end: float, y: np.ndarray, alpha: np.ndarray) -> None:
+        """Record the state at t_end unless the last sample is at t_end already (to
+        round-off: then its time is set to t_end exactly)."""
+        i = self.count[0] - 1
+        if i >= 0 and abs(self.t[i] - t_end) <= 1e-12 * max(1.0, abs(t_end)):
+            self.t[i] = t_end
+        else:
+            self.add(t_end, y, alpha)
+
     def grow(self) -> None:
         extra = max(1024, self.t.size // 2)
         self.t = np.concatenate([self.t, np.empty(extra)])
@@ -243,14 +260,14 @@ class EventLog:
 
 def finish(scene, integrator: str, settings: dict[str, Any], rec: Recorder, events: EventLog,
            stats: dict[str, Any], wall: float, t: float, y: np.ndarray,
-           alpha: np.ndarray) -> RunResult:
+           alpha: np.ndarray, compile_seconds: float = 0.0) -> RunResult:
     """The RunResult of a finished run."""
     ts, ys, als = rec.arrays()
     return RunResult(
         scene=scene, integrator=integrator, settings=settings, t=ts, y=ys, alpha=als,
         event_t=events.t, event_filament=events.switch.astype(int),
         event_alpha=events.alpha, stats=stats, wall_seconds=wall, t_end=t,
-        y_end=y.copy(), alpha_end=alpha.copy(),
+        y_end=y.copy(), alpha_end=alpha.copy(), compile_seconds=compile_seconds,
     )
 
 
