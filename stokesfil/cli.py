@@ -280,10 +280,12 @@ class _BackgroundImport:
 
 
 def _save_trajectory(path: Path, result) -> None:
+    # uncompressed: the samples' mantissas do not compress (a pair at T = 20: 12.8 MB raw,
+    # 11.9 MB deflated), and deflating them took 10 times as long as writing them
     from . import observables as obs
 
     with open(path, "wb") as fh:
-        np.savez_compressed(
+        np.savez(
             fh, t=result.t, y=result.y, alpha=result.alpha, theta_b=obs.base_angles(result),
             phi=obs.phases(result), event_t=result.event_t,
             event_filament=result.event_filament, event_alpha=result.event_alpha,

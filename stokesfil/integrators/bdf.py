@@ -256,18 +256,24 @@ def dense_output(method_work, tau, y_out):
     st = method_work.stages
     order = int(hist[HIST_ORDER])
     ratio = tau / hist[HIST_STEP_H]
-    weight = np.empty(order + 1)
-    weight[0] = 1.0
-    for j in range(1, order + 1):
-        weight[j] = weight[j - 1] * (ratio - 1.0 + (j - 1)) / j
+    # the updated differences are D_j = d + sum_{i >= j} S_i (S: the rescaled ones), so
+    # y = sum_i c_i S_i + c_order d with c_i = sum_{j <= i} w_j: row by row, nothing
+    # allocated (the driver samples with this at every multiple of sample_dt)
+    n = y_out.shape[0]
+    weight = 1.0
+    cumulative = 1.0
+    first = st[ROW_SCRATCH]
+    for q in range(n):
+        y_out[q] = first[q]
+    for i in range(1, order + 1):
+        weight *= (ratio - 1.0 + (i - 1)) / i
+        cumulative += weight
+        row = st[ROW_SCRATCH + i]
+        for q in range(n):
+            y_out[q] += cumulative * row[q]
     d = st[ROW_CORR]
-    for q in range(y_out.shape[0]):
-        diff = st[ROW_SCRATCH + order, q] + d[q]  # updated D_order
-        acc = weight[order] * diff
-        for i in range(order - 1, -1, -1):
-            diff = st[ROW_SCRATCH + i, q] + diff
-            acc += weight[i] * diff
-        y_out[q] = acc
+    for q in range(n):
+        y_out[q] += cumulative * d[q]
 
 
 class BDFWork(MethodWork):

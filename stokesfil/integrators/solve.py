@@ -46,7 +46,9 @@ def integrate(
     rtol, atol : tolerances of adaptive methods (atol defaults to rtol; positions are O(l));
         refused for a run without step-size control, where they would do nothing
     events : "located" (the crossing found inside the step) or "step-end" (the paper's)
-    sample_dt : sampling interval of the stored trajectory
+    sample_dt : the stored trajectory holds the state at t = 0, at every multiple
+        k sample_dt <= t_end (inside a step from the method's interpolant), at every
+        switch event and at t_end (:class:`~.result.RunResult`)
     y0, alpha0 : start state (n,) and switch states (F,) instead of the scene's own
     max_steps : stop with an error after this many steps (native methods and peers alike;
         a fixed-step run that needs more is refused at the start)
