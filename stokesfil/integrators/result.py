@@ -212,7 +212,12 @@ class Recorder:
         self.alpha = np.concatenate([self.alpha, np.empty((extra, self.alpha.shape[1]))])
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(t, y, alpha) of the samples written: views of the buffers when they are at
+        least 3/4 full (a run that sampled as planned; a copy of 20,000 samples of a pair
+        costs as much as writing them did), else copies (a run that stopped early)."""
         n = self.count[0]
+        if 4 * n >= 3 * self.t.size:
+            return self.t[:n], self.y[:n], self.alpha[:n]
         return self.t[:n].copy(), self.y[:n].copy(), self.alpha[:n].copy()
 
 
