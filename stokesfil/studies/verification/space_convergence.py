@@ -1,5 +1,6 @@
 """Spatial studies: ``convergence_N`` (segments per filament) and ``length_vs_K`` (tension
-stiffness). Both use ros2, which is L-stable and so runs at any N and K.
+stiffness). convergence_N uses ros2, length_vs_K bdf (both L-stable, so they run at any N
+and K; bdf because the strain is measured on its samples, see length_vs_K).
 
 ``convergence_N``
     omega and the beat shape (the filament at the left switch, phase 0, after transients)
@@ -362,7 +363,11 @@ def length_vs_K(ctx: StudyContext) -> StudyResult:
         for k in k_values:
             scene_k = (single_scene(base_moment, stiffness=k) if scene0 is None
                        else replace(scene0, stiffness=k))
-            result = run(scene_k, "ros2", t_end, rtol=rtol, sample_dt=1e-3)
+            # bdf: its samples inside a step come from its interpolating polynomial through
+            # step-end states, whose strain is the model's; ros2's cubic Hermite samples add
+            # the stiff tension mode's derivative error (K = 80000: median strain 9.0e-6
+            # against 1.9e-6 at its step ends, 1.7e-6 for bdf's samples)
+            result = run(scene_k, "bdf", t_end, rtol=rtol, sample_dt=1e-3)
             nodes = obs.node_positions(result, 0)
             seg = np.hypot(*np.moveaxis(np.diff(nodes, axis=1), -1, 0))
             strain = np.abs(seg - result.scene.ds) / result.scene.ds
@@ -417,7 +422,7 @@ def length_vs_K(ctx: StudyContext) -> StudyResult:
     figure = save_figure(fig, ctx.figure_dir, "length_vs_K.png")
     first = verdict_rows[0]
     details = (
-        f"ros2 at rtol {rtol:g} (tight: at rtol 1e-5 the time error of omega, ~1e-3, "
+        f"bdf at rtol {rtol:g} (tight: at rtol 1e-5 the time error of omega, ~1e-3, "
         f"would hide the K effect), K = {k_values}. "
         + ("" if scene0 is None else f"Scene: {scene_label(scene0)}. ")
         + " ".join(_k_sentence(v, k_values[-1], k_ref) for v in verdict_rows)
