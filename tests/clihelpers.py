@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import signal
 
+import pytest
+
 from stokesfil.cli import main
 
 #: the signals the CLI ends its work on; a child that a test signals gets them at default
@@ -36,3 +38,14 @@ def one_error_line(capsys) -> str:
     assert len(lines) == 1 and "Traceback" not in err, err
     assert lines[0].startswith(("stokesfil: error: ", "stokesfil sweep: error: ")), lines[0]
     return lines[0]
+
+
+#: the import name of the library behind each optional extra a method requires
+EXTRA_IMPORTS = {"peers": "sksundae", "lsoda": "numbalsoda"}
+
+
+def skip_without_extra(requires: str | None) -> None:
+    """Skip the test when the optional extra a method requires (``info.requires``, pip
+    install 'stokesfil[...]') is not installed."""
+    if requires:
+        pytest.importorskip(EXTRA_IMPORTS.get(requires, requires))

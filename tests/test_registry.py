@@ -11,6 +11,7 @@ import importlib
 
 import numpy as np
 import pytest
+from clihelpers import skip_without_extra
 
 from stokesfil.integrators import integrate
 from stokesfil.integrators.base import STAT_NAMES, MethodInfo, NativeMethod
@@ -106,10 +107,7 @@ COMPILED = {*COMPILED_PEERS, LSODA_COMPILED}
                                   else n for n in names()])
 def test_tiny_run_returns_a_complete_run_result(name):
     info = get(name).info
-    if info.requires:
-        # an optional extra (pip install 'stokesfil[...]'); its import name is the library's
-        pytest.importorskip({"peers": "sksundae", "lsoda": "numbalsoda"}.get(info.requires,
-                                                                           info.requires))
+    skip_without_extra(info.requires)
     result = integrate(TINY, name, TINY_T, sample_dt=0.01)
     assert isinstance(result, RunResult)
     assert result.integrator == name

@@ -383,6 +383,7 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
     system, y, alpha = start_state(scene, y0, alpha0, settings["max_strain"])
     y = np.ascontiguousarray(y, dtype=float)
     alpha = np.ascontiguousarray(alpha, dtype=float)
+    compile0 = time.perf_counter()
     compiled = compiled_problem_for(system, y.size, alpha.size)
     run, _ = _time_loop()
     t_end, sample_dt = settings["T"], settings["sample_dt"]
@@ -411,6 +412,7 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
 
         _compile_loop(run, solver, y, alpha, system, g, roots, state, t_end, sample_dt,
                       settings, rec, events, counters, buffer)
+        compile_seconds = time.perf_counter() - compile0
         if on_start is not None:
             on_start()
         if on_running is not None:
@@ -442,6 +444,8 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
     if code == TOO_MANY_STEPS:
         raise IntegrationError(f"{name} stopped after {int(state[2])} steps at t={t:.6g} "
                                f"(max_steps={settings['max_steps']})")
+    if code == DONE:  # the run reached T: its state there is the last sample
+        rec.add_end(t, y, alpha)
     totals = dict(zip(COUNTER_NAMES, (int(c) for c in counters[:N_COUNTERS]), strict=True))
     stats: dict[str, Any] = {key: 0 for key in STAT_NAMES}
     stats.update(
@@ -451,7 +455,8 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
         lu_decompositions=totals["lu_decompositions"], event_location_steps=0,
         event_function_evals=totals["g_evals"] + int(counters[N_COUNTERS]),
     )
-    return finish(scene, name, settings, rec, events, stats, wall, t, y, alpha)
+    return finish(scene, name, settings, rec, events, stats, wall, t, y, alpha,
+                  compile_seconds)
 
 
 def _compile_loop(run, solver, y, alpha, system, g, roots, state, t_end, sample_dt, settings,

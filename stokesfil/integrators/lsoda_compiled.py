@@ -203,6 +203,7 @@ def integrate_lsoda_compiled(scene, method, settings: dict[str, Any], *, y0=None
     system, y, alpha = start_state(scene, y0, alpha0, settings["max_strain"])
     y = np.ascontiguousarray(y, dtype=float)
     alpha_data = np.append(np.asarray(alpha, dtype=float), 0.0)
+    compile0 = time.perf_counter()
     compiled = compiled_problem_for(system, y.size, alpha.size)
     adapter = _adapter(compiled)
     run = _time_loop()
@@ -229,6 +230,7 @@ def integrate_lsoda_compiled(scene, method, settings: dict[str, Any], *, y0=None
             rec.count, events.t_buf, events.switch_buf, events.alpha_buf, events.count,
             state, counters)
     run.compile(tuple(typeof(a) for a in args))  # before the clock starts
+    compile_seconds = time.perf_counter() - compile0
     if on_start is not None:
         on_start()
     if on_running is not None:
@@ -248,9 +250,12 @@ def integrate_lsoda_compiled(scene, method, settings: dict[str, Any], *, y0=None
     if code == DIVERGED:
         why = problem_contract.failure_reason(system, y, settings["max_strain"])
         raise IntegrationError(f"{name} diverged at t={t:.6g}: {why}")
+    if code == DONE:  # the run reached T: its state there is the last sample
+        rec.add_end(t, y, alpha)
     stats: dict[str, Any] = {key: 0 for key in STAT_NAMES}
     stats.update(steps=None, rejected_steps=None, rhs_evals=int(alpha_data[-1]),
                  jacobian_evals=None, lu_decompositions=None,
                  event_location_steps=int(counters[0]),
                  event_function_evals=int(counters[1]))
-    return finish(scene, name, settings, rec, events, stats, wall, t, y, alpha)
+    return finish(scene, name, settings, rec, events, stats, wall, t, y, alpha,
+                  compile_seconds)

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _numba_cache
 from .. import observables as obs
 from .. import problem as problem_contract
 from .compiled_abi import CompiledProblem, compiled_problem_for
@@ -147,6 +148,17 @@ class OdeProblem:
         for k in out:
             alpha[k] = -alpha[k]
         return out
+
+    def load_compiled(self) -> float:
+        """Compile (or load from the disk cache) the compiled functions behind the callables
+        for this problem's argument types, without calling them; returns the seconds that
+        took (about 0 once they are in memory). A peer times this apart from its run."""
+        y, alpha = self._load(self.y0, self.alpha0)
+        calls = ((self._rhs_fn, (self.system, self._work, alpha, y, self._f)),
+                 (self._rhs_jac_fn, (self.system, self._work, alpha, y, self._f, self._jac)),
+                 (self._switch_fn, (self.system, alpha, y, self._g)),
+                 (self._admissible_fn, (self.system, y, self.strain_bound)))
+        return sum(_numba_cache.load_compiled(fn, args) for fn, args in calls)
 
     def admissible(self, y: np.ndarray) -> bool:
         """False when y is not a valid state (not finite, crossing the wall, segment strain

@@ -158,9 +158,11 @@ def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=N
         on_start()
     if on_running is not None:
         on_running()
+    compile_seconds = ode.load_compiled()
     bar = progress_bar(progress, settings["T"], name)
     t = 0.0
     stalled = 0
+    event = None
     wall0 = time.perf_counter()
     try:
         while t < settings["T"]:
@@ -190,10 +192,13 @@ def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=N
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - wall0
+    if event is None:  # the run reached T (CVODE samples only the multiples of sample_dt)
+        rec.add_end(t, y, alpha)
     stats: dict[str, Any] = {name: 0 for name in STAT_NAMES}
     stats.update(runner.stats())
     stats["event_function_evals"] = ode.switch_evals
-    return finish(scene, name, settings, rec, events, stats, wall, t, y, alpha)
+    return finish(scene, name, settings, rec, events, stats, wall, t, y, alpha,
+                  compile_seconds)
 
 
 def _check(ode: OdeProblem, name: str, t: float, y: np.ndarray) -> None:
@@ -399,6 +404,8 @@ class _CvodeRunner:
             raise IntegrationError(f"cvode failed at t={t_last:.6g} (segment from "
                                    f"t={t0:.6g}): {res.message}")
         ts, ys = np.asarray(res.t, dtype=float)[1:], np.asarray(res.y, dtype=float)[1:]
+        if tspan.size == 2:  # scikit-sundae returns every step for a two-point tspan
+            ts, ys = ts[-1:], ys[-1:]
         if res.status == 2:  # CV_ROOT_RETURN: the last output is the root
             _record(rec, self.mode.ode, "cvode", ts[:-1], ys[:-1], self.mode.alpha)
             k = int(np.flatnonzero(np.asarray(res.i_events)[-1])[0])

@@ -70,6 +70,7 @@ import numpy as np
 from ..errors import IntegrationError, ParameterError
 from .base import STAT_NAMES
 from .controller import FACTOR_MAX, FACTOR_MIN, REJECT_FACTOR, SAFETY
+from .driver import hermite
 from .ode import OdeProblem
 from .peers import _record, _sample_times, integrate_peer
 from .result import EventLog, Recorder, RunResult, finish, progress_bar
@@ -158,6 +159,30 @@ def _factor(err: float, order: int, accepted: bool) -> float:
     return min(FACTOR_MAX, max(FACTOR_MIN, SAFETY * err ** expo))
 
 
+def _sample_multiples(rec: Recorder, ode: OdeProblem, alpha: np.ndarray, t0: float,
+                      y0: np.ndarray, t1: float, y1: np.ndarray, sample_dt: float,
+                      tiny: float, sample_evals: list[int]) -> None:
+    """Record the multiples of sample_dt in (t0, t1] (to round-off ``tiny``) of one step from
+    (t0, y0) to (t1, y1) in the mode alpha: y1 itself at t1, else the cubic Hermite
+    interpolant of the step's end states and derivatives, as the native methods sample
+    (two RHS calls per step that holds a sample, added to sample_evals[0])."""
+    first = int(np.floor((t0 + tiny) / sample_dt)) + 1
+    last = int(np.floor((t1 + tiny) / sample_dt))
+    derivatives = None
+    for k in range(first, last + 1):
+        t_sample = k * sample_dt
+        if abs(t_sample - t1) <= tiny:
+            rec.add(t1, y1, alpha)
+            continue
+        if derivatives is None:
+            derivatives = (ode.rhs(t0, y0, alpha), ode.rhs(t1, y1, alpha))
+            sample_evals[0] += 2
+        out = np.empty(y0.size)
+        h = t1 - t0
+        hermite(y0, derivatives[0], y1, derivatives[1], h, (t_sample - t0) / h, out)
+        rec.add(t_sample, out, alpha)
+
+
 def _locate(method, ode: OdeProblem, alpha, t: float, y, h: float, g_new,
             counts: dict[str, int]) -> tuple[float, int, np.ndarray]:
     """(tau, k, y(t + tau)): switch k's crossing, the earliest zero in (0, h] of the switch
@@ -217,7 +242,7 @@ def integrate_plugin(scene, method, settings: dict[str, Any], *, y0=None, alpha0
     counts = {"steps": 0, "rejected_steps": 0, "event_location_steps": 0}
     error_order = info.error_order if info.error_order is not None else info.order - 1
     tiny = 1e-12 * max(1.0, abs(t_end))
-    next_sample = 1
+    sample_evals = [0]  # RHS calls of the Hermite samples (sample_rhs_evals)
     grid_stop = 0.0  # a fixed-step run returns to its grid here after an event
     if on_start is not None:
         on_start()
@@ -225,6 +250,7 @@ def integrate_plugin(scene, method, settings: dict[str, Any], *, y0=None, alpha0
         on_running()
     bar = progress_bar(progress, t_end, name)
     t = 0.0
+    compile_seconds = ode.load_compiled()
     wall0 = time.perf_counter()
     try:
         while t < t_end - tiny:
@@ -262,10 +288,14 @@ def integrate_plugin(scene, method, settings: dict[str, Any], *, y0=None, alpha0
                                                   counts)
                     if not adaptive and tau < h_try:
                         grid_stop = t + h_try
-                    t, y = t + tau, y_event
+                    t_next, y_next = t + tau, y_event
                 else:
-                    t, y = (t_stop if last else t + h_try), y_new
+                    t_next, y_next = (t_stop if last else t + h_try), y_new
                     fired = int(np.argmax(g_new))
+                # the multiples before the switch, from the part of the step before it
+                _sample_multiples(rec, ode, alpha, t, y, t_next, y_next, sample_dt, tiny,
+                                  sample_evals)
+                t, y = t_next, y_next
                 events.flip(alpha, ode.flip(alpha.copy(), y, fired), t)
                 rec.add(t, y, alpha)
                 if bar is not None:
@@ -273,18 +303,22 @@ def integrate_plugin(scene, method, settings: dict[str, Any], *, y0=None, alpha0
                 if stop_after_events is not None and len(events) >= stop_after_events:
                     break
                 continue
-            t, y = (t_stop if last else t + h_try), y_new
-            if t >= next_sample * sample_dt - tiny:
-                rec.add(t, y, alpha)
-                next_sample = int(np.floor(t / sample_dt + 1e-9)) + 1
-                if bar is not None and t - bar.n > 0.01 * t_end:
-                    bar.update(t - bar.n)
+            t_next = t_stop if last else t + h_try
+            _sample_multiples(rec, ode, alpha, t, y, t_next, y_new, sample_dt, tiny,
+                              sample_evals)
+            t, y = t_next, y_new
+            if bar is not None and t - bar.n > 0.01 * t_end:
+                bar.update(t - bar.n)
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - wall0
+    if t >= t_end - tiny:  # the state at T is the last sample
+        rec.add_end(t_end, y, alpha)
     stats: dict[str, Any] = {key: 0 for key in STAT_NAMES}
-    stats.update(counts, rhs_evals=ode.rhs_evals, jacobian_evals=ode.jacobian_evals,
-                 lu_decompositions=None)
+    stats.update(counts, rhs_evals=ode.rhs_evals - sample_evals[0],
+                 jacobian_evals=ode.jacobian_evals, lu_decompositions=None,
+                 sample_rhs_evals=sample_evals[0])
     stats["event_function_evals"] = ode.switch_evals
-    return finish(scene, name, settings, rec, events, stats, wall, min(t, t_end), y, alpha)
+    return finish(scene, name, settings, rec, events, stats, wall, min(t, t_end), y, alpha,
+                  compile_seconds)
