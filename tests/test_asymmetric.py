@@ -38,7 +38,12 @@ def test_a_symmetric_beat_pumps_nowhere_and_mirrored_tilts_pump_opposite_ways():
     mirrored = pumping(beat(-0.4, -0.1, alpha=-1), 0, 3.0)
     assert tilted["stroke"] == "+x" and mirrored["stroke"] == "-x"
     assert tilted["pumping"] > 0.05 * tilted["pumping_scale"]  # 0.074 at N = 10
-    assert mirrored["pumping"] == pytest.approx(-tilted["pumping"], rel=2e-3)
+    # the mirror image beats half a period apart, so the samples (multiples of sample_dt)
+    # meet its beats at other phases: the whole-beat means differ by the sampled
+    # quadrature, measured 1.1e-4 of the scale; the test allows 1e-3, 10x below the 1 %
+    # resolution the stroke is read at
+    assert mirrored["pumping"] == pytest.approx(-tilted["pumping"],
+                                                abs=1e-3 * tilted["pumping_scale"])
 
 
 def test_pumping_is_not_measured_without_two_beats_in_the_window():
