@@ -28,9 +28,15 @@ def test_the_signal_tests_pass_with_sigint_inherited_as_ignored():
     (each starts its child with the dispositions of a terminal) and they all pass: the
     summary line counts passed and deselected tests only, so none selected was skipped."""
     env = {k: v for k, v in os.environ.items() if k != "PYTEST_XDIST_WORKER"}
+    # the files that hold signals tests (another module's own skip, e.g. for an optional
+    # extra that is not installed, would show in the summary although none of its tests
+    # is selected)
+    files = sorted(str(p.relative_to(REPO)) for p in (REPO / "tests").glob("test_*.py")
+                   if "pytest.mark.signals" in p.read_text())
+    assert files, "no test is marked signals"
     proc = subprocess.run(
         [sys.executable, "-m", "pytest", "-m", "signals", "-n", "0", "-p", "no:cacheprovider",
-         "-q", "tests"], cwd=REPO, env=env, stdin=subprocess.DEVNULL, capture_output=True,
+         "-q", *files], cwd=REPO, env=env, stdin=subprocess.DEVNULL, capture_output=True,
         text=True, timeout=900, preexec_fn=ignore_sigint_and_sighup)
     report = proc.stdout[-3000:] + proc.stderr[-2000:]
     assert proc.returncode == 0, report

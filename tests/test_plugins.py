@@ -14,12 +14,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from clihelpers import one_error_line, run_cli
 
 import stokesfil as sf
 from stokesfil.errors import ParameterError
 from stokesfil.integrators import registry
 from stokesfil.model.scene import load_scene_file
-from tests.clihelpers import one_error_line, run_cli
 
 PLUGINS = Path(__file__).parent / "plugins"
 HEUN = str(PLUGINS / "heun.py")
