@@ -25,8 +25,11 @@ from .measured import format_measured
 from .model.parameters import (
     BASE_MOMENT,
     HALF_WIDTH,
+    LATTICES,
     MAX_FILAMENTS,
+    PAIR_ANGLE,
     PHASE_DIFFERENCE,
+    ROW_AXES,
     SEPARATION,
 )
 from .output import remove_unused_directories
@@ -101,8 +104,21 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scene", metavar="FILE", help="TOML scene file ([scene], [[filament]], "
                    "[run] tables; see README)")
     p.add_argument("--filaments", type=int, metavar="N_F", help="filaments: 1 (default), 2 (the "
-                   f"paper's pair) or a row of up to {MAX_FILAMENTS} along x, --d apart, "
-                   "each --dphi0 ahead of the one before")
+                   f"paper's pair) or a row of up to {MAX_FILAMENTS} along x (or --row-axis), "
+                   "--d apart, each --dphi0 ahead of the one before")
+    p.add_argument("--psi", type=float, help="angle of the pair's bond to the beat plane x-z "
+                   f"in rad, in {PAIR_ANGLE.text()}: filament 2 at (d cos psi, d sin psi); 0 "
+                   "along x (default), pi/2 side by side across the beat plane; needs "
+                   "--filaments 2")
+    p.add_argument("--row-axis", metavar="AXIS", help=f"{' or '.join(ROW_AXES)}: the axis the "
+                   "row of --filaments stands along (default x, the beat direction; y: side "
+                   "by side across the beat plane, a 3D scene)")
+    p.add_argument("--carpet", metavar="NXxNY", help="a carpet of NX x NY filaments (NX, NY "
+                   f">= 2, NX NY <= {MAX_FILAMENTS}; a 3D scene) on the --lattice, --d apart, "
+                   "each column (along x) --dphi0 ahead of the one before; e.g. 4x4")
+    p.add_argument("--lattice", metavar="KIND", help=f"{' or '.join(LATTICES)}: the lattice "
+                   "of --carpet (default square; hex: rows d sqrt(3)/2 apart, every other "
+                   "one shifted by d/2)")
     p.add_argument("--preset", metavar="NAME", help="a named reading of the paper (see "
                    "stokesfil presets; default literal); flags and scene-file keys override it")
     p.add_argument("--Mb", type=float, help="base moment magnitude M_b in B / l, "
@@ -191,7 +207,15 @@ def build_scene(args: argparse.Namespace):
 
 def _build_scene(args: argparse.Namespace):
     from .model import presets
-    from .model.scene import Filament, Scene, load_scene_file, row_scene, single_scene
+    from .model.scene import (
+        Filament,
+        Scene,
+        carpet_scene,
+        load_scene_file,
+        pair_scene,
+        row_scene,
+        single_scene,
+    )
 
     preset_name = getattr(args, "preset", None)
     options: dict[str, Any] = {}
@@ -222,6 +246,11 @@ def _build_scene(args: argparse.Namespace):
         fil["theta_right"] = args.theta_right
     if args.Mb is not None:
         fil["base_moment"] = args.Mb
+    geometry = [flag for flag, dest in GEOMETRY_FLAGS.items()
+                if getattr(args, dest, None) is not None]
+    if args.scene and geometry:
+        raise ParameterError(f"{geometry[0]} places the bases of a built scene; the scene "
+                             f"file {args.scene} places its own: give one or the other")
     if args.scene:
         scene, _ = load_scene_file(args.scene, preset_name)
         from dataclasses import replace
@@ -236,9 +265,29 @@ def _build_scene(args: argparse.Namespace):
             )
         _check_coupling_flag(args, scene.n_filaments)
         return scene.validate()
-    n_fil = 1 if args.filaments is None else int(
-        check_int("filaments", args.filaments, 1, MAX_FILAMENTS))
+    carpet = getattr(args, "carpet", None)
+    if carpet is not None:
+        nx, ny = parse_carpet(carpet)
+        others = [flag for flag in ("--filaments", "--psi", "--row-axis")
+                  if getattr(args, GEOMETRY_FLAGS.get(flag, "filaments"), None) is not None]
+        if others:
+            raise ParameterError(f"--carpet {carpet} sets the filaments and their bases; "
+                                 f"{others[0]} contradicts it: give one or the other")
+        n_fil = check_int("filaments", nx * ny, 1, MAX_FILAMENTS)
+    else:
+        n_fil = 1 if args.filaments is None else int(
+            check_int("filaments", args.filaments, 1, MAX_FILAMENTS))
     _check_coupling_flag(args, n_fil)
+    if getattr(args, "lattice", None) is not None and carpet is None:
+        raise ParameterError("--lattice needs --carpet NXxNY")
+    if getattr(args, "psi", None) is not None and n_fil != 2:
+        raise ParameterError(f"--psi needs --filaments 2 (a pair), got {n_fil} filament(s)")
+    if getattr(args, "row_axis", None) is not None:
+        if n_fil < 2:
+            raise ParameterError("--row-axis needs --filaments 2 or more")
+        if getattr(args, "psi", None) is not None:
+            raise ParameterError("--row-axis and --psi both place the second filament: "
+                                 "give one (--row-axis y is --psi pi/2)")
     if n_fil == 1:
         if args.d is not None or args.dphi0 is not None:
             raise ParameterError("--d and --dphi0 need --filaments 2 or more")
@@ -247,9 +296,38 @@ def _build_scene(args: argparse.Namespace):
         d = 0.7 if args.d is None else args.d
         SEPARATION.check("d", d)
         dphi = 0.49 if args.dphi0 is None else PHASE_DIFFERENCE.check("dphi0", args.dphi0)
-        scene = row_scene(n_fil, separation=d, phase_difference=dphi, **{**options, **fil})
+        if carpet is not None:
+            scene = carpet_scene(nx, ny, separation=d, lattice=args.lattice or "square",
+                                 phase_difference=dphi, **{**options, **fil})
+        elif getattr(args, "psi", None) is not None:
+            scene = pair_scene(d, dphi, psi=args.psi, **{**options, **fil})
+        else:
+            scene = row_scene(n_fil, separation=d, phase_difference=dphi,
+                              axis=args.row_axis or "x", **{**options, **fil})
     assert isinstance(scene, Scene) and isinstance(scene.filaments[0], Filament)
     return scene.validate()
+
+
+#: the flags that place the bases of a built scene, and their argparse dests
+GEOMETRY_FLAGS = {"--psi": "psi", "--row-axis": "row_axis", "--carpet": "carpet",
+                  "--lattice": "lattice"}
+
+
+def parse_carpet(text: str) -> tuple[int, int]:
+    """(NX, NY) of ``--carpet NXxNY``: integers >= 2 with NX NY <= MAX_FILAMENTS (one-line
+    ParameterError otherwise, the message of --filaments for too many)."""
+    import re
+
+    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", str(text))
+    if not match:
+        raise ParameterError(f"carpet must be NXxNY with integers NX, NY >= 2 (e.g. 4x4), got "
+                             f"{text!r}")
+    nx, ny = int(match.group(1)), int(match.group(2))
+    if nx < 2 or ny < 2:
+        raise ParameterError(f"carpet must be NXxNY with NX, NY >= 2 (a line of filaments is "
+                             f"--filaments with --row-axis), got {text!r}")
+    check_int("filaments", nx * ny, 1, MAX_FILAMENTS)
+    return nx, ny
 
 
 def _check_coupling_flag(args: argparse.Namespace, n_filaments: int) -> None:
@@ -360,7 +438,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             jobs.append(("beat.png", lambda path: beat_figure(result, path, t_star)))
             if scene.n_filaments == 2:
                 jobs.append(("pair.png", lambda path: pair_figure(result, path, t_star)))
-            if scene.n_filaments >= 3:
+            if scene.n_filaments >= 3 and obs.line_positions(scene) is not None:
                 jobs.append(("row.png", lambda path: row_figure(result, path, t_star)))
         run_dir.write_all(jobs)  # each figure in a process of its own, the trajectory here
         run_dir.finish(summary)

@@ -278,6 +278,10 @@ SCENE_FLAG_CASES = {
     "hydrodynamics": (["--hydrodynamics", "sbt"], []),
     "radius": (["--a", "0.03"], ["--hydrodynamics", "sbt"]),
     "threads": (["--threads", "2"], ["--filaments", "2"]),
+    "psi": (["--psi", "1.0"], ["--filaments", "2"]),
+    "row_axis": (["--row-axis", "y"], ["--filaments", "3"]),
+    "carpet": (["--carpet", "2x3"], []),
+    "lattice": (["--lattice", "hex"], ["--carpet", "2x2"]),
 }
 
 

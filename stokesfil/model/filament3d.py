@@ -616,7 +616,8 @@ def build_system(scene) -> Filament3DSystem:
     fs = scene.filaments
     axes = np.array([drive_axis_unit(f.drive_axis) for f in fs], dtype=float)
     beat = np.cross(axes, [0.0, 0.0, 1.0])
-    fields["base"] = np.array([[f.base_x, 0.0, scene.base_height] for f in fs], dtype=float)
+    fields["base"] = np.array([[f.base_x, f.base_y, scene.base_height] for f in fs],
+                              dtype=float)
     return Filament3DSystem(**fields, drive_axis=axes,
                             beat_direction=beat / np.linalg.norm(beat, axis=1)[:, None])
 
@@ -649,7 +650,7 @@ def start_nodes(scene) -> tuple[np.ndarray, np.ndarray]:
         beat /= np.linalg.norm(beat)
         t = (math.cos(f.lean) * (np.sin(angles)[:, None] * beat + np.cos(angles)[:, None] * e3)
              + math.sin(f.lean) * axis)
-        base = np.array([f.base_x, 0.0, scene.base_height])
+        base = np.array([f.base_x, f.base_y, scene.base_height])
         y[k] = base + ds * np.cumsum(t, axis=0)
         alpha[k] = a
     return y.ravel(), alpha

@@ -60,3 +60,11 @@ TARGET_ANGLE = Bounds(-math.pi / 2, math.pi / 2)
 SEPARATION = Bounds(MIN_SEPARATION)
 #: dphi(0), initial phase difference of a pair (cycles)
 PHASE_DIFFERENCE = Bounds(-1.0, 1.0, low_open=False, high_open=False)
+#: psi, the angle (rad) of a pair's bond to the beat plane x-z: 0 along x (the paper's
+#: pair), pi/2 side by side across the beat plane; the mirror y -> -y makes -psi a copy
+PAIR_ANGLE = Bounds(-math.pi, math.pi, low_open=False, high_open=False)
+#: the axes a row of filaments may stand along (the beat plane is x-z)
+ROW_AXES = ("x", "y")
+#: the lattices of a carpet: square (a1 = d e1, a2 = d e2) and hexagonal (a1 = d e1,
+#: a2 = d (1/2, sqrt(3)/2))
+LATTICES = ("square", "hex")

@@ -27,9 +27,12 @@ from ..kernels.mobility import pair_coupling, pair_kernel
 from . import filament3d, presets, rft, sbt, slender3d
 from .parameters import (
     BASE_MOMENT,
+    LATTICES,
     MAX_FILAMENTS,
     MIN_SEPARATION,
+    PAIR_ANGLE,
     PHASE_DIFFERENCE,
+    ROW_AXES,
     SEGMENTS,
     SEPARATION,
     STIFFNESS,
@@ -73,8 +76,9 @@ MAX_RADIUS = 0.2
 
 
 #: how error messages name the fields of Filament and Scene (the flags' names)
-FILAMENT_LABELS = {"base_x": "base x", "base_moment": "Mb", "theta_left": "theta-left",
-                   "theta_right": "theta-right", "segment_angles": "segment angles"}
+FILAMENT_LABELS = {"base_x": "base x", "base_y": "base y", "base_moment": "Mb",
+                   "theta_left": "theta-left", "theta_right": "theta-right",
+                   "segment_angles": "segment angles"}
 SCENE_LABELS = {"n_segments": "N", "stiffness": "K", "base_height": "base height",
                 "switch_arclength": "switch arclength", "wall_mobility": "wall mobility",
                 "motor_length": "motor length", "radius": "a (filament radius)"}
@@ -84,7 +88,8 @@ SCENE_LABELS = {"n_segments": "N", "stiffness": "K", "base_height": "base height
 class Filament:
     """One filament: base position, drive, switch targets and initial state.
 
-    base_x : base position along the wall (l)
+    base_x, base_y : base position (x, y) on the wall (l); a base off the x axis
+        (base_y != 0) makes the scene three-dimensional (docs/model.md §10)
     base_moment : M_b (B / l)
     theta_left, theta_right : signed switch targets (rad), -pi/2 < theta_left < theta_right < pi/2
     phase : initial phase in [0, 1) (docs/model.md §6); if given it sets tilt and alpha
@@ -99,6 +104,7 @@ class Filament:
     """
 
     base_x: float = 0.0
+    base_y: float = 0.0
     base_moment: float = 1.0
     theta_left: float = -PAPER_THETA
     theta_right: float = PAPER_THETA
@@ -140,6 +146,7 @@ class Filament:
     def validate(self, name: str = "filament") -> None:
         BASE_MOMENT.check(f"{name} Mb", self.base_moment)
         check_range(f"{name} base x", self.base_x)
+        check_range(f"{name} base y", self.base_y)
         tl = TARGET_ANGLE.check(f"{name} theta-left", self.theta_left)
         tr = TARGET_ANGLE.check(f"{name} theta-right", self.theta_right)
         if not tl < tr:
@@ -163,6 +170,28 @@ class Filament:
             filament3d.drive_axis_unit(self.drive_axis)
         except ParameterError as exc:
             raise ParameterError(f"{name} {exc}") from None
+
+
+def base_positions(filaments: Sequence[Filament]) -> np.ndarray:
+    """The bases (x, y) on the wall, shape (F, 2) in l."""
+    return np.array([[f.base_x, f.base_y] for f in filaments], dtype=float).reshape(-1, 2)
+
+
+def check_base_separation(filaments: Sequence[Filament]) -> None:
+    """One-line ParameterError when two bases are MIN_SEPARATION or closer on the wall (the
+    distance in the wall plane, sqrt(dx^2 + dy^2)), naming the closest such pair."""
+    if len(filaments) < 2:
+        return
+    xy = base_positions(filaments)
+    i, j = np.triu_indices(len(filaments), 1)
+    dist = np.hypot(xy[j, 0] - xy[i, 0], xy[j, 1] - xy[i, 1])
+    p = int(np.argmin(dist))
+    if dist[p] <= MIN_SEPARATION:
+        raise ParameterError(
+            f"d (base separation) must be > {MIN_SEPARATION} so filaments cannot touch "
+            f"(docs/model.md §1), got {dist[p]:g} between filaments {i[p] + 1} and "
+            f"{j[p] + 1}"
+        )
 
 
 def tilt_alpha_from_phase(phase: float, theta_left: float, theta_right: float) -> tuple[float, int]:
@@ -239,9 +268,10 @@ class Scene:
 
     @property
     def needs_3d(self) -> bool:
-        """Whether a filament leaves the x-z plane at the start or is driven about another
-        axis than e2 (so that the planar problem cannot represent the scene)."""
-        return not all(f.in_beat_plane for f in self.filaments)
+        """Whether a filament stands off the x axis (base_y != 0), leaves the x-z plane at
+        the start or is driven about another axis than e2 (so that the planar problem
+        cannot represent the scene)."""
+        return not all(f.in_beat_plane and f.base_y == 0.0 for f in self.filaments)
 
     @property
     def dim(self) -> int:
@@ -331,8 +361,9 @@ class Scene:
             raise ParameterError(f"dimensions must be 2, 3 or unset (as the scene needs), got "
                                  f"{self.dimensions!r}")
         if self.dimensions == 2 and self.needs_3d:
-            raise ParameterError("dimensions = 2, but this scene needs 3D: a filament leans "
-                                 "out of the x-z plane or has another drive axis than e2")
+            raise ParameterError("dimensions = 2, but this scene needs 3D: a base stands off "
+                                 "the x axis, a filament leans out of the x-z plane or has "
+                                 "another drive axis than e2")
         if self.dim == 3:
             THREE_D_MODELS[self.hydrodynamics].check(self)
         elif self.hydrodynamics in HYDRODYNAMIC_MODELS:
@@ -355,13 +386,7 @@ class Scene:
                                  "product is between coupled filaments, and this scene has none")
         for i, f in enumerate(self.filaments):
             f.validate(f"filament {i + 1}" if self.n_filaments > 1 else "filament")
-        xs = sorted(f.base_x for f in self.filaments)
-        for a, b in zip(xs, xs[1:], strict=False):
-            if b - a <= MIN_SEPARATION:
-                raise ParameterError(
-                    f"d (base separation) must be > {MIN_SEPARATION} so filaments cannot touch "
-                    f"(docs/model.md §1), got {b - a:g}"
-                )
+        check_base_separation(self.filaments)
         return self
 
     def planar_fields(self) -> dict[str, Any]:
@@ -452,39 +477,91 @@ def single_scene(base_moment: float = 1.0, **options: Any) -> Scene:
 
 def pair_scene(
     separation: float = 0.7, phase_difference: float = 0.49, base_moment: float = 1.0,
-    **options: Any,
+    psi: float = 0.0, **options: Any,
 ) -> Scene:
-    """The paper's pair (docs/model.md §6): filament 1 at x = 0 straight with alpha = +1,
-    filament 2 at x = d placed so that phi_2(0) - phi_1(0) = dphi(0)."""
-    return row_scene(2, separation, phase_difference, base_moment, **options)
+    """The paper's pair (docs/model.md §6): filament 1 at the origin straight with alpha =
+    +1, filament 2 at distance d placed so that phi_2(0) - phi_1(0) = dphi(0). Its base is
+    at (d cos psi, d sin psi): psi = 0 (the paper's pair along x, planar) to pi / 2 (side
+    by side across the beat plane; any psi != 0 is a 3D scene), in [-pi, pi]."""
+    psi = PAIR_ANGLE.check("psi", psi)
+    pair = row_scene(2, separation, phase_difference, base_moment, **options)
+    if psi == 0.0:
+        return pair
+    x, y = _on_lattice(separation * math.cos(psi)), _on_lattice(separation * math.sin(psi))
+    second = replace(pair.filaments[1], base_x=x, base_y=y)
+    return replace(pair, filaments=(pair.filaments[0], second))
+
+
+def _on_lattice(v: float) -> float:
+    """v with the round-off of cos(pi/2) d or sin(pi) d (~1e-17 d) set to 0, so that a base
+    meant to stand on an axis does (the carpet observables then see the lattice exactly)."""
+    return 0.0 if abs(v) < 1e-12 else float(v)
 
 
 def row_scene(
     n_filaments: int, separation: float = 0.7, phase_difference: float = 0.0,
-    base_moment: float = 1.0, phases: Sequence[float] | None = None, **options: Any,
+    base_moment: float = 1.0, phases: Sequence[float] | None = None, axis: str = "x",
+    **options: Any,
 ) -> Scene:
-    """A row of n filaments along x, all beating in the x-z plane: filament k (0-based) at
-    x = k d, filament 1 straight at the mean angle with alpha = +1 (phase 0.25), and
-    phi_k(0) = 0.25 + k dphi0 (mod 1), or 0.25 + phases[k] when ``phases`` (n,) are given
-    (random starts). Two filaments are the paper's pair."""
+    """A row of n filaments along x (``axis`` "x") or y ("y": across the beat plane, a 3D
+    scene), all beating in the x-z plane: filament k (0-based) at k d along the axis,
+    filament 1 straight at the mean angle with alpha = +1 (phase 0.25), and phi_k(0) =
+    0.25 + k dphi0 (mod 1), or 0.25 + phases[k] when ``phases`` (n,) are given (random
+    starts). Two filaments along x are the paper's pair."""
     n = int(check_int("filaments", n_filaments, 1, MAX_FILAMENTS))
+    if axis not in ROW_AXES:
+        raise ParameterError(f"row axis must be one of {', '.join(ROW_AXES)}, got {axis!r}")
     if n > 1:  # the bounds of --d and --dphi0 (model/parameters.py)
         SEPARATION.check("d", separation)
         if phases is None:
             PHASE_DIFFERENCE.check("dphi0", phase_difference)
-    fil = {k: options.pop(k) for k in list(options) if k in Filament.__dataclass_fields__}
-    phi1 = 0.25
     offsets = (np.arange(n) * float(phase_difference) if phases is None
                else np.asarray(phases, dtype=float))
     if offsets.shape != (n,):
         raise ParameterError(f"phases must have {n} entries, one per filament, got "
                              f"{offsets.size}")
+    positions = np.zeros((n, 2))
+    positions[:, ROW_AXES.index(axis)] = np.arange(n) * float(separation)
+    return _lattice_scene(positions, offsets, base_moment, options)
+
+
+def _lattice_scene(positions: np.ndarray, offsets: np.ndarray, base_moment: float,
+                   options: dict[str, Any]) -> Scene:
+    """Filaments at ``positions`` (F, 2) with phases 0.25 + offsets (F,) (mod 1), filament 1
+    at phase 0.25; ``options`` are Scene fields and Filament fields of every filament."""
+    fil = {k: options.pop(k) for k in list(options) if k in Filament.__dataclass_fields__}
+    phi1 = 0.25
     first = Filament(base_x=0.0, base_moment=base_moment, **fil)
-    row = [replace(first, phase=phi1)]
-    row += [replace(first, base_x=float(k * separation),
-                    phase=float((phi1 + float(offsets[k])) % 1.0))
-            for k in range(1, n)]
-    return Scene(filaments=tuple(row), **options)
+    fils = [replace(first, phase=phi1)]
+    fils += [replace(first, base_x=float(positions[k, 0]), base_y=float(positions[k, 1]),
+                     phase=float((phi1 + float(offsets[k])) % 1.0))
+             for k in range(1, len(positions))]
+    return Scene(filaments=tuple(fils), **options)
+
+
+def carpet_scene(
+    nx: int, ny: int, separation: float = 0.7, lattice: str = "square",
+    phase_difference: float = 0.0, base_moment: float = 1.0, **options: Any,
+) -> Scene:
+    """A carpet of nx x ny filaments (a 3D scene), all beating in the x-z plane, on a square
+    lattice (filament i + j nx, 0-based, at (i d, j d)) or a hexagonal one (at ((i + (j mod
+    2) / 2) d, j d sqrt(3) / 2): every neighbour d apart). nx, ny >= 2 and nx ny <=
+    MAX_FILAMENTS; the filaments of column i start at phi(0) = 0.25 + i dphi0 (mod 1)
+    (dphi0 = 0: all in phase), filament 1 straight with alpha = +1."""
+    cols = int(check_int("carpet NX", nx, 2, MAX_FILAMENTS // 2))
+    rows = int(check_int("carpet NY", ny, 2, MAX_FILAMENTS // 2))
+    check_int("filaments", cols * rows, 1, MAX_FILAMENTS)
+    if lattice not in LATTICES:
+        raise ParameterError(f"lattice must be one of {', '.join(LATTICES)}, got "
+                             f"{lattice!r}")
+    d = SEPARATION.check("d", separation)
+    dphi = PHASE_DIFFERENCE.check("dphi0", phase_difference)
+    i, j = (a.ravel() for a in np.meshgrid(np.arange(cols), np.arange(rows), indexing="xy"))
+    if lattice == "square":
+        positions = np.stack([i * d, j * d], axis=1)
+    else:
+        positions = np.stack([(i + 0.5 * (j % 2)) * d, j * d * math.sqrt(3.0) / 2.0], axis=1)
+    return _lattice_scene(positions.astype(float), i * dphi, base_moment, options)
 
 
 def scene_label(scene: Scene) -> str:
@@ -494,9 +571,13 @@ def scene_label(scene: Scene) -> str:
     mbs = sorted({f.base_moment for f in fils})
     parts = [f"{len(fils)} filament{'s' if len(fils) > 1 else ''}",
              "M_b = " + "/".join(f"{m:g}" for m in mbs)]
-    if len(fils) > 1:
+    if len(fils) > 1 and all(f.base_y == 0.0 for f in fils):
         parts.append("d = " + "/".join(f"{b.base_x - a.base_x:g}"
                                        for a, b in zip(fils, fils[1:], strict=False)))
+    elif len(fils) > 1:  # bases off the x axis: the closest two on the wall
+        xy = base_positions(fils)
+        gaps = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))
+        parts.append(f"nearest bases {gaps[np.triu_indices(len(fils), 1)].min():g} apart")
     parts += [f"N = {scene.n_segments}", f"K = {scene.stiffness:g}"]
     if scene.hydrodynamics in HYDRODYNAMIC_MODELS:
         parts.append(f"{scene.hydrodynamics}, a = {scene.radius:g}")
@@ -522,6 +603,8 @@ def scene_to_json(scene: Scene) -> str:
     for f in data["filaments"]:
         if f.get("lean") == 0.0:
             f.pop("lean")
+        if f.get("base_y") == 0.0:
+            f.pop("base_y")
         if tuple(f.get("drive_axis", PLANAR_DRIVE_AXIS)) == PLANAR_DRIVE_AXIS:
             f.pop("drive_axis", None)
     if data.get("hydrodynamics") == "stokeslets":
@@ -602,7 +685,7 @@ SCENE_KEYS: dict[str, type] = {"N": int, "K": float, "eps": float, "wall": bool,
                                "coupled": bool, "base_height": float, "preset": str,
                                "hydrodynamics": str, "a": float, "threads": int,
                                "dimensions": int}
-FILAMENT_KEYS: dict[str, type] = {"x": float, "Mb": float, "theta": float,
+FILAMENT_KEYS: dict[str, type] = {"x": float, "y": float, "Mb": float, "theta": float,
                                   "theta_left": float, "theta_right": float, "tilt": float,
                                   "alpha": int, "phase": float, "curvature": float,
                                   "lean": float}
@@ -744,7 +827,7 @@ def load_scene_file(
     for fd in data["filament"]:
         theta = fd.get("theta", PAPER_THETA)
         filaments.append(Filament(
-            base_x=fd.get("x", 0.0), base_moment=fd.get("Mb", 1.0),
+            base_x=fd.get("x", 0.0), base_y=fd.get("y", 0.0), base_moment=fd.get("Mb", 1.0),
             theta_left=fd.get("theta_left", -theta), theta_right=fd.get("theta_right", theta),
             tilt=fd.get("tilt", 0.0), alpha=fd.get("alpha", 1), phase=fd.get("phase"),
             curvature=fd.get("curvature", 0.0), lean=fd.get("lean", 0.0),

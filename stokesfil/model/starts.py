@@ -36,8 +36,9 @@ def limit_cycle_shapes(scene, filament: int = 1):
     (phases (S,), alphas (S,), segment angles (S, N)) on the same N, K, eps, wall and base
     height, with the filament's own M_b and switch targets, from a straight start."""
     f = scene.filaments[filament]
-    alone = replace(scene, filaments=(replace(f, base_x=0.0, phase=None, tilt=f.mean_angle,
-                                              alpha=1, segment_angles=None),),
+    alone = replace(scene, filaments=(replace(f, base_x=0.0, base_y=0.0, phase=None,
+                                              tilt=f.mean_angle, alpha=1,
+                                              segment_angles=None),),
                     preset=presets.DEFAULT_PRESET)
     assert isinstance(alone, Scene)
     # a first run finds the period; the beat has settled after a few periods

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import ParameterError, check_int, check_range, is_number
 from ..model.forces import planar_forces
-from ..model.scene import phase_of
+from ..model.scene import base_positions, phase_of
 from .row import phase_lag, row_observables
 
 _F = TypeVar("_F", bound=Callable[..., Any])
@@ -68,7 +68,8 @@ def node_positions_3d(result, filament: int) -> np.ndarray:
     y = result.y.reshape(result.y.shape[0], sc.n_filaments, n, dim)[:, filament]
     if dim == 2:
         y = np.stack([y[..., 0], np.zeros_like(y[..., 0]), y[..., 1]], axis=-1)
-    base = np.array([sc.filaments[filament].base_x, 0.0, sc.base_height])
+    base = np.array([sc.filaments[filament].base_x, sc.filaments[filament].base_y,
+                     sc.base_height])
     return np.concatenate([np.broadcast_to(base, (y.shape[0], 1, 3)), y], axis=1)
 
 
@@ -135,7 +136,7 @@ def base_angle_rates(result, samples: np.ndarray | None = None) -> np.ndarray:
                 dx, dz = y[j] - f.base_x, y[j + 1] - sc.base_height
                 out[row, k] = (dz * vel[j] - dx * vel[j + 1]) / (dx * dx + dz * dz)
                 continue
-            d = y[j:j + 3] - np.array([f.base_x, 0.0, sc.base_height])
+            d = y[j:j + 3] - np.array([f.base_x, f.base_y, sc.base_height])
             v = vel[j:j + 3]
             length = np.linalg.norm(d)
             t0 = d / length
@@ -456,6 +457,26 @@ def pumping(result, filament: int = 0, t_from: float | None = None) -> dict[str,
                                                 "mean |sum f_x z| (a symmetric beat)"}
 
 
+def line_positions(scene) -> np.ndarray | None:
+    """Positions (F,) in l of the bases along the line they stand on: base_x when every
+    base is on the x axis (the planar rows), else the distance along the line from the
+    first base in the direction of the last (a row along y: base_y); None when the bases
+    are not on one line (a carpet) or there is one filament."""
+    if all(f.base_y == 0.0 for f in scene.filaments):
+        return np.array([f.base_x for f in scene.filaments], dtype=float)
+    xy = base_positions(scene.filaments)
+    rel = xy - xy[0]
+    far = rel[int(np.argmax(np.hypot(rel[:, 0], rel[:, 1])))]
+    length = float(np.hypot(*far))
+    if length == 0.0:
+        return None
+    e = far / length
+    off_line = np.abs(rel[:, 0] * e[1] - rel[:, 1] * e[0])
+    if off_line.max() > 1e-9 * length:
+        return None
+    return rel @ e
+
+
 @takes_result
 def summarize(result, t_from: float) -> dict[str, Any]:
     """The numbers ``stokesfil run`` writes to summary.json."""
@@ -488,8 +509,9 @@ def summarize(result, t_from: float) -> dict[str, Any]:
     if sc.n_filaments == 2:  # a pair: its locked phase lag, beside Q
         out["lag"] = phase_lag(left_switch_times(result, 0), left_switch_times(result, 1),
                                t_from, result.t_end)
-    if sc.n_filaments >= 3:  # a row: its wave
+    line = line_positions(sc)
+    if sc.n_filaments >= 3 and line is not None:  # a row: its wave
         out["row"] = row_observables(
-            [left_switch_times(result, k) for k in range(sc.n_filaments)],
-            np.array([f.base_x for f in sc.filaments]), t_from, result.t_end)
+            [left_switch_times(result, k) for k in range(sc.n_filaments)], line, t_from,
+            result.t_end)
     return out

@@ -4,6 +4,7 @@ angles from t = 0, and |dphi| against time."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import matplotlib
@@ -104,12 +105,17 @@ def pair_figure(result, path: str | Path, t_from: float | None = None) -> Path:
     ax_dp.set_title("phase difference (0 in phase, 0.5 anti-phase)", fontsize=9, y=TITLE_Y)
     ax_dp.legend(fontsize=7, loc="center right")
     f = sc.filaments
-    d = f[1].base_x - f[0].base_x
+    d = math.hypot(f[1].base_x - f[0].base_x, f[1].base_y - f[0].base_y)
+    if f[1].base_y != f[0].base_y:  # a pair at an angle psi to the beat plane
+        d_text = (f"d = {d:g} at psi = "
+                  f"{math.atan2(f[1].base_y - f[0].base_y, f[1].base_x - f[0].base_x):.3g}")
+    else:
+        d_text = f"d = {d:g}"
     dphi0 = ((f[1].phase or 0.0) - (f[0].phase or 0.0)) % 1.0
     dphi0 = dphi0 - 1.0 if dphi0 > 0.5 else dphi0
     omegas = ", ".join(format_measured(obs.frequency(result, k, t_star), ".4g")
                        for k in range(2))
-    fig.suptitle(f"Pair, M_b = {f[0].base_moment:g}, d = {d:g}, dphi0 = {dphi0:.3g} "
+    fig.suptitle(f"Pair, M_b = {f[0].base_moment:g}, {d_text}, dphi0 = {dphi0:.3g} "
                  f"(N = {sc.n_segments}, {result.integrator}): Q over [{t_star:g}, "
                  f"{result.t_end:g}] = {format_measured(q, '.3f')}, omega = {omegas} "
                  f"cycles/T", fontsize=10)

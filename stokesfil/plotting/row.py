@@ -42,7 +42,9 @@ def row_figure(result, path: str | Path, t_from: float) -> Path:
     sc = result.scene
     t = result.t
     ph = obs.phases(result)
-    order = np.argsort([f.base_x for f in sc.filaments])
+    line = obs.line_positions(sc)
+    along_x = all(f.base_y == 0.0 for f in sc.filaments)
+    order = np.argsort(line)
     ph = ph[:, order]
     n = ph.shape[1]
     fig = plt.figure(figsize=(12.5, 7.2))
@@ -58,18 +60,20 @@ def row_figure(result, path: str | Path, t_from: float) -> Path:
     fig.colorbar(image, ax=ax_k, fraction=0.05, pad=0.02)
     ax_s = fig.add_subplot(grid[0, 1])
     picks = _snapshot_samples(t, ph[:, 0], t_from)
-    x_left = min(f.base_x for f in sc.filaments) - 0.5
+    x_left = float(line.min()) - 0.5
     for j, i in enumerate(picks):
         lift = 1.15 * j  # the four rows one above the other
         for col, k in enumerate(order):
             nodes = obs.node_positions(result, int(k))[i]
-            ax_s.plot(nodes[:, 0], nodes[:, 1] + lift, color=plt.cm.twilight(ph[i, col]),
+            # a row off the x axis: each beat (its x) drawn at its base's place on the row
+            shift = 0.0 if along_x else line[k] - sc.filaments[k].base_x
+            ax_s.plot(nodes[:, 0] + shift, nodes[:, 1] + lift, color=plt.cm.twilight(ph[i, col]),
                       lw=1.3)
         ax_s.axhline(lift, color="0.6", lw=1)
         ax_s.text(x_left, lift + 1.0, f"phi_1 = {SNAPSHOT_PHASES[j]:g}, t = {t[i]:.3f}",
                   fontsize=8)
     ax_s.set_aspect("equal")
-    ax_s.set_xlabel("x / l")
+    ax_s.set_xlabel("x / l" if along_x else "position along the row + x displacement / l")
     ax_s.set_yticks([])
     ax_s.set_title("the row at four phases of filament 1 (wall: grey lines)", fontsize=10)
     ax_l = fig.add_subplot(grid[1, 0])
@@ -102,7 +106,7 @@ def row_figure(result, path: str | Path, t_from: float) -> Path:
                    + (f"; wave number {kappa:.3g} cycles/l ({summary['wave_direction']})"
                       if kappa is not None else ""), fontsize=10)
     mbs = "/".join(f"{m:g}" for m in sorted({f.base_moment for f in sc.filaments}))
-    spacing = np.diff(sorted(f.base_x for f in sc.filaments))
+    spacing = np.diff(np.sort(line))
     fig.suptitle(f"row of {n} filaments, d = {spacing.mean():.3g} l, M_b = {mbs}, "
                  f"N = {sc.n_segments}, T = {result.t_end:g}; {result.integrator}",
                  fontsize=11)

@@ -25,6 +25,7 @@ from ..model.parameters import (
     BASE_MOMENT,
     HALF_WIDTH,
     MIN_SEPARATION,
+    PAIR_ANGLE,
     PHASE_DIFFERENCE,
     SEGMENTS,
     SEPARATION,
@@ -96,7 +97,10 @@ PAIR_PARAMS = (
     + (Param("d", float, 0.7, f"base separation d (l), > {MIN_SEPARATION:g} so the filaments "
              "cannot touch", **SEPARATION.kwargs()),
        Param("dphi0", float, 0.49, "initial phase difference phi_2(0) - phi_1(0)",
-             **PHASE_DIFFERENCE.kwargs()))
+             **PHASE_DIFFERENCE.kwargs()),
+       Param("psi", float, 0.0, "angle (rad) of the pair's bond to the beat plane: filament "
+             "2 at (d cos psi, d sin psi); 0 along x, pi/2 side by side (a 3D run)",
+             **PAIR_ANGLE.kwargs()))
     + SCENE_PARAMS[1:]
     + (Param("no_coupling", bool, False, "no hydrodynamic coupling between the filaments",
              sweepable=False),)
@@ -143,6 +147,12 @@ def resolve_common(params: dict[str, Any]) -> dict[str, Any]:
                                  "hydrodynamics = stokeslets uses --eps")
     if "no_coupling" in p:
         p["coupled"] = not p.pop("no_coupling")
+    # the default geometry (a pair along x, a row along x) keeps the keys it had before
+    # psi and row_axis existed, so the committed stores are still reused
+    if p.get("psi") == 0.0:
+        del p["psi"]
+    if p.get("row_axis") == "x":
+        del p["row_axis"]
     # the checks of `stokesfil run` and of a scene file, before any run
     _scene(p, start=False).validate()
     return resolve_run(p, p.get("filaments", 2 if "d" in p else 1))
@@ -205,10 +215,11 @@ def _scene(p: dict[str, Any], start: bool = True):
     if "filaments" in p:
         return row_scene(p["filaments"], p["d"], p["dphi0"], base_moment=p["Mb"],
                          phases=start_phases(p["filaments"], p.get("start_seed")),
-                         coupled=p["coupled"], **options)
+                         axis=p.get("row_axis", "x"), coupled=p["coupled"], **options)
     if "d" in p:
         scene = pair_scene(separation=p["d"], phase_difference=p["dphi0"],
-                           base_moment=p["Mb"], coupled=p["coupled"], **options)
+                           base_moment=p["Mb"], psi=p.get("psi", 0.0), coupled=p["coupled"],
+                           **options)
         return prepare(scene) if start else scene
     return single_scene(base_moment=p["Mb"], **options)
 

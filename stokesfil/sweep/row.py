@@ -13,7 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from ..model.parameters import MAX_FILAMENTS, MIN_SEPARATION, PHASE_DIFFERENCE, SEPARATION
+from ..model.parameters import (
+    MAX_FILAMENTS,
+    MIN_SEPARATION,
+    PHASE_DIFFERENCE,
+    ROW_AXES,
+    SEPARATION,
+)
 from .kinds import Column, Param, RunKind, register_kind
 from .pair import (
     MODEL_VERSION,
@@ -35,7 +41,9 @@ ROW_PARAMS = (
        Param("dphi0", float, 0.0, "start: each filament this many cycles ahead of the one "
              "before (unless start_seed is given)", **PHASE_DIFFERENCE.kwargs()),
        Param("start_seed", int, None, "start: phases of filaments 2..n ~ U(-0.5, 0.5) from "
-             "this seed (default: the dphi0 ladder)", low=0, low_open=False))
+             "this seed (default: the dphi0 ladder)", low=0, low_open=False),
+       Param("row_axis", str, "x", "the axis the row stands along (y: across the beat "
+             "plane, a 3D run)", choices=ROW_AXES, sweepable=False))
     + SCENE_PARAMS[1:]
     + (Param("no_coupling", bool, False, "no hydrodynamic coupling between the filaments",
              sweepable=False),)

@@ -1,0 +1,217 @@
+"""Bases anywhere on the wall (issue 36): base_y, the 2D start-touch check, the pair at an
+angle psi to the beat plane, rows along x or y, square and hexagonal carpets (flags, scene
+files, API, one limit for all three), contact during a 3D run, and the carpet observables
+and figure of a run."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from stokesfil.errors import ParameterError
+from stokesfil.model import filament3d as f3
+from stokesfil.model.scene import (
+    Filament,
+    Scene,
+    load_scene_file,
+    pair_scene,
+    scene_from_json,
+    scene_to_json,
+)
+from stokesfil.model.system import PlanarSystem
+
+# --- 1. base_y ----------------------------------------------------------------------------
+
+
+def test_a_base_off_the_x_axis_makes_the_scene_3d_with_its_base_at_x_y_h():
+    scene = Scene(filaments=(Filament(base_x=0.1), Filament(base_x=0.3, base_y=0.6)),
+                  n_segments=6, base_height=0.05)
+    assert scene.needs_3d and scene.dim == 3
+    system = scene.system()
+    assert isinstance(system, f3.Filament3DSystem)
+    np.testing.assert_array_equal(system.base, [[0.1, 0.0, 0.05], [0.3, 0.6, 0.05]])
+    y, _ = scene.initial_state()
+    nodes = y.reshape(2, 6, 3)
+    # straight up from each base: x, y at the base's, z = h + j ds
+    np.testing.assert_allclose(nodes[1, :, :2], [[0.3, 0.6]] * 6, atol=1e-15)
+    np.testing.assert_allclose(nodes[1, :, 2], 0.05 + np.arange(1, 7) / 6, atol=1e-15)
+    # the same scene with base_y = 0 stays planar, and its key is the one it had before
+    planar = Scene(filaments=(Filament(base_x=0.1), Filament(base_x=0.7)), n_segments=6)
+    assert planar.dim == 2 and isinstance(planar.system(), PlanarSystem)
+    assert "base_y" not in scene_to_json(planar)
+    again = scene_from_json(scene_to_json(scene))
+    assert again.filaments[1].base_y == 0.6 and scene_to_json(again) == scene_to_json(scene)
+
+
+def test_dimensions_2_is_refused_for_a_base_off_the_axis():
+    scene = Scene(filaments=(Filament(base_y=0.5),), dimensions=2)
+    with pytest.raises(ParameterError, match="base stands off the x axis") as info:
+        scene.validate()
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("second, ok, distance", [
+    ((0.3, 0.3), True, None),  # dx, dy each below 0.4, the distance 0.424 above it
+    ((0.2, 0.3), False, math.hypot(0.2, 0.3)),
+    ((0.0, 0.4), False, 0.4),
+])
+def test_the_start_touch_check_is_the_distance_on_the_wall(second, ok, distance):
+    scene = Scene(filaments=(Filament(base_x=2.0), Filament(base_x=0.0),
+                             Filament(base_x=second[0], base_y=second[1])))
+    if ok:
+        scene.validate()
+        return
+    with pytest.raises(ParameterError) as info:
+        scene.validate()
+    msg = str(info.value)
+    assert "\n" not in msg
+    match = re.fullmatch(r"d \(base separation\) must be > 0\.4 so filaments cannot touch "
+                         r"\(docs/model\.md §1\), got ([0-9.]+) between filaments 2 and 3",
+                         msg)
+    assert match, msg
+    assert float(match.group(1)) == pytest.approx(distance, rel=1e-5)
+
+
+def test_scene_file_key_y_and_the_api_type_check(tmp_path):
+    path = tmp_path / "y.toml"
+    path.write_text("[scene]\nN = 6\n\n[[filament]]\n\n[[filament]]\nx = 0.35\ny = 0.35\n")
+    scene, _ = load_scene_file(path)
+    assert [f.base_y for f in scene.filaments] == [0.0, 0.35] and scene.dim == 3
+    path.write_text("[[filament]]\ny = \"0.5\"\n")
+    with pytest.raises(ParameterError, match=r"\[\[filament\]\] 1 y must be a number"):
+        load_scene_file(path)
+    with pytest.raises(ParameterError, match="filament base y must be a number"):
+        Filament(base_y="0.5")
+    with pytest.raises(ParameterError, match="base y"):
+        Scene(filaments=(Filament(base_y=math.inf),)).validate()
+    assert pair_scene(0.7, 0.2).dim == 2  # today's pair is planar
+
+
+# --- 2. geometry by flag ------------------------------------------------------------------
+
+
+def _bases(scene) -> np.ndarray:
+    return np.array([[f.base_x, f.base_y] for f in scene.filaments])
+
+
+def _flags(argv):
+    from stokesfil.cli import build_scene, make_parser
+
+    return build_scene(make_parser(["run"]).parse_args(["run", *argv]))
+
+
+@pytest.mark.parametrize("psi, second", [
+    (0.0, (0.7, 0.0)), (math.pi / 2, (0.0, 0.7)), (math.pi / 6, (0.7 * math.sqrt(3) / 2, 0.35)),
+    (-math.pi, (-0.7, 0.0)),
+])
+def test_psi_places_the_second_filament_at_d_cos_psi_d_sin_psi(psi, second):
+    scene = _flags(["--filaments", "2", "--d", "0.7", "--psi", repr(psi)])
+    np.testing.assert_allclose(_bases(scene), [[0.0, 0.0], second], atol=1e-15)
+    assert scene.dim == (2 if second[1] == 0.0 else 3)
+    assert [f.phase for f in scene.filaments] == pytest.approx([0.25, 0.74])
+    if psi == 0.0:  # today's pair, field for field
+        assert scene == _flags(["--filaments", "2", "--d", "0.7"]) == pair_scene(0.7, 0.49)
+
+
+def test_rows_along_x_or_y_and_carpets_square_and_hex():
+    along_y = _flags(["--filaments", "4", "--d", "0.8", "--row-axis", "y"])
+    np.testing.assert_allclose(_bases(along_y), [[0, 0], [0, 0.8], [0, 1.6], [0, 2.4]],
+                               atol=1e-15)
+    assert along_y.dim == 3
+    along_x = _flags(["--filaments", "4", "--d", "0.8", "--row-axis", "x"])
+    assert along_x == _flags(["--filaments", "4", "--d", "0.8"]) and along_x.dim == 2
+    square = _flags(["--carpet", "3x2", "--d", "0.6", "--dphi0", "0.1"])
+    np.testing.assert_allclose(_bases(square), [[0, 0], [0.6, 0], [1.2, 0], [0, 0.6],
+                                                [0.6, 0.6], [1.2, 0.6]], atol=1e-15)
+    assert [f.phase for f in square.filaments] == pytest.approx([0.25, 0.35, 0.45] * 2)
+    hexagonal = _flags(["--carpet", "3x3", "--lattice", "hex"])
+    xy = _bases(hexagonal)
+    gaps = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))[np.triu_indices(9, 1)]
+    # every nearest neighbour d away, six of them around the centre filament
+    assert gaps.min() == pytest.approx(0.7, rel=1e-12)
+    centre = np.hypot(*(xy - xy[4]).T)
+    assert np.sum(np.isclose(centre, 0.7, rtol=1e-12)) == 6
+    from stokesfil.observables.carpet import carpet_geometry
+
+    assert carpet_geometry(xy).kind == "hexagonal lattice"
+    assert carpet_geometry(_bases(square)).kind == "square lattice"
+
+
+def test_the_example_carpet_file_is_the_4x4_flag_carpet():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "examples" / "carpet_4x4.toml"
+    scene, run = load_scene_file(path)
+    flags = _flags(["--carpet", "4x4", "--d", "0.7", "--dphi0", "0.25", "--N", "10"])
+    np.testing.assert_allclose(_bases(scene), _bases(flags), atol=1e-14)
+    assert [f.phase for f in scene.filaments] == pytest.approx(
+        [f.phase for f in flags.filaments], abs=1e-14)
+    assert scene.n_filaments == 16 and scene.dim == 3 and run["T"] > run["Tstar"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--psi", "3.5", "--filaments", "2"], r"psi must be in \[-3\.14159, 3\.14159\], got 3\.5"),
+    (["--psi", "0.5"], r"--psi needs --filaments 2"),
+    (["--psi", "0.5", "--filaments", "3"], r"--psi needs --filaments 2"),
+    (["--row-axis", "z", "--filaments", "3"], r"row axis must be one of x, y, got 'z'"),
+    (["--row-axis", "y"], r"--row-axis needs --filaments 2 or more"),
+    (["--row-axis", "y", "--psi", "1", "--filaments", "2"], r"give one"),
+    (["--carpet", "4by4"], r"carpet must be NXxNY with integers NX, NY >= 2"),
+    (["--carpet", "1x5"], r"carpet must be NXxNY with NX, NY >= 2"),
+    (["--carpet", "9x8"], r"filaments must be an integer in \[1, 64\], got 72"),
+    (["--carpet", "2x2", "--filaments", "4"], r"--filaments contradicts it"),
+    (["--carpet", "2x2", "--lattice", "tri"], r"lattice must be one of square, hex"),
+    (["--lattice", "hex"], r"--lattice needs --carpet"),
+    (["--carpet", "2x2", "--d", "0.4"], r"d must be in \(0\.4, inf\), got 0\.4"),
+])
+def test_geometry_flags_are_checked_in_one_line(argv, message):
+    with pytest.raises(ParameterError, match=message) as info:
+        _flags(argv)
+    assert "\n" not in str(info.value)
+
+
+def test_geometry_flags_with_a_scene_file_are_refused(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text("[[filament]]\n\n[[filament]]\nx = 0.7\n")
+    with pytest.raises(ParameterError, match="--psi places the bases"):
+        _flags(["--scene", str(path), "--psi", "1"])
+
+
+def test_the_filament_limit_is_one_by_flag_scene_file_and_api(tmp_path):
+    from stokesfil.model.scene import carpet_scene
+
+    message = r"filaments must be an integer in \[1, 64\], got 72"
+    with pytest.raises(ParameterError, match=message):
+        _flags(["--carpet", "8x9"])
+    with pytest.raises(ParameterError, match=message):
+        carpet_scene(9, 8)
+    path = tmp_path / "many.toml"
+    path.write_text("[scene]\ncoupled = false\n" + "".join(
+        f"[[filament]]\nx = {0.5 * i:g}\ny = {0.5 * j:g}\n" for i in range(9) for j in range(8)))
+    with pytest.raises(ParameterError, match=message):
+        load_scene_file(path)
+    assert carpet_scene(8, 8).n_filaments == 64  # the limit itself is allowed
+
+
+def test_sweep_pairs_take_psi_and_rows_row_axis_keeping_the_default_keys():
+    from stokesfil.sweep.grid import Grid
+    from stokesfil.sweep.pair import _scene
+
+    plain = Grid("filament-pair", {}).points()[0]
+    assert "psi" not in plain.params
+    assert Grid("filament-pair", {"psi": (0.0,)}).points()[0].key == plain.key
+    side = Grid("filament-pair", {"psi": (math.pi / 2,)}).points()[0]
+    assert side.key != plain.key
+    # psi is keyed at 12 significant digits: cos(psi) d is then 3e-12, not 0
+    np.testing.assert_allclose(_bases(_scene(side.params, start=False))[1], [0.0, 0.7],
+                               atol=1e-11)
+    row = Grid("filament-row", {"filaments": (3,)}).points()[0]
+    assert "row_axis" not in row.params
+    across = Grid("filament-row", {"filaments": (3,), "row_axis": ("y",)}).points()[0]
+    assert across.key != row.key
+    np.testing.assert_allclose(_bases(_scene(across.params))[:, 1], [0.0, 0.7, 1.4])
+    with pytest.raises(ParameterError, match="psi"):
+        Grid("filament-pair", {"psi": (4.0,)}).points()
