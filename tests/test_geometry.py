@@ -215,3 +215,58 @@ def test_sweep_pairs_take_psi_and_rows_row_axis_keeping_the_default_keys():
     np.testing.assert_allclose(_bases(_scene(across.params))[:, 1], [0.0, 0.7, 1.4])
     with pytest.raises(ParameterError, match="psi"):
         Grid("filament-pair", {"psi": (4.0,)}).points()
+
+
+# --- 3. contact during a run ----------------------------------------------------------------
+
+#: two filaments at M_b = 3 with targets +-1.5 beating towards each other, 0.45 apart: they
+#: meet before their first switch (tests/test_hardening.py's colliding pair, at N = 10)
+_TOWARDS = dict(base_moment=3.0, theta_left=-1.5, theta_right=1.5)
+
+
+def _contact(scene, rtol):
+    from stokesfil.errors import IntegrationError
+    from stokesfil.integrators import integrate
+
+    with pytest.raises(IntegrationError) as info:
+        integrate(scene, "bdf", 2.0, rtol=rtol, atol=rtol)
+    msg = str(info.value)
+    assert "\n" not in msg
+    return msg
+
+
+def test_filaments_side_by_side_that_meet_stop_saying_which_where_and_when():
+    """The colliding pair turned by 90 degrees about z (bases (0, 0) and (0, 0.45), drive
+    axes -e1, so both beat along y): a 3D run that stops at the planar pair's contact time,
+    naming the filaments, the nodes of the touching segments (at x = 0) and t."""
+    from stokesfil.model.system import CONTACT_GAP_EPS
+
+    axis = (-1.0, 0.0, 0.0)
+    turned = Scene(filaments=(Filament(tilt=0.1, alpha=1, drive_axis=axis, **_TOWARDS),
+                              Filament(base_y=0.45, tilt=-0.1, alpha=-1, drive_axis=axis,
+                                       **_TOWARDS)), n_segments=10)
+    planar = Scene(filaments=(Filament(tilt=0.1, alpha=1, **_TOWARDS),
+                              Filament(base_x=0.45, tilt=-0.1, alpha=-1, **_TOWARDS)),
+                   n_segments=10)
+    assert turned.dim == 3 and planar.dim == 2
+    msg = _contact(turned, 1e-6 * math.sqrt(2.0 / 3.0))
+    number = r"(-?[0-9.]+(?:e-?\d+)?)"
+    point = rf"\({number}, {number}, {number}\)"
+    match = re.search(rf"bdf stopped at t={number} \(step \d+\): filaments 1 and 2 touch or "
+                      rf"cross: segment (\d+) of filament 1 and segment (\d+) of filament 2 "
+                      rf"are {number} apart .*; nodes \(x, y, z\) of the segments: filament 1 "
+                      rf"nodes (\d+)-(\d+) at {point}-{point}; filament 2 nodes (\d+)-(\d+) at "
+                      rf"{point}-{point}", msg)
+    assert match, msg
+    g = match.groups()
+    t_contact, gap = float(g[0]), float(g[3])
+    assert gap <= CONTACT_GAP_EPS * turned.regularization * 1.0001
+    assert int(g[4]) == int(g[1]) - 1 and int(g[12]) == int(g[2]) - 1  # the segments' nodes
+    nodes = np.array([float(v) for v in g[6:12] + g[14:20]]).reshape(4, 3)
+    np.testing.assert_allclose(nodes[:, 0], 0.0, atol=1e-12)  # in the plane x = 0
+    assert np.all((nodes[:, 1] > 0.0) & (nodes[:, 1] < 0.45))  # between the bases
+    # filament 1's segment and filament 2's are the closest pair: within 0.05 in y
+    assert abs(nodes[:2, 1].mean() - nodes[2:, 1].mean()) < 0.05
+    planar_t = float(re.search(rf"t={number}", _contact(planar, 1e-6)).group(1))
+    assert 0.5 < t_contact < 2.0
+    assert t_contact == pytest.approx(planar_t, rel=1e-4)  # the same collision, turned

@@ -45,6 +45,7 @@ from .system import (
     GEOMETRY_OK,
     POSITION_BOUND,
     blocks_are_per_filament,
+    contact_nodes_text,
     positions_bounded,
 )
 
@@ -548,7 +549,9 @@ def failure_reason_3d(system: Filament3DSystem, y: np.ndarray, strain_bound: flo
         return (f"filaments {k + 1} and {k2 + 1} touch or cross: segment {j + 1} of "
                 f"filament {k + 1} and segment {j2 + 1} of filament {k2 + 1} are "
                 f"{value:.4g} apart (< {CONTACT_GAP_EPS:g} eps = {gap:.4g}) near "
-                f"(x, y, z) = ({y[i]:.3g}, {y[i + 1]:.3g}, {y[i + 2]:.3g})")
+                f"(x, y, z) = ({y[i]:.3g}, {y[i + 1]:.3g}, {y[i + 2]:.3g}); nodes "
+                + contact_nodes_text(np.asarray(system.base), y, system.n_segments,
+                                     ((k, j), (k2, j2)), "x, y, z"))
     return "the state is admissible"
 
 

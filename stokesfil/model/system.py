@@ -337,6 +337,22 @@ def system_admissible(system, y, strain_bound):
     return geometry_check(system, y, CONTACT_GAP_EPS * system.eps)[0] == GEOMETRY_OK
 
 
+def contact_nodes_text(base: np.ndarray, y: np.ndarray, n_segments: int,
+                       pairs: tuple[tuple[int, int], ...], axes: str) -> str:
+    """Where two filaments touch: for each (filament k, segment j) of ``pairs`` (0-based)
+    the positions of the segment's two nodes j and j + 1 (node 0 the base), e.g.
+    "filament 1 nodes 4-5 at (0.1, 0.6)-(0.2, 0.7)". base : (F, dim) base positions, y the
+    state (F N dim,), axes the coordinates' names ("x, z" or "x, y, z")."""
+    dim = base.shape[1]
+    nodes = y.reshape(-1, n_segments, dim)
+    parts = []
+    for k, j in pairs:
+        ends = [base[k] if i == 0 else nodes[k, i - 1] for i in (j, j + 1)]
+        text = "-".join("(" + ", ".join(f"{v:.4g}" for v in e) + ")" for e in ends)
+        parts.append(f"filament {k + 1} nodes {j}-{j + 1} at {text}")
+    return f"({axes}) of the segments: " + "; ".join(parts)
+
+
 def failure_reason(system: PlanarSystem, y: np.ndarray, strain_bound: float) -> str:
     """Why :func:`system_admissible` refused y, in words (filaments and nodes 1-based)."""
     y = np.ascontiguousarray(y, dtype=float)
@@ -357,7 +373,9 @@ def failure_reason(system: PlanarSystem, y: np.ndarray, strain_bound: float) -> 
         return (f"filaments {k + 1} and {k2 + 1} touch or cross: segment {j + 1} of "
                 f"filament {k + 1} and segment {j2 + 1} of filament {k2 + 1} are "
                 f"{value:.4g} apart (< {CONTACT_GAP_EPS:g} eps = {gap:.4g}) near "
-                f"(x, z) = ({x:.3g}, {z:.3g})")
+                f"(x, z) = ({x:.3g}, {z:.3g}); nodes "
+                + contact_nodes_text(np.asarray(system.base), y, system.n_segments,
+                                     ((k, j), (k2, j2)), "x, z"))
     return "the state is admissible"
 
 
