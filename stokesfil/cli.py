@@ -338,7 +338,8 @@ def _check_coupling_flag(args: argparse.Namespace, n_filaments: int) -> None:
 
 
 #: the modules `stokesfil run` draws its figures with (matplotlib among their imports)
-_FIGURE_MODULES = ("stokesfil.plotting", "stokesfil.plotting.pair", "stokesfil.plotting.row")
+_FIGURE_MODULES = ("stokesfil.plotting", "stokesfil.plotting.pair", "stokesfil.plotting.row",
+                   "stokesfil.plotting.carpet")
 
 
 class _BackgroundImport:
@@ -440,6 +441,11 @@ def cmd_run(args: argparse.Namespace) -> int:
                 jobs.append(("pair.png", lambda path: pair_figure(result, path, t_star)))
             if scene.n_filaments >= 3 and obs.line_positions(scene) is not None:
                 jobs.append(("row.png", lambda path: row_figure(result, path, t_star)))
+            if "carpet" in summary:
+                from .plotting.carpet import run_carpet_figure
+
+                jobs.append(("carpet.png", lambda path: run_carpet_figure(
+                    result, path, t_star, summary["carpet"])))
         run_dir.write_all(jobs)  # each figure in a process of its own, the trajectory here
         run_dir.finish(summary)
     except BaseException as exc:
@@ -456,12 +462,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         row = summary["row"]
         line += (f", wave number = {row['wave_number']:.3g} cycles/l "
                  f"({row['wave_direction']}), Kuramoto R = {row['kuramoto_mean']:.3f}")
+    if "carpet" in summary:
+        line += ", " + carpet_line(summary["carpet"])
     print(line)
     print(f"wrote {', '.join(str(run_dir.path / n) for n in run_dir.files)}, "
           f"{run_dir.path / 'summary.json'}")
     if run_dir.replaced:  # a rerun into the same directory does not overwrite silently
         print(f"(replaced an earlier run's {', '.join(run_dir.replaced)} in {run_dir.path})")
-    for note in [*summary["omega_notes"], summary["Q_note"]]:
+    for note in [*summary["omega_notes"], summary["Q_note"],
+                 summary.get("carpet", {}).get("note")]:
         if note:
             print(f"note: {note}", file=sys.stderr)
     if summary["length_error_max"] > STRAIN_WARNING:
@@ -472,6 +481,20 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 _measured = format_measured  # the run line's numbers (stokesfil.measured)
+
+
+def carpet_line(carpet: dict[str, Any]) -> str:
+    """The run line's words on a carpet: its wave state, k, Kuramoto R and lock time, or
+    "carpet not measured" (the note is printed after the line)."""
+    if carpet.get("wave_vector") is None:
+        return "carpet not measured"
+    kx, ky = carpet["wave_vector"]
+    text = f"carpet: {carpet['wave_state']}, k = ({kx:.3g}, {ky:.3g}) cycles/l"
+    if carpet.get("wave_angle_deg") is not None:
+        text += f" at {carpet['wave_angle_deg']:.0f} deg from the beat"
+    locked = carpet.get("locked_from_t")
+    return (text + f", Kuramoto R = {carpet['kuramoto_mean']:.3f}, "
+            + (f"locked from t = {locked:.3g}" if locked is not None else "not locked"))
 
 
 def scene_dict(scene) -> dict[str, Any]:

@@ -270,3 +270,60 @@ def test_filaments_side_by_side_that_meet_stop_saying_which_where_and_when():
     planar_t = float(re.search(rf"t={number}", _contact(planar, 1e-6)).group(1))
     assert 0.5 < t_contact < 2.0
     assert t_contact == pytest.approx(planar_t, rel=1e-4)  # the same collision, turned
+
+
+# --- 4. carpet outputs ------------------------------------------------------------------------
+
+#: a 2 x 2 carpet small enough for the default run (N = 6, M_b = 2: a beat takes about
+#: 0.95 T; the 3D bdf problem is the one tests/test_filament3d.py compiles)
+TINY_CARPET = ["--carpet", "2x2", "--N", "6", "--Mb", "2", "--d", "0.7", "--T", "6",
+               "--Tstar", "2", "--integrator", "bdf", "--quiet"]
+
+
+def test_a_carpet_run_reports_its_wave_vector_and_order_and_draws_carpet_png(tmp_path,
+                                                                            capsys):
+    import json
+
+    from clihelpers import run_cli
+
+    out = tmp_path / "run"
+    assert run_cli(["run", *TINY_CARPET, "--out", str(out)]) == 0
+    line = capsys.readouterr().out
+    assert "carpet: " in line and "Kuramoto R = " in line, line
+    summary = json.loads((out / "summary.json").read_text())
+    assert "row" not in summary and (out / "carpet.png").stat().st_size > 10_000
+    assert not (out / "row.png").exists()
+    carpet = summary["carpet"]
+    assert carpet["lattice"] == "square lattice" and carpet["beat_direction"] == [1.0, 0.0]
+    kx, ky = carpet["wave_vector"]
+    # the mirror y -> 0.7 - y maps the carpet's two rows onto each other: they beat alike,
+    # so there is no wave across the beat plane (ky = 0, lag 0 along a2 = (0, 0.7))
+    assert ky == pytest.approx(0.0, abs=1e-12) and carpet["axis_lags"][1] == pytest.approx(
+        0.0, abs=1e-12)
+    # along a1 = (0.7, 0) the wave vector is minus the lag per spacing (k . a1 = -lag)
+    assert kx * 0.7 == pytest.approx(-carpet["axis_lags"][0], abs=0.01)
+    assert 0.0 <= carpet["kuramoto_mean"] <= 1.0
+    assert carpet["wave_state"].startswith("not tested: 4 filaments leave 1 degrees")
+    assert carpet["wave_angle_deg"] is None  # no wave claimed on 4 filaments
+    lo, hi = carpet["window"]
+    assert 2.0 <= lo < hi <= 6.0
+
+
+def test_carpet_not_measured_says_why_and_a_row_along_y_is_a_row():
+    from stokesfil import observables as obs
+    from stokesfil.integrators import integrate
+    from stokesfil.model.scene import carpet_scene, row_scene
+
+    result = integrate(carpet_scene(2, 2, 0.7, n_segments=6, base_moment=2.0), "bdf", 3.0)
+    late = obs.summarize(result, 2.9)["carpet"]
+    assert late["wave_vector"] is None and late["kuramoto_mean"] is None
+    assert late["note"].startswith("not measured: every filament must switch at least twice")
+    row = integrate(row_scene(4, 0.7, 0.1, base_moment=2.0, axis="y", n_segments=6), "bdf",
+                    4.0)
+    summary = obs.summarize(row, 1.0)
+    assert "carpet" not in summary
+    wave = summary["row"]
+    assert wave["filament_order"] == [0, 1, 2, 3]
+    # positions along y (0.7 apart), not the bases' x (all 0)
+    assert wave["wave_number"] == pytest.approx(-np.mean(wave["neighbour_lags"]) / 0.7,
+                                                rel=1e-12)

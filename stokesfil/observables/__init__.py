@@ -21,6 +21,7 @@ import numpy as np
 from ..errors import ParameterError, check_int, check_range, is_number
 from ..model.forces import planar_forces
 from ..model.scene import base_positions, phase_of
+from .carpet import carpet_observables
 from .row import phase_lag, row_observables
 
 _F = TypeVar("_F", bound=Callable[..., Any])
@@ -477,6 +478,32 @@ def line_positions(scene) -> np.ndarray | None:
     return rel @ e
 
 
+#: the fewest filaments whose bases off one line make a carpet in summary.json
+CARPET_MIN_FILAMENTS = 4
+
+
+def is_carpet(scene) -> bool:
+    """Four or more filaments whose bases are not on one line (summary.json's ``carpet``)."""
+    return scene.n_filaments >= CARPET_MIN_FILAMENTS and line_positions(scene) is None
+
+
+@takes_result
+def carpet_summary(result, t_from: float) -> dict[str, Any]:
+    """:func:`.carpet.carpet_observables` of a run over [t_from, T] (its keys; the values
+    not measured are None with the ``note`` saying why), with the beat direction the wave's
+    angle is measured from (``beat_direction``, (x, y) of b = a x e3: +x unless a filament
+    has another drive axis, then a ``note`` says the angle is from +x all the same)."""
+    sc = result.scene
+    out = carpet_observables([left_switch_times(result, k) for k in range(sc.n_filaments)],
+                             base_positions(sc.filaments), t_from, result.t_end)
+    beats = {tuple(np.round(beat_direction(f)[:2], 12)) for f in sc.filaments}
+    out["beat_direction"] = [float(v) for v in next(iter(beats))] if len(beats) == 1 else None
+    if beats != {(1.0, 0.0)}:
+        other = "filaments beat along other directions than +x; the wave angle is from +x"
+        out["note"] = "; ".join(n for n in (out.get("note"), other) if n)
+    return out
+
+
 @takes_result
 def summarize(result, t_from: float) -> dict[str, Any]:
     """The numbers ``stokesfil run`` writes to summary.json."""
@@ -514,4 +541,6 @@ def summarize(result, t_from: float) -> dict[str, Any]:
         out["row"] = row_observables(
             [left_switch_times(result, k) for k in range(sc.n_filaments)], line, t_from,
             result.t_end)
+    if is_carpet(sc):  # bases on the wall plane: the carpet's wave vector and order
+        out["carpet"] = carpet_summary(result, t_from)
     return out

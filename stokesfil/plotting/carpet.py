@@ -23,6 +23,8 @@ from matplotlib import patheffects  # noqa: E402
 from matplotlib.collections import PatchCollection  # noqa: E402
 from matplotlib.patches import Circle, RegularPolygon  # noqa: E402
 
+from .. import observables as obs  # noqa: E402
+from ..model.scene import base_positions  # noqa: E402
 from ..observables.carpet import (  # noqa: E402
     CarpetGeometry,
     carpet_geometry,
@@ -180,3 +182,17 @@ def carpet_figure(switch_times: list[np.ndarray], bases: np.ndarray, path: str |
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def run_carpet_figure(result, path: str | Path, t_from: float,
+                      summary: dict[str, Any] | None = None) -> Path:
+    """``carpet.png`` of a run (``stokesfil run`` of a carpet): :func:`carpet_figure` of its
+    left-switch times and bases over [t_from, T]; ``summary`` is summary.json's
+    ``carpet`` (:func:`stokesfil.observables.carpet_summary`) if already computed."""
+    sc = result.scene
+    mbs = "/".join(f"{m:g}" for m in sorted({f.base_moment for f in sc.filaments}))
+    title = (f"carpet of {sc.n_filaments} filaments, M_b = {mbs}, N = {sc.n_segments}, "
+             f"T = {result.t_end:g}; {result.integrator}")
+    return carpet_figure([obs.left_switch_times(result, k) for k in range(sc.n_filaments)],
+                         base_positions(sc.filaments), path, t_from, result.t_end,
+                         title=title, summary=summary)
