@@ -71,9 +71,10 @@ def _add_run_parser(sub, help_text: str) -> None:
         "run", help=help_text,
         formatter_class=HyphenKeepingHelpFormatter,
         description="Simulate filaments of Guo et al. (2018) above a no-slip wall; writes "
-        "summary.json, trajectory.npz and beat.png to --out (summary.json last, with a "
-        "status field). Flags override a --scene file. Units: lengths in the filament "
-        "length l, time in T = l^4 mu / B (0.2 s at the paper's values), moments in B / l.")
+        "summary.json, trajectory.npz and beat.png to --out (and pair.png for a pair, row.png "
+        "for a row, carpet.png for a carpet; summary.json last, with a status field). Flags "
+        "override a --scene file. Units: lengths in the filament length l, time in T = l^4 "
+        "mu / B (0.2 s at the paper's values), moments in B / l.")
     add_scene_arguments(p)
     add_integration_arguments(p)
     p.add_argument("--sample-dt", type=float, help="trajectory.npz holds the state at t = 0, "

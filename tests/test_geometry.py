@@ -145,10 +145,12 @@ def test_the_example_carpet_file_is_the_4x4_flag_carpet():
 
     path = Path(__file__).resolve().parent.parent / "examples" / "carpet_4x4.toml"
     scene, run = load_scene_file(path)
-    flags = _flags(["--carpet", "4x4", "--d", "0.7", "--dphi0", "0.25", "--N", "10"])
+    flags = _flags(["--carpet", "4x4", "--d", "0.7", "--dphi0", "0.25", "--Mb", "2", "--N",
+                    "10"])
     np.testing.assert_allclose(_bases(scene), _bases(flags), atol=1e-14)
-    assert [f.phase for f in scene.filaments] == pytest.approx(
-        [f.phase for f in flags.filaments], abs=1e-14)
+    for field in ("phase", "base_moment"):
+        assert [getattr(f, field) for f in scene.filaments] == pytest.approx(
+            [getattr(f, field) for f in flags.filaments], abs=1e-14)
     assert scene.n_filaments == 16 and scene.dim == 3 and run["T"] > run["Tstar"]
 
 
@@ -327,3 +329,4 @@ def test_carpet_not_measured_says_why_and_a_row_along_y_is_a_row():
     # positions along y (0.7 apart), not the bases' x (all 0)
     assert wave["wave_number"] == pytest.approx(-np.mean(wave["neighbour_lags"]) / 0.7,
                                                 rel=1e-12)
+    assert wave["wave_direction"] == ("+y" if wave["wave_number"] > 0 else "-y")

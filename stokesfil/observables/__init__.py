@@ -478,6 +478,18 @@ def line_positions(scene) -> np.ndarray | None:
     return rel @ e
 
 
+def _line_direction(scene, sign: str) -> str:
+    """"+y" / "-y" for a row along y, else "+(ex, ey)": the direction (sign "+" or "-") of
+    increasing :func:`line_positions` on the wall."""
+    xy = base_positions(scene.filaments)
+    rel = xy - xy[0]
+    far = rel[int(np.argmax(np.hypot(rel[:, 0], rel[:, 1])))]
+    e = far / np.hypot(*far)
+    if abs(e[0]) < 1e-12:
+        return ("+y" if (sign == "+") == (e[1] > 0) else "-y")
+    return f"{sign}({e[0]:.3g}, {e[1]:.3g})"
+
+
 #: the fewest filaments whose bases off one line make a carpet in summary.json
 CARPET_MIN_FILAMENTS = 4
 
@@ -541,6 +553,10 @@ def summarize(result, t_from: float) -> dict[str, Any]:
         out["row"] = row_observables(
             [left_switch_times(result, k) for k in range(sc.n_filaments)], line, t_from,
             result.t_end)
+        if out["row"].get("wave_direction") in ("+x", "-x") and not all(
+                f.base_y == 0.0 for f in sc.filaments):  # positions are along the line
+            out["row"]["wave_direction"] = _line_direction(
+                sc, out["row"]["wave_direction"][0])
     if is_carpet(sc):  # bases on the wall plane: the carpet's wave vector and order
         out["carpet"] = carpet_summary(result, t_from)
     return out
