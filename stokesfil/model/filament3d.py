@@ -45,6 +45,7 @@ from .system import (
     GEOMETRY_OK,
     POSITION_BOUND,
     blocks_are_per_filament,
+    contact_nodes_text,
     positions_bounded,
 )
 
@@ -548,7 +549,9 @@ def failure_reason_3d(system: Filament3DSystem, y: np.ndarray, strain_bound: flo
         return (f"filaments {k + 1} and {k2 + 1} touch or cross: segment {j + 1} of "
                 f"filament {k + 1} and segment {j2 + 1} of filament {k2 + 1} are "
                 f"{value:.4g} apart (< {CONTACT_GAP_EPS:g} eps = {gap:.4g}) near "
-                f"(x, y, z) = ({y[i]:.3g}, {y[i + 1]:.3g}, {y[i + 2]:.3g})")
+                f"(x, y, z) = ({y[i]:.3g}, {y[i + 1]:.3g}, {y[i + 2]:.3g}); nodes "
+                + contact_nodes_text(np.asarray(system.base), y, system.n_segments,
+                                     ((k, j), (k2, j2)), "x, y, z"))
     return "the state is admissible"
 
 
@@ -616,7 +619,8 @@ def build_system(scene) -> Filament3DSystem:
     fs = scene.filaments
     axes = np.array([drive_axis_unit(f.drive_axis) for f in fs], dtype=float)
     beat = np.cross(axes, [0.0, 0.0, 1.0])
-    fields["base"] = np.array([[f.base_x, 0.0, scene.base_height] for f in fs], dtype=float)
+    fields["base"] = np.array([[f.base_x, f.base_y, scene.base_height] for f in fs],
+                              dtype=float)
     return Filament3DSystem(**fields, drive_axis=axes,
                             beat_direction=beat / np.linalg.norm(beat, axis=1)[:, None])
 
@@ -649,7 +653,7 @@ def start_nodes(scene) -> tuple[np.ndarray, np.ndarray]:
         beat /= np.linalg.norm(beat)
         t = (math.cos(f.lean) * (np.sin(angles)[:, None] * beat + np.cos(angles)[:, None] * e3)
              + math.sin(f.lean) * axis)
-        base = np.array([f.base_x, 0.0, scene.base_height])
+        base = np.array([f.base_x, f.base_y, scene.base_height])
         y[k] = base + ds * np.cumsum(t, axis=0)
         alpha[k] = a
     return y.ravel(), alpha

@@ -20,7 +20,8 @@ import numpy as np
 
 from ..errors import ParameterError, check_int, check_range, is_number
 from ..model.forces import planar_forces
-from ..model.scene import phase_of
+from ..model.scene import base_positions, phase_of
+from .carpet import carpet_observables
 from .row import phase_lag, row_observables
 
 _F = TypeVar("_F", bound=Callable[..., Any])
@@ -68,7 +69,8 @@ def node_positions_3d(result, filament: int) -> np.ndarray:
     y = result.y.reshape(result.y.shape[0], sc.n_filaments, n, dim)[:, filament]
     if dim == 2:
         y = np.stack([y[..., 0], np.zeros_like(y[..., 0]), y[..., 1]], axis=-1)
-    base = np.array([sc.filaments[filament].base_x, 0.0, sc.base_height])
+    base = np.array([sc.filaments[filament].base_x, sc.filaments[filament].base_y,
+                     sc.base_height])
     return np.concatenate([np.broadcast_to(base, (y.shape[0], 1, 3)), y], axis=1)
 
 
@@ -135,7 +137,7 @@ def base_angle_rates(result, samples: np.ndarray | None = None) -> np.ndarray:
                 dx, dz = y[j] - f.base_x, y[j + 1] - sc.base_height
                 out[row, k] = (dz * vel[j] - dx * vel[j + 1]) / (dx * dx + dz * dz)
                 continue
-            d = y[j:j + 3] - np.array([f.base_x, 0.0, sc.base_height])
+            d = y[j:j + 3] - np.array([f.base_x, f.base_y, sc.base_height])
             v = vel[j:j + 3]
             length = np.linalg.norm(d)
             t0 = d / length
@@ -456,6 +458,64 @@ def pumping(result, filament: int = 0, t_from: float | None = None) -> dict[str,
                                                 "mean |sum f_x z| (a symmetric beat)"}
 
 
+def line_positions(scene) -> np.ndarray | None:
+    """Positions (F,) in l of the bases along the line they stand on: base_x when every
+    base is on the x axis (the planar rows), else the distance along the line from the
+    first base in the direction of the last (a row along y: base_y); None when the bases
+    are not on one line (a carpet) or there is one filament."""
+    if all(f.base_y == 0.0 for f in scene.filaments):
+        return np.array([f.base_x for f in scene.filaments], dtype=float)
+    xy = base_positions(scene.filaments)
+    rel = xy - xy[0]
+    far = rel[int(np.argmax(np.hypot(rel[:, 0], rel[:, 1])))]
+    length = float(np.hypot(*far))
+    if length == 0.0:
+        return None
+    e = far / length
+    off_line = np.abs(rel[:, 0] * e[1] - rel[:, 1] * e[0])
+    if off_line.max() > 1e-9 * length:
+        return None
+    return rel @ e
+
+
+def _line_direction(scene, sign: str) -> str:
+    """"+y" / "-y" for a row along y, else "+(ex, ey)": the direction (sign "+" or "-") of
+    increasing :func:`line_positions` on the wall."""
+    xy = base_positions(scene.filaments)
+    rel = xy - xy[0]
+    far = rel[int(np.argmax(np.hypot(rel[:, 0], rel[:, 1])))]
+    e = far / np.hypot(*far)
+    if abs(e[0]) < 1e-12:
+        return ("+y" if (sign == "+") == (e[1] > 0) else "-y")
+    return f"{sign}({e[0]:.3g}, {e[1]:.3g})"
+
+
+#: the fewest filaments whose bases off one line make a carpet in summary.json
+CARPET_MIN_FILAMENTS = 4
+
+
+def is_carpet(scene) -> bool:
+    """Four or more filaments whose bases are not on one line (summary.json's ``carpet``)."""
+    return scene.n_filaments >= CARPET_MIN_FILAMENTS and line_positions(scene) is None
+
+
+@takes_result
+def carpet_summary(result, t_from: float) -> dict[str, Any]:
+    """:func:`.carpet.carpet_observables` of a run over [t_from, T] (its keys; the values
+    not measured are None with the ``note`` saying why), with the beat direction the wave's
+    angle is measured from (``beat_direction``, (x, y) of b = a x e3: +x unless a filament
+    has another drive axis, then a ``note`` says the angle is from +x all the same)."""
+    sc = result.scene
+    out = carpet_observables([left_switch_times(result, k) for k in range(sc.n_filaments)],
+                             base_positions(sc.filaments), t_from, result.t_end)
+    beats = {tuple(np.round(beat_direction(f)[:2], 12)) for f in sc.filaments}
+    out["beat_direction"] = [float(v) for v in next(iter(beats))] if len(beats) == 1 else None
+    if beats != {(1.0, 0.0)}:
+        other = "filaments beat along other directions than +x; the wave angle is from +x"
+        out["note"] = "; ".join(n for n in (out.get("note"), other) if n)
+    return out
+
+
 @takes_result
 def summarize(result, t_from: float) -> dict[str, Any]:
     """The numbers ``stokesfil run`` writes to summary.json."""
@@ -488,8 +548,15 @@ def summarize(result, t_from: float) -> dict[str, Any]:
     if sc.n_filaments == 2:  # a pair: its locked phase lag, beside Q
         out["lag"] = phase_lag(left_switch_times(result, 0), left_switch_times(result, 1),
                                t_from, result.t_end)
-    if sc.n_filaments >= 3:  # a row: its wave
+    line = line_positions(sc)
+    if sc.n_filaments >= 3 and line is not None:  # a row: its wave
         out["row"] = row_observables(
-            [left_switch_times(result, k) for k in range(sc.n_filaments)],
-            np.array([f.base_x for f in sc.filaments]), t_from, result.t_end)
+            [left_switch_times(result, k) for k in range(sc.n_filaments)], line, t_from,
+            result.t_end)
+        if out["row"].get("wave_direction") in ("+x", "-x") and not all(
+                f.base_y == 0.0 for f in sc.filaments):  # positions are along the line
+            out["row"]["wave_direction"] = _line_direction(
+                sc, out["row"]["wave_direction"][0])
+    if is_carpet(sc):  # bases on the wall plane: the carpet's wave vector and order
+        out["carpet"] = carpet_summary(result, t_from)
     return out
