@@ -143,9 +143,16 @@ def pytest_configure(config):
             print(f"conftest: pre-compiling failed:\n{err}", file=sys.stderr)
 
 
+#: test files that compile the 3D filament problem (its kernels and its bdf loop, about a
+#: minute and a half of compile on a cold cache): one worker compiles them once
+THREE_D_GROUP = ("test_filament3d.py", "test_geometry.py")
+
+
 def pytest_collection_modifyitems(config, items):
     import pytest
 
     for item in items:
         if item.path.name in QUICK_SUITE_GROUP:
             item.add_marker(pytest.mark.xdist_group("quick-suite"))
+        elif item.path.name in THREE_D_GROUP:
+            item.add_marker(pytest.mark.xdist_group("three-d"))
