@@ -252,6 +252,11 @@ def _build_scene(args: argparse.Namespace):
     if args.scene and geometry:
         raise ParameterError(f"{geometry[0]} places the bases of a built scene; the scene "
                              f"file {args.scene} places its own: give one or the other")
+    if args.scene and (args.d is not None or args.dphi0 is not None):
+        flag = "--d" if args.d is not None else "--dphi0"
+        raise ParameterError(f"{flag} sets the bases or starts of a built pair or row; the "
+                             f"scene file {args.scene} sets its filaments' own (x, y, phase "
+                             f"in its [[filament]] tables): give one or the other")
     if args.scene:
         scene, _ = load_scene_file(args.scene, preset_name)
         from dataclasses import replace

@@ -180,6 +180,10 @@ def test_geometry_flags_with_a_scene_file_are_refused(tmp_path):
     path.write_text("[[filament]]\n\n[[filament]]\nx = 0.7\n")
     with pytest.raises(ParameterError, match="--psi places the bases"):
         _flags(["--scene", str(path), "--psi", "1"])
+    # --d and --dphi0 were once ignored beside a scene file, without a word
+    for flag in ("--d", "--dphi0"):
+        with pytest.raises(ParameterError, match=f"{flag} sets the bases or starts"):
+            _flags(["--scene", str(path), flag, "0.3"])
 
 
 def test_the_filament_limit_is_one_by_flag_scene_file_and_api(tmp_path):
