@@ -21,7 +21,7 @@ import numpy as np
 
 from . import __version__, signals
 from .errors import ParameterError, StokesfilError, check_int, check_range
-from .measured import format_measured
+from .measured import format_measured, format_measured_values
 from .model.parameters import (
     BASE_MOMENT,
     HALF_WIDTH,
@@ -457,11 +457,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     except BaseException as exc:
         run_dir.fail(exc)
         raise
-    omegas = ", ".join(_measured(w, ".5g") for w in summary["omega"])
+    omegas = format_measured_values(summary["omega"], ".5g")
     line = (f"{result.integrator}: T={t_end:g} in {result.wall_seconds:.2f} s "
             f"(+ {result.compile_seconds:.2f} s compile or cache load), "
             f"{result.stats['steps']} steps, omega = {omegas} cycles/T, "
-            f"Sp = {', '.join(_measured(s, '.4g') for s in summary['sperm_number'])}")
+            f"Sp = {format_measured_values(summary['sperm_number'], '.4g')}")
     if scene.n_filaments == 2:
         line += f", Q = {_measured(summary['Q'], '.3f')}"
     if "row" in summary and "wave_number" in summary["row"]:

@@ -22,3 +22,22 @@ def format_measured(value: float | None, fmt: str) -> str:
     """A number as a run line prints it; "not measured" for None or NaN (the notes after
     the line say why)."""
     return format(value, fmt) if is_measured(value) else NOT_MEASURED
+
+
+#: a run line lists the values of at most this many filaments one by one
+MAX_LISTED = 4
+
+
+def format_measured_values(values: list[float | None], fmt: str) -> str:
+    """The values of every filament as a run line prints them: one by one for at most
+    :data:`MAX_LISTED` filaments, else their range and how many were not measured
+    (e.g. "0.71 .. 3.61 over 16 filaments, 2 not measured")."""
+    if len(values) <= MAX_LISTED:
+        return ", ".join(format_measured(v, fmt) for v in values)
+    measured = [float(v) for v in values if is_measured(v)]
+    missing = len(values) - len(measured)
+    if not measured:
+        return f"{NOT_MEASURED} (for all {len(values)} filaments)"
+    text = (f"{format(min(measured), fmt)} .. {format(max(measured), fmt)} over "
+            f"{len(values)} filaments")
+    return text + (f", {missing} {NOT_MEASURED}" if missing else "")

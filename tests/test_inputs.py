@@ -22,7 +22,7 @@ import stokesfil as sf
 from stokesfil import observables
 from stokesfil.cli import add_scene_arguments, build_scene, make_parser
 from stokesfil.errors import ParameterError
-from stokesfil.measured import NOT_MEASURED, format_measured, is_measured
+from stokesfil.measured import NOT_MEASURED, format_measured, format_measured_values, is_measured
 from stokesfil.model.parameters import MAX_FILAMENTS, SEGMENTS
 from stokesfil.model.scene import Filament, Scene, load_scene_file
 from stokesfil.studies.convergence import CONVERGED_MAX_GCI, grid_convergence
@@ -521,3 +521,11 @@ def test_converge_notes_come_from_the_run(tmp_path):
     assert obs["Q"]["status"] == "not measured" and "two filaments" in obs["Q"]["message"]
     text = (tmp_path / "converge.md").read_text()
     assert "Criterion:" in text and "| omega_1 | not measured" in text
+
+
+def test_a_run_line_of_many_filaments_gives_the_range_and_counts_the_unmeasured():
+    few = [1.0, None, 2.5]
+    assert format_measured_values(few, ".3g") == "1, not measured, 2.5"
+    many = [1.0, None, 2.5, 0.3, float("nan")]
+    assert format_measured_values(many, ".3g") == "0.3 .. 2.5 over 5 filaments, 2 not measured"
+    assert format_measured_values([None] * 16, ".3g") == "not measured (for all 16 filaments)"
