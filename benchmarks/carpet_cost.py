@@ -112,6 +112,7 @@ def figure(rows: list[dict], fits: dict, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     styles = {"rhs_s": ("RHS", "o"), "jacobian_s": ("RHS + dense Jacobian", "s"),
@@ -135,6 +136,9 @@ def figure(rows: list[dict], fits: dict, path: Path) -> None:
                     label=f"fit {label}: n^{fit['exponent']:.2f}")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ticks = sorted({r["unknowns"] for r in rows})
+    ax.set_xticks(ticks, [str(t) for t in ticks])
+    ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
     ax.set_xlabel("unknowns n = 3 F N")
     ax.set_ylabel("seconds")
     ax.set_title(f"square carpets, d = {SEPARATION}, M_b = {BASE_MOMENT:g} (median, ±spread/2)")
@@ -172,7 +176,8 @@ def write_markdown(record: dict, path: Path) -> None:
         f"least one call). bdf: default tolerance, T = {T_RUN}, "
         f"{record['run_rounds']} interleaved runs, wall median ± half the spread; counts "
         "of the first run (`same` says whether every run had the same counts).", "",
-        f"CPU: {record['cpu']} (numba target {record['numba_target']}); commit "
+        f"CPU: {record['cpu']} (numba target, `llvmlite.binding.get_host_cpu_name()` and "
+        f"features: {record['numba_target']}); commit "
         f"`{(record['commit'] or '?')[:12]}`{' (dirty)' if record['dirty'] else ''}. "
         "Load average (1, 5, 15 min) at start "
         f"{', '.join(f'{v:.2f}' for v in record['load_start'])}, at end "
