@@ -183,9 +183,10 @@ def write_markdown(record: dict, path: Path) -> None:
         f"{', '.join(f'{v:.2f}' for v in record['load_start'])}, at end "
         f"{', '.join(f'{v:.2f}' for v in record['load_end'])} (a long sweep at nice 19 "
         "on both cores ran throughout: the times are of a loaded 2-core machine).", "",
-        "    OPENBLAS_NUM_THREADS=1 python benchmarks/carpet_cost.py --out reports/carpets",
-        "", "(run from `benchmarks/`, with the checkout on PYTHONPATH; it writes cost.json, "
-        "cost.png and this file.)", "",
+        "    OPENBLAS_NUM_THREADS=1 PYTHONPATH=$PWD python benchmarks/carpet_cost.py --out "
+        "reports/carpets",
+        "", "(from the checkout, with it on PYTHONPATH; it writes cost.json, cost.png and "
+        "this file; `--report-only` rewrites the last two from cost.json.)", "",
         "| carpet | N | F | n | RHS (ms) | RHS + dense Jacobian (ms) | bdf run T = 0.5 (s) | "
         "steps | RHS evals | Jacobians | LUs | switch events | steps per event | same |",
         "|---" * 14 + "|"]
