@@ -1,6 +1,6 @@
 """CPU seconds of each output a pair run writes after its loop, several checkouts interleaved::
 
-    python benchmarks/pair_outputs.py --repeats 7 /work/main . --labels before,after
+    python benchmarks/pair_outputs.py --repeats 7 BEFORE_CHECKOUT . --labels before,after
 
 One process per checkout (PYTHONPATH set to it) integrates the pair of ``stokesfil run
 --filaments 2 --Mb 3 --d 0.7 --dphi0 0.49 --T 20`` once, imports what the run has imported

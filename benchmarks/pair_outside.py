@@ -1,7 +1,7 @@
 """What a pair run with figures spends outside its integration, in wall and CPU seconds,
 several checkouts interleaved (each a fresh process, warm compile cache)::
 
-    python benchmarks/pair_outside.py --repeats 7 /work/main . --labels before,after \
+    python benchmarks/pair_outside.py --repeats 7 BEFORE_CHECKOUT . --labels before,after \
         --out reports/speed/pair_outside.json
 
 Each round runs every checkout once (so load changes hit them alike):
