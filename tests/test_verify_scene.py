@@ -145,3 +145,39 @@ def test_dt_study_and_agreement_on_a_scene(short_suite, tmp_path):
     agree = checks["integrator_agreement"]
     assert agree["status"] == "PASS" and agree["data"]["scene"]["N"] == 10
     assert code == (1 if any(c["status"] == "FAIL" for c in doc["checks"]) else 0)
+
+
+LEANING_SCENE = """
+[scene]
+N = 8
+
+[[filament]]
+Mb = 2.0
+lean = 0.2
+"""
+
+
+def test_a_3d_scene_runs_what_applies_and_states_why_not_the_rest(short_suite, tmp_path):
+    """A filament leaning out of the x-z plane runs the 3D problem (docs/model.md §10):
+    length_vs_K runs on it (bdf on the 3D problem, the loop tests/test_filament3d.py
+    compiles) with the 3D segment lengths; the checks that do not apply to a 3D scene say
+    why (mms_time: no 3D manufactured wave) and those that apply to no scene say theirs."""
+    suite, _ = short_suite
+    scene = tmp_path / "leaning.toml"
+    scene.write_text(LEANING_SCENE)
+    code, doc = _verify(suite, scene, tmp_path / "out", "kernel_no_slip", "operator_3d",
+                        "mms_time", "length_vs_K")
+    checks = {c["name"]: c for c in doc["checks"]}
+    assert checks["mms_time"]["status"] == "INFO"
+    assert checks["mms_time"]["summary"].startswith("not applicable: a 3D scene: ")
+    assert checks["kernel_no_slip"]["status"] == "INFO"
+    assert checks["operator_3d"]["status"] == "INFO"
+    k_check = checks["length_vs_K"]
+    assert k_check["status"] in ("PASS", "FAIL") and k_check["data"]["scene"]["dimensions"] == 3
+    rows = k_check["data"]["tables"]["M_b = 2"]
+    # the strain (median over time of the largest, 3D lengths) falls like 1/K in 3D too:
+    # 4x per 4x in K within the check's |p - 1| <= 0.15 (measured 4.006x, 4.002x)
+    strains = [r["median over time of max strain"] for r in rows]
+    for coarse, fine in zip(strains, strains[1:], strict=False):
+        assert 4.0 ** 0.85 <= coarse / fine <= 4.0 ** 1.15
+    assert code == (1 if any(c["status"] == "FAIL" for c in doc["checks"]) else 0)

@@ -34,6 +34,18 @@ def run(scene: Scene, method: str, t_end: float, **settings: Any):
     return cached_run(scene, method, float(t_end), tuple(sorted(settings.items())))
 
 
+def segment_strains(result, filament: int = 0) -> np.ndarray:
+    """(|r_n - r_{n-1}| - ds) / ds of one filament's segments at every sample, shape (S, N):
+    the lengths in 3D for a 3D run (its x-z projection would shorten a segment that leaves
+    the plane), the planar hypot for a planar one."""
+    if result.y.shape[1] == 2 * result.scene.n_filaments * result.scene.n_segments:
+        nodes = obs.node_positions(result, filament)
+        seg = np.hypot(*np.moveaxis(np.diff(nodes, axis=1), -1, 0))
+    else:
+        seg = np.linalg.norm(np.diff(obs.node_positions_3d(result, filament), axis=1), axis=-1)
+    return (seg - result.scene.ds) / result.scene.ds
+
+
 def event_sample_index(result, t_event: float) -> int:
     """Index of the sample the driver stores at a switch event (the state at the event)."""
     idx = int(np.argmin(np.abs(result.t - t_event)))
@@ -42,26 +54,36 @@ def event_sample_index(result, t_event: float) -> int:
     return idx
 
 
-def shape_at_left_switch(result, filament: int = 0, which: int = -1) -> np.ndarray:
-    """Nodes (N + 1, 2) of one filament at a left switch (phase 0); ``which`` indexes them."""
+def shape_at_left_switch(result, filament: int = 0, which: int = -1,
+                         dims: int = 2) -> np.ndarray:
+    """Nodes (N + 1, dims) of one filament at a left switch (phase 0); ``which`` indexes
+    them. dims = 2: x, z (a 3D run projected on the x-z plane); 3: x, y, z."""
     ts = obs.left_switch_times(result, filament)
-    return obs.node_positions(result, filament)[event_sample_index(result, ts[which])]
+    nodes = (obs.node_positions_3d if dims == 3 else obs.node_positions)(result, filament)
+    return nodes[event_sample_index(result, ts[which])]
+
+
+def _lengths(vectors: np.ndarray) -> np.ndarray:
+    """|v| of rows (M, 2) by hypot (the planar formula) or (M, 3) by the 2-norm."""
+    if vectors.shape[1] == 2:
+        return np.hypot(*vectors.T)
+    return np.linalg.norm(vectors, axis=1)
 
 
 def resample_by_arclength(nodes: np.ndarray, points: int = 101) -> np.ndarray:
-    """Positions at ``points`` equally spaced fractions of the polygon's arclength."""
-    seg = np.hypot(*np.diff(nodes, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
+    """Positions (points, D) at ``points`` equally spaced fractions of the arclength of the
+    polygon ``nodes`` (N + 1, D), D = 2 (x, z) or 3."""
+    s = np.concatenate([[0.0], np.cumsum(_lengths(np.diff(nodes, axis=0)))])
     target = np.linspace(0.0, s[-1], points)
-    return np.column_stack([np.interp(target, s, nodes[:, 0]),
-                            np.interp(target, s, nodes[:, 1])])
+    return np.column_stack([np.interp(target, s, nodes[:, c]) for c in range(nodes.shape[1])])
 
 
 def shape_distance(nodes_a: np.ndarray, nodes_b: np.ndarray) -> float:
-    """Max distance between two filament shapes compared at equal arclength fraction (l)."""
+    """Max distance between two filament shapes (N + 1, D) compared at equal arclength
+    fraction (l)."""
     a = resample_by_arclength(nodes_a)
     b = resample_by_arclength(nodes_b)
-    return float(np.max(np.hypot(*(a - b).T)))
+    return float(np.max(_lengths(a - b)))
 
 
 def loglog_with_slopes(ax, x, y, label: str, slopes: Sequence[int] = (), marker: str = "o",
@@ -101,11 +123,13 @@ def user_scene(ctx) -> Scene | None:
 
 
 def scene_record(scene: Scene) -> dict[str, Any]:
-    """The parameters of the scene a check ran on, for its data (``N``, ``M_b`` per
-    filament, ``eps`` used, ``K``, ``wall``, the one-line label)."""
+    """The parameters of the scene a check ran on, for its data (``N``, ``dimensions`` (2
+    or 3, the problem it ran), ``M_b`` per filament, ``eps`` used, ``K``, ``wall``, the
+    one-line label)."""
     from ...model.scene import scene_label
 
-    return {"N": scene.n_segments, "M_b": [f.base_moment for f in scene.filaments],
+    return {"N": scene.n_segments, "dimensions": scene.dim,
+            "M_b": [f.base_moment for f in scene.filaments],
             "filaments": scene.n_filaments, "eps": scene.regularization,
             "K": scene.stiffness, "wall": scene.wall, "label": scene_label(scene)}
 

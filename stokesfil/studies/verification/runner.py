@@ -3,7 +3,9 @@
 
 With ``--scene FILE`` (or any scene flag, which overrides the file) the checks whose suite
 definition says how they run on a scene (``scene`` key) run on it, the others (``not_for_scene``
-key, or neither) are reported as INFO, not applicable, and skipped in the JUnit XML.
+key, or neither) are reported as INFO, not applicable, and skipped in the JUnit XML. On a 3D
+scene (docs/model.md §10) a check with a ``not_for_3d_scene`` key is not applicable either,
+with that reason.
 
 Reads the suite definition (``verification/`` of the checkout, or ``--suite DIR``), runs the
 checks of :data:`stokesfil.studies.verification.SUITE` through the study engine,
@@ -69,6 +71,17 @@ def not_for_scene(definition: dict) -> str:
     return definition.get("not_for_scene") or "its suite definition has no `scene` entry"
 
 
+def skip_reason(definition: dict, scene) -> str | None:
+    """Why a check does not run on ``scene`` (None: it runs): no `scene` entry (the
+    reason of :func:`not_for_scene`), or a 3D scene (``scene.dim == 3``, docs/model.md §10)
+    and a `not_for_3d_scene` entry (its reason)."""
+    if "scene" not in definition:
+        return not_for_scene(definition)
+    if scene.dim == 3 and definition.get("not_for_3d_scene"):
+        return f"a 3D scene: {definition['not_for_3d_scene']}"
+    return None
+
+
 def main(args: argparse.Namespace) -> int:
     """Entry point of ``stokesfil verify`` (arguments parsed in :mod:`.cli`)."""
     mode = "full" if getattr(args, "full", False) else "quick"
@@ -85,7 +98,7 @@ def main(args: argparse.Namespace) -> int:
             raise ParameterError(f"--junit must name a file, got the directory {junit}")
     scene = user_scene_of(args)
     skip = ({} if scene is None else
-            {n: not_for_scene(definitions[n]) for n in names if "scene" not in definitions[n]})
+            {n: why for n in names if (why := skip_reason(definitions[n], scene)) is not None})
     figure_dir = out / FIGURE_SUBDIR
     figure_dir.mkdir(parents=True, exist_ok=True)
     command = ("stokesfil verify --" + mode + (" --only " + " ".join(names) if only else "")
@@ -95,7 +108,8 @@ def main(args: argparse.Namespace) -> int:
         command = "stokesfil " + " ".join(sys.argv[1:])  # the scene flags too
     options = {} if scene is None else {"scene": scene}
     if scene is not None:
-        print(f"verify on the scene {scene_label(scene)}: {len(names) - len(skip)} of "
+        print(f"verify on the {scene.dim}D scene {scene_label(scene)}: "
+              f"{len(names) - len(skip)} of "
               f"{len(names)} checks apply", flush=True)
     provenance = Provenance.start(command, blas_threads_limited=limit_blas_threads(1))
     results = run_studies(

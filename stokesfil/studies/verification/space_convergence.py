@@ -46,6 +46,7 @@ from .common import (
     run,
     save_figure,
     scene_record,
+    segment_strains,
     shape_at_left_switch,
     shape_distance,
     user_scene,
@@ -114,13 +115,13 @@ def convergence_N(ctx: StudyContext) -> StudyResult:
             scene = replace(base, n_segments=n, eps=eps).validate()
             # the strain stop is lifted: the growth of the strain with N is what is measured
             result = run(scene, "ros2", t_end, rtol=sweep_rtol, max_strain=1.0)
-            nodes = shape_at_left_switch(result)
+            nodes = shape_at_left_switch(result, dims=scene.dim)  # 3D: x, y, z
             shapes[label].append(nodes)
             y0, _ = scene.initial_state()
-            ev = np.linalg.eigvalsh(mobility_matrix(y0.reshape(-1, 2), scene.regularization))
-            all_nodes = obs.node_positions(result, 0)
-            seg = np.hypot(*np.moveaxis(np.diff(all_nodes, axis=1), -1, 0))
-            strain = (seg - scene.ds) / scene.ds
+            # the x-z mobility of a planar scene, the 3 x 3 one of a 3D scene (docs/model.md §10)
+            ev = np.linalg.eigvalsh(mobility_matrix(y0.reshape(-1, scene.dim),
+                                                    scene.regularization))
+            strain = segment_strains(result)
             worst_sample = int(np.argmax(np.abs(strain).max(axis=1)))
             rows.append({"N": n, "eps/ds": scene.regularization * n,
                          "omega (cycles/T)": obs.frequency(result, 0, t_from),
@@ -216,7 +217,7 @@ def _n_figure(series_rows, shapes, n_values, figure_dir: Path) -> str:
     for k, (label, nodes_list) in enumerate(shapes.items()):
         ax = axes[1 + k]
         for n, nodes in zip(n_values, nodes_list, strict=True):
-            ax.plot(nodes[:, 0], nodes[:, 1], label=f"N = {n}")
+            ax.plot(nodes[:, 0], nodes[:, -1], label=f"N = {n}")  # x, z
         ax.axhline(0.0, color="0.3", lw=2)
         ax.set_aspect("equal")
         ax.set_title(f"shape at phase 0, {label}", fontsize=9)
@@ -368,9 +369,7 @@ def length_vs_K(ctx: StudyContext) -> StudyResult:
             # the stiff tension mode's derivative error (K = 80000: median strain 9.0e-6
             # against 1.9e-6 at its step ends, 1.7e-6 for bdf's samples)
             result = run(scene_k, "bdf", t_end, rtol=rtol, sample_dt=1e-3)
-            nodes = obs.node_positions(result, 0)
-            seg = np.hypot(*np.moveaxis(np.diff(nodes, axis=1), -1, 0))
-            strain = np.abs(seg - result.scene.ds) / result.scene.ds
+            strain = np.abs(segment_strains(result))
             late = result.t >= t_from
             peak_t = float(result.t[int(np.argmax(strain.max(axis=1)))])
             before = result.event_t[result.event_t <= peak_t]
