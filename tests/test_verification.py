@@ -44,9 +44,11 @@ from stokesfil.studies.verification.suite import find_suite_dir
 
 REQUIRED = [
     "kernel_no_slip", "kernel_reciprocity", "kernel_divergence", "kernel_blake_limit",
-    "mobility_positive_definite", "operator_3d", "convergence_dt", "mms_time", "mms_space_rft",
+    "mobility_positive_definite", "operator_3d", "convergence_dt", "mms_time", "mms_time_3d",
+    "mms_space_rft",
     "mms_space_sbt", "convergence_N",
-    "convergence_N_convergent", "convergence_N_rft", "convergence_N_sbt", "length_vs_K",
+    "convergence_N_convergent", "convergence_N_rft", "convergence_N_sbt", "convergence_N_sbt_3d",
+    "length_vs_K",
     "frequency_vs_paper", "limit_cycle_independent_of_ic", "asymmetric_switch",
     "integrator_agreement",
 ]
@@ -247,7 +249,8 @@ def test_the_manufactured_solution_check_fails_on_first_order_event_handling(tmp
     suite = tmp_path / "suite"
     shutil.copytree(find_suite_dir(), suite)
     text = (suite / "suite.toml").read_text()
-    edited = text.replace('located_policy = "located"', 'located_policy = "step-end"')
+    # the first is mms_time's (mms_time_3d has its own)
+    edited = text.replace('located_policy = "located"', 'located_policy = "step-end"', 1)
     assert edited.count("step-end") == text.count("step-end") + 1 and 'methods = ["rk4"]' in edited
     (suite / "suite.toml").write_text(edited)
     result = run_check("mms_time", "quick", tmp_path / "figures", suite_dir=suite)
@@ -367,3 +370,50 @@ def test_provenance_records_machine_load_versions_commit_and_time():
     line = record.markdown()
     assert "\n" not in line and "`stokesfil verify --quick`" in line and "load average" in line
     assert f"(compiled for {facts['cpu_target']})" in line
+
+
+# --- the 3D problem (docs/model.md §10): manufactured wave, sbt in N ------------------------
+
+
+def test_the_3d_manufactured_wave_is_inextensible_out_of_plane_and_its_rate_is_exact():
+    """AngleWave3D (stokesfil/model/manufactured.py): every segment exactly ds, the nodes
+    off the x-z plane, dy*/dt equal to central differences of y* (step 1e-6: error
+    O(1e-12 |y'''|), well under 1e-6 relative); with no lean and no swing its x, z are the
+    planar AngleWave's to round-off."""
+    from dataclasses import replace
+
+    from stokesfil.model.manufactured import AngleWave3D, ManufacturedScene
+    from stokesfil.model.scene import single_scene
+
+    scene = single_scene(1.0, n_segments=6, dimensions=3).with_filaments(lean=0.2)
+    mms = ManufacturedScene(scene, period=0.25)
+    assert isinstance(mms.solution(), AngleWave3D)
+    t, h = 0.07, 1e-6
+    y, dy = mms.exact_state(t)
+    nodes = np.vstack([[0.0, 0.0, 0.0], y.reshape(-1, 3)])
+    lengths = np.linalg.norm(np.diff(nodes, axis=0), axis=1)
+    assert np.abs(lengths * 6 - 1).max() <= 1e-14
+    assert np.abs(nodes[:, 1]).max() > 0.1  # out of the plane
+    central = (mms.exact_state(t + h)[0] - mms.exact_state(t - h)[0]) / (2 * h)
+    assert np.abs(central - dy).max() <= 1e-6 * np.abs(dy).max()
+    flat = ManufacturedScene(replace(single_scene(1.0, n_segments=6), dimensions=3),
+                             period=0.25, lean_swing=0.0)
+    planar = ManufacturedScene(single_scene(1.0, n_segments=6), period=0.25)
+    y3, dy3 = flat.exact_state(t)
+    y2, dy2 = planar.exact_state(t)
+    assert np.all(y3.reshape(-1, 3)[:, 1] == 0.0)
+    assert np.abs(y3.reshape(-1, 3)[:, [0, 2]].ravel() - y2).max() <= 1e-15
+    assert np.abs(dy3.reshape(-1, 3)[:, [0, 2]].ravel() - dy2).max() <= 1e-12 * np.abs(dy2).max()
+
+
+@pytest.mark.slow
+def test_mms_time_on_the_3d_problem_rk4_at_order_four(tmp_path):
+    """mms_time_3d --quick (about 75 s with its compile): RK4 on the leaning filament's 3D
+    manufactured wave, state and switch times at order 4 (measured 4.02 / 4.21), step-end
+    switches at most one step late."""
+    result = run_check("mms_time_3d", "quick", tmp_path)
+    assert result.status == "PASS", result.details
+    rows = {r["graded as"]: r for r in result.data["rows"] if r["method"] == "rk4"}
+    assert abs(rows["located"]["state order"] - 4) <= 0.6
+    assert abs(rows["located"]["event order"] - 4) <= 0.6
+    assert all(0 < run["delay over step"] <= 1 for run in rows["step-end"]["runs"])

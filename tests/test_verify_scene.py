@@ -19,6 +19,7 @@ import pytest
 from stokesfil.cli import main as cli_main
 from stokesfil.model.scene import single_scene
 from stokesfil.studies.verification.common import stability_scale
+from stokesfil.studies.verification.runner import skip_reason
 from stokesfil.studies.verification.space_convergence import scene_n_levels
 
 SUITE_DIR = Path(__file__).resolve().parents[1] / "verification"
@@ -161,15 +162,14 @@ def test_a_3d_scene_runs_what_applies_and_states_why_not_the_rest(short_suite, t
     """A filament leaning out of the x-z plane runs the 3D problem (docs/model.md §10):
     length_vs_K runs on it (bdf on the 3D problem, the loop tests/test_filament3d.py
     compiles) with the 3D segment lengths; the checks that do not apply to a 3D scene say
-    why (mms_time: no 3D manufactured wave) and those that apply to no scene say theirs."""
+    why (a `not_for_3d_scene` entry: :func:`skip_reason`) and those that apply to no scene
+    say theirs."""
     suite, _ = short_suite
     scene = tmp_path / "leaning.toml"
     scene.write_text(LEANING_SCENE)
     code, doc = _verify(suite, scene, tmp_path / "out", "kernel_no_slip", "operator_3d",
-                        "mms_time", "length_vs_K")
+                        "length_vs_K")
     checks = {c["name"]: c for c in doc["checks"]}
-    assert checks["mms_time"]["status"] == "INFO"
-    assert checks["mms_time"]["summary"].startswith("not applicable: a 3D scene: ")
     assert checks["kernel_no_slip"]["status"] == "INFO"
     assert checks["operator_3d"]["status"] == "INFO"
     k_check = checks["length_vs_K"]
@@ -181,3 +181,28 @@ def test_a_3d_scene_runs_what_applies_and_states_why_not_the_rest(short_suite, t
     for coarse, fine in zip(strains, strains[1:], strict=False):
         assert 4.0 ** 0.85 <= coarse / fine <= 4.0 ** 1.15
     assert code == (1 if any(c["status"] == "FAIL" for c in doc["checks"]) else 0)
+
+
+def test_a_check_can_be_not_applicable_to_3d_scenes_only():
+    planar = single_scene(2.0)
+    leaning = planar.with_filaments(lean=0.2)
+    assert leaning.dim == 3 and planar.dim == 2
+    definition = {"scene": "runs on it", "not_for_3d_scene": "no 3D reading"}
+    assert skip_reason(definition, planar) is None
+    assert skip_reason(definition, leaning) == "a 3D scene: no 3D reading"
+    assert skip_reason({"scene": "runs on it"}, leaning) is None
+    assert skip_reason({"not_for_scene": "its own filament"}, planar) == "its own filament"
+
+
+@pytest.mark.slow
+def test_mms_time_runs_on_a_3d_scene(short_suite, tmp_path):
+    """mms_time on the leaning filament's scene (N = 8): the 3D manufactured wave, rk4 at
+    order 4 within the check's tolerance (the loop mms_time_3d compiles)."""
+    suite, _ = short_suite
+    scene = tmp_path / "leaning.toml"
+    scene.write_text(LEANING_SCENE)
+    code, doc = _verify(suite, scene, tmp_path / "out", "mms_time")
+    (check,) = doc["checks"]
+    assert check["status"] == "PASS" and check["data"]["scene"]["dimensions"] == 3
+    assert "(3D problem)" in check["details"]
+    assert code == 0

@@ -53,7 +53,8 @@ def ray_limit(poly: np.polynomial.Polynomial, lam: complex) -> float:
 def spectral_dt_limit(system, alpha, y=None, info=None, method: str | None = None) -> float | None:
     """Min over decaying eigenvalues of the ray limit; None if the method is not explicit.
 
-    y defaults to the straight initial state of the system's filaments (normal to the wall).
+    y defaults to the straight initial state of the system's filaments (normal to the wall;
+    x, y, z for a system of the 3D problem, whose ``base`` is (F, 3): docs/model.md §10).
     """
     name = method if method is not None else getattr(info, "name", None)
     poly = STABILITY_POLYNOMIALS.get(name)
@@ -61,10 +62,11 @@ def spectral_dt_limit(system, alpha, y=None, info=None, method: str | None = Non
         return None
     if y is None:
         n = system.n_segments
-        y = np.empty((system.n_filaments, n, 2))
+        dim = system.base.shape[1]  # 2: (x, z) of the planar problem; 3: (x, y, z)
+        y = np.empty((system.n_filaments, n, dim))
         for k in range(system.n_filaments):
-            y[k, :, 0] = system.base[k, 0]
-            y[k, :, 1] = system.base[k, 1] + system.ds * np.arange(1, n + 1)
+            y[k, :, :] = system.base[k]
+            y[k, :, dim - 1] += system.ds * np.arange(1, n + 1)
         y = y.ravel()
     lams = rhs_eigenvalues(system, alpha, y)
     # modes with Re(lambda) >= 0 grow in the exact solution too (the drive); they do not

@@ -31,8 +31,9 @@ Solutions are chosen by the type of ``system.solution``, in two kinds:
 
 - *state solutions* (:data:`SOLUTIONS`): a compiled y*(t), dy*/dt, and the source above
   from the same discrete F. :class:`AngleWave` for filaments whose state is node positions
-  (the planar systems, with any hydrodynamics). Another problem adds its own marker type
-  and function there.
+  (the planar systems, with any hydrodynamics), :class:`AngleWave3D` for the 3D problem
+  (docs/model.md §10: the same angles leaning out of the beat plane, any hydrodynamics).
+  Another problem adds its own marker type and function there.
 - *given sources* (:class:`FixedSource`): S is an array computed beforehand, S(t; alpha) =
   S for every t and alpha. The space verification (:mod:`.manufactured_space`) puts there
   the velocity that makes a chosen centreline a steady solution of the *continuum*
@@ -55,6 +56,7 @@ from .. import (
     problem,
 )
 from ..errors import ParameterError
+from .filament3d import drive_axis_unit
 
 
 class AngleWave(NamedTuple):
@@ -109,8 +111,73 @@ def angle_wave_state(solution, t, y, dy):
             dy[i + 1] = vz
 
 
+class AngleWave3D(NamedTuple):
+    """y*(t) of F filaments of the 3D problem (docs/model.md §10): the segments of
+    :class:`AngleWave` turned out of the beat plane towards the drive axis a_k by
+
+        lean_kj(t) = l_k + c_k ((j + 1/2) / N) sin(w_k t + p_k),
+
+    t_kj = cos(lean_kj) (sin theta_kj b_k + cos theta_kj e3) + sin(lean_kj) a_k (the start
+    formula of :func:`.filament3d.start_nodes`, with b_k = a_k x e3), every segment exactly
+    ds long; the switch reads arcsin(t_k0 . b_k) = arcsin(cos(lean) sin(theta)).
+
+    base, drive_axis, beat_direction : (F, 3); amplitude, frequency (rad/T), phase, bend,
+    lean (rad), lean_swing (rad at the tip) : (F,)
+    """
+
+    base: np.ndarray
+    ds: float
+    n_segments: int
+    amplitude: np.ndarray
+    frequency: np.ndarray
+    phase: np.ndarray
+    bend: np.ndarray
+    lean: np.ndarray
+    lean_swing: np.ndarray
+    drive_axis: np.ndarray
+    beat_direction: np.ndarray
+
+
+@njit(cache=True)
+def angle_wave_3d_state(solution, t, y, dy):
+    """y = y*(t) and dy = dy*/dt, shape (F * N * 3,) in the 3D state layout (node-major
+    x, y, z of the free nodes)."""
+    n = solution.n_segments
+    ds = solution.ds
+    for k in range(solution.base.shape[0]):
+        arg = solution.frequency[k] * t + solution.phase[k]
+        s, c = math.sin(arg), math.cos(arg)
+        w = solution.frequency[k]
+        a = solution.amplitude[k]
+        b = solution.bend[k]
+        r = np.empty(3)
+        v = np.zeros(3)
+        for m in range(3):
+            r[m] = solution.base[k, m]
+        for j in range(n):
+            frac = (j + 0.5) / n
+            theta = a * s + b * frac * c
+            theta_rate = w * (a * c - b * frac * s)
+            lean = solution.lean[k] + solution.lean_swing[k] * frac * s
+            lean_rate = w * solution.lean_swing[k] * frac * c
+            st, ct = math.sin(theta), math.cos(theta)
+            sl, cl = math.sin(lean), math.cos(lean)
+            i = 3 * (k * n + j)
+            for m in range(3):
+                e3 = 1.0 if m == 2 else 0.0
+                bm = solution.beat_direction[k, m]
+                am = solution.drive_axis[k, m]
+                tm = cl * (st * bm + ct * e3) + sl * am
+                rate = (lean_rate * (-sl * (st * bm + ct * e3) + cl * am)
+                        + cl * theta_rate * (ct * bm - st * e3))
+                r[m] += ds * tm
+                v[m] += ds * rate
+                y[i + m] = r[m]
+                dy[i + m] = v[m]
+
+
 #: solution class -> its compiled (solution, t, y, dy) function
-SOLUTIONS: dict[type, Any] = {AngleWave: angle_wave_state}
+SOLUTIONS: dict[type, Any] = {AngleWave: angle_wave_state, AngleWave3D: angle_wave_3d_state}
 
 
 def manufactured_state(solution, t, y, dy):
@@ -247,6 +314,8 @@ def make_manufactured_work(system: ManufacturedSystem) -> ManufacturedWork:
 def _state_size(solution: Any) -> int:
     if isinstance(solution, AngleWave):
         return 2 * solution.base.shape[0] * solution.n_segments
+    if isinstance(solution, AngleWave3D):
+        return 3 * solution.base.shape[0] * solution.n_segments
     if isinstance(solution, FixedSource):
         return int(solution.state.shape[0])
     raise TypeError(f"no state size for {type(solution).__name__}")
@@ -270,6 +339,9 @@ AMPLITUDE_OVER_TARGET = 1.5
 #: default beat period of the wave (T) and the bend of its shapes (rad at the tip)
 WAVE_PERIOD = 0.25
 WAVE_BEND = 0.3
+#: the 3D wave's swing of the lean out of the beat plane (rad at the tip), about the
+#: filament's own lean: a 3D scene's wave leaves the x-z plane even when it starts in it
+WAVE_LEAN_SWING = 0.3
 
 
 @dataclass(frozen=True)
@@ -277,19 +349,22 @@ class ManufacturedScene:
     """A filament scene with an :class:`AngleWave` as its exact solution (integrate() runs
     it like any scene). ``scene`` is the inner scene (its filaments, N, model options);
     the wave of filament k has the default amplitude, period and bend unless given, and
-    phase ``k * phase_step`` (rad)."""
+    phase ``k * phase_step`` (rad). A scene of the 3D problem (``scene.dim == 3``) gets the
+    :class:`AngleWave3D` of the same angles, leaning about the filament's ``lean`` by
+    ``lean_swing`` (rad at the tip)."""
 
     scene: Any
     period: float = WAVE_PERIOD
     bend: float = WAVE_BEND
     phase_step: float = 0.0
     horizon: float = 10.0  # exact events are listed up to this time (T)
+    lean_swing: float = WAVE_LEAN_SWING
 
     @property
     def n_filaments(self) -> int:
         return self.scene.n_filaments
 
-    def solution(self) -> AngleWave:
+    def solution(self) -> AngleWave | AngleWave3D:
         s = self.scene
         fs = s.filaments
         target = max(max(abs(f.theta_left), abs(f.theta_right)) for f in fs)
@@ -299,18 +374,31 @@ class ManufacturedScene:
                                  f"targets up to {target:.3g} rad need amplitude "
                                  f"{amplitude:.3g}; amplitude + bend must stay below pi/2")
         n_f = len(fs)
-        return AngleWave(
-            base=np.array([[f.base_x, s.base_height] for f in fs], dtype=float),
+        angles = dict(
             ds=float(s.ds), n_segments=int(s.n_segments),
             amplitude=np.full(n_f, amplitude), frequency=np.full(n_f, 2 * math.pi / self.period),
             phase=self.phase_step * np.arange(n_f, dtype=float), bend=np.full(n_f, self.bend))
+        if s.dim == 2:
+            return AngleWave(base=np.array([[f.base_x, s.base_height] for f in fs],
+                                           dtype=float), **angles)
+        lean = np.array([f.lean for f in fs], dtype=float)
+        if np.any(np.abs(lean) + abs(self.lean_swing) >= 0.5 * math.pi):
+            raise ParameterError(f"the manufactured 3D wave would lie on the wall: lean + lean "
+                                 f"swing must stay below pi/2, got leans up to "
+                                 f"{np.abs(lean).max():.3g} and swing {self.lean_swing:.3g}")
+        axes = np.array([drive_axis_unit(f.drive_axis) for f in fs], dtype=float)
+        beat = np.cross(axes, [0.0, 0.0, 1.0])
+        return AngleWave3D(
+            base=np.array([[f.base_x, f.base_y, s.base_height] for f in fs], dtype=float),
+            **angles, lean=lean, lean_swing=np.full(n_f, float(self.lean_swing)),
+            drive_axis=axes, beat_direction=beat / np.linalg.norm(beat, axis=1)[:, None])
 
     def exact_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(y*(t), dy*/dt) of the inner state (without the time entry)."""
         sol = self.solution()
         size = _state_size(sol)
         y, dy = np.empty(size), np.empty(size)
-        angle_wave_state(sol, float(t), y, dy)
+        SOLUTIONS[type(sol)](sol, float(t), y, dy)
         return y, dy
 
     def _inner_alpha0(self) -> np.ndarray:

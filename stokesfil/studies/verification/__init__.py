@@ -17,7 +17,7 @@ Groups (one module each):
 - :mod:`.space_convergence`: convergence_N, length_vs_K
 - :mod:`.paper_checks`: frequency_vs_paper, limit_cycle_independent_of_ic, asymmetric_switch
 - :mod:`.agreement`: integrator_agreement
-- :mod:`.manufactured`: mms_time
+- :mod:`.manufactured`: mms_time, mms_time_3d
 - :mod:`.manufactured_space`: mms_space_rft, mms_space_sbt
 """
 

@@ -1,7 +1,8 @@
-"""``mms_time``: code verification in time by a manufactured solution.
+"""``mms_time``, ``mms_time_3d``: code verification in time by a manufactured solution.
 
-The filament scene (the suite's own: one filament of N segments, paper parameters; or a
-user's scene with ``verify --scene``) is given the exact solution of
+The filament scene (the suite's own: one filament of N segments, paper parameters, planar
+for ``mms_time`` and leaning out of the x-z plane on the 3D problem for ``mms_time_3d``; or a
+user's scene with ``verify --scene``, 2D or 3D) is given the exact solution of
 :mod:`stokesfil.model.manufactured`: an inextensible wave whose base angle swings through
 both switch targets, with period ``period_over_limit`` times forward Euler's spectral step
 limit on that scene (so that the steps every method can take stably make errors well above
@@ -107,6 +108,22 @@ def _grade(p: float, target: float, allowed: float) -> float:
 
 @register("mms_time")
 def mms_time(ctx: StudyContext) -> StudyResult:
+    """The planar filament (or the user's scene, 2D or 3D)."""
+    return manufactured_in_time(ctx, "mms_time", single_scene(1.0, n_segments=int(ctx.size("N"))))
+
+
+@register("mms_time_3d")
+def mms_time_3d(ctx: StudyContext) -> StudyResult:
+    """The 3D problem (docs/model.md §10): one filament leaning ``lean`` out of the x-z plane,
+    given the :class:`~stokesfil.model.manufactured.AngleWave3D` whose lean swings too."""
+    scene = single_scene(1.0, n_segments=int(ctx.size("N")), dimensions=3).with_filaments(
+        lean=float(ctx.size("lean")))
+    return manufactured_in_time(ctx, "mms_time_3d", scene)
+
+
+def manufactured_in_time(ctx: StudyContext, check: str, own_scene: Scene) -> StudyResult:
+    """The check of the module docstring on the user's scene, else on ``own_scene``;
+    ``check`` names the result and its figure."""
     levels = int(ctx.size("levels"))
     methods = ctx.size("methods")
     rtols = [float(r) for r in ctx.size("rtols")]
@@ -116,7 +133,7 @@ def mms_time(ctx: StudyContext) -> StudyResult:
     low, high = (float(v) for v in ctx.criterion("proportionality"))
     floor = float(ctx.criterion("error_floor"))
     located = ctx.size("located_policy")  # "located"; a test swaps in "step-end" (must fail)
-    scene = user_scene(ctx) or single_scene(1.0, n_segments=int(ctx.size("N")))
+    scene = user_scene(ctx) or own_scene
     limit = euler_limit(scene)
     period = float(ctx.size("period_over_limit")) * limit
     t_end = float(f"{periods * period:.6g}")
@@ -173,12 +190,13 @@ def mms_time(ctx: StudyContext) -> StudyResult:
                                                    runs, floor, centre, half))
     passed = bool(rows) and all(r["passed"] for r in rows) and exact_t.size >= 2
     worst = max((r["deviation / tolerance"] for r in rows), default=math.inf)
-    figure = _figure(curves, ctx.figure_dir, scene, t_end)
+    figure = _figure(curves, ctx.figure_dir, scene, t_end, f"{check}.png")
     summary = "; ".join(f"{r['method']} {r['graded as']} p={r['state order']:.2f}/"
                         f"{r['event order']:.2f}" for r in rows)
     failing = [f"{r['method']} {r['graded as']}" for r in rows if not r["passed"]]
     details = (
-        f"Scene: {scene_label(scene)}; exact solution: the manufactured wave (period "
+        f"Scene: {scene_label(scene)} ({scene.dim}D problem); exact solution: the "
+        f"manufactured {'3D (leaning) ' if scene.dim == 3 else ''}wave (period "
         f"{period:.4g} T = {ctx.size('period_over_limit'):g} x forward Euler's limit "
         f"{limit:.3g}), T = {t_end:g} with {exact_t.size} exact switches at t = "
         f"{', '.join(f'{t:.6g}' for t in exact_t)}. Fixed steps h = limit / 2^k, k = 1.."
@@ -196,7 +214,7 @@ def mms_time(ctx: StudyContext) -> StudyResult:
            "Every graded method converges to the exact solution at its order, its switch "
            "times too."))
     return StudyResult(
-        "mms_time", pass_or_fail(passed), float(worst),
+        check, pass_or_fail(passed), float(worst),
         "max over rows of |p - target| / tolerance <= 1 (state and switch-time orders)",
         details,
         {**({} if user_scene(ctx) is None else {"scene": scene_record(scene)}),
@@ -240,7 +258,7 @@ def _runnable(name: str) -> bool:
     return True
 
 
-def _figure(curves, figure_dir, scene: Scene, t_end: float) -> str:
+def _figure(curves, figure_dir, scene: Scene, t_end: float, name: str) -> str:
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for k, (label, (xs, runs, order)) in enumerate(curves.items()):
@@ -271,4 +289,4 @@ def _figure(curves, figure_dir, scene: Scene, t_end: float) -> str:
             ax.legend(fontsize=6)
     fig.suptitle(f"Manufactured solution, {scene_label(scene)}, T = {t_end:.4g}", fontsize=10)
     fig.tight_layout()
-    return save_figure(fig, figure_dir, "mms_time.png")
+    return save_figure(fig, figure_dir, name)

@@ -27,7 +27,7 @@ scene's K, which takes the place of 5000.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +38,7 @@ from ... import observables as obs
 from ...errors import ParameterError
 from ...kernels import mobility_matrix
 from ...model.scene import scene_label, single_scene
-from ..convergence import observed_order
+from ..convergence import grid_convergence, observed_order
 from ..engine import StudyContext, StudyResult, pass_or_fail
 from . import register
 from .common import (
@@ -235,13 +235,18 @@ def _optional_size(ctx: StudyContext, key: str, default: Any) -> Any:
         return default
 
 
+@register("convergence_N_sbt_3d")
 @register("convergence_N_sbt")  # decorators apply bottom up: registered in report order
 @register("convergence_N_rft")
 @register("convergence_N_convergent")
 def convergence_N_series(ctx: StudyContext) -> StudyResult:
     """omega and the shape at phase 0 against N for one model of one filament at M_b = 1:
     the preset (sizes.preset, default literal) and the hydrodynamics (sizes.hydrodynamics,
-    default stokeslets, docs/model.md §9) of the check's definition. PASS when every local
+    default stokeslets, docs/model.md §9) of the check's definition, on the 3D problem with
+    its filament leaning ``lean`` rad out of the x-z plane when sizes.lean is set (docs/model.md
+    §10: a start in the plane would be the planar run to round-off), the shapes then
+    compared in 3D. The grid convergence index of omega (Celik et al. 2008, three finest N)
+    is reported, not graded. PASS when every local
     observed order of both is above min_order - tolerance, FINDING when a series does not
     converge, FAIL when the time-integration error of omega (rtol against control_rtol at
     the finest N) is not below a tenth of the smallest N-difference (the N-dependence would
@@ -258,26 +263,33 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     min_order, tolerance = ctx.criterion("min_order"), ctx.criterion("order_tolerance")
     time_fraction = ctx.criterion("time_error_fraction")
     reading = presets.get(name)
+    lean = _optional_size(ctx, "lean", None)
+    if lean is not None:
+        label += " 3D"
 
     def scene_at(n: int):
-        return single_scene(1.0, **{**reading.scene_overrides(n), "n_segments": n,
-                                    "hydrodynamics": hydrodynamics})
+        scene = single_scene(1.0, **{**reading.scene_overrides(n), "n_segments": n,
+                                     "hydrodynamics": hydrodynamics})
+        return scene if lean is None else scene.with_filaments(lean=float(lean))
 
     rows, shapes = [], []
     for n in n_values:
         scene = scene_at(n)
         result = run(scene, "bdf", t_end, rtol=rtol, max_strain=1.0)
-        shapes.append(shape_at_left_switch(result))
+        shapes.append(shape_at_left_switch(result, dims=scene.dim))
         rows.append({"N": n, "eps/ds": scene.regularization * n,
                      "omega (cycles/T)": obs.frequency(result, 0, t_from),
                      "max strain": obs.length_error_max(result),
                      "steps": result.stats["steps"]})
+        if scene.dim == 3:  # how far out of the x-z plane the filament is at phase 0 (l)
+            rows[-1]["max |y| at phase 0 (l)"] = float(np.abs(shapes[-1][:, 1]).max())
     for row, nodes in zip(rows, shapes, strict=True):
         row["shape distance to finest N (l)"] = shape_distance(nodes, shapes[-1])
     threshold = min_order - tolerance
     omega = _series_order([r["omega (cycles/T)"] for r in rows], threshold)
     shape_diffs = [shape_distance(a, b) for a, b in zip(shapes, shapes[1:], strict=False)]
     shape = _difference_orders(shape_diffs, threshold)
+    gci = grid_convergence([1.0 / n for n in n_values], [r["omega (cycles/T)"] for r in rows])
     finest = scene_at(n_values[-1])
     omega_tight = obs.frequency(run(finest, "bdf", t_end, rtol=control_rtol,
                                     max_strain=1.0), 0, t_from)
@@ -295,7 +307,7 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     ax1.set_ylabel("omega (cycles / T)")
     ax1.set_title(f"{label}: omega vs N (M_b = 1, {thickness})", fontsize=9)
     for n, nodes in zip(n_values, shapes, strict=True):
-        ax2.plot(nodes[:, 0], nodes[:, 1], label=f"N = {n}")
+        ax2.plot(nodes[:, 0], nodes[:, -1], label=f"N = {n}")  # x, z (3D: the projection)
     ax2.axhline(0.0, color="0.3", lw=2)
     ax2.set_aspect("equal")
     ax2.set_xlabel("x / l")
@@ -305,9 +317,13 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     fig.tight_layout()
     figure = save_figure(fig, ctx.figure_dir, f"{check}.png")
     details = (
-        f"Preset {name}, hydrodynamics {hydrodynamics}, N = {n_values}, M_b = 1, bdf "
+        f"Preset {name}, hydrodynamics {hydrodynamics}, "
+        + ("" if lean is None else f"3D problem, the start leaning {float(lean):g} rad out "
+           "of the x-z plane (shapes compared in x, y, z), ")
+        + f"N = {n_values}, M_b = 1, bdf "
         f"rtol {rtol:g}, T = {t_end:g}, omega over [{t_from:g}, T], shape at the last left "
         "switch. " + "; ".join(verdicts)
+        + f"; omega by the three finest N (Celik et al. 2008): {gci.message}"
         + f". Time-integration error of omega at N = {n_values[-1]} (rtol {rtol:g} vs "
         f"{control_rtol:g}): {time_error:.1e}. The verdict holds for these N only: "
         f"{report}.")
@@ -316,7 +332,8 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
         f"every local order of omega and of the shape at phase 0 > {min_order:g} - "
         f"{tolerance:g} (PASS; else FINDING), time error < {time_fraction:g} x smallest "
         "N-difference (else FAIL)", details,
-        {"rows": rows, "omega": omega, "shape": shape, "time_error": time_error}, [figure],
+        {"rows": rows, "omega": omega, "shape": shape, "time_error": time_error,
+         "omega_gci": asdict(gci)}, [figure],
         summary="; ".join(v.split(", successive")[0] for v in verdicts)
         + f" (N = {n_values[0]}..{n_values[-1]})")
 
