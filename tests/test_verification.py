@@ -12,6 +12,7 @@ import inspect
 import json
 import math
 import shutil
+from dataclasses import replace
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -23,6 +24,8 @@ from stokesfil.cli import make_parser
 from stokesfil.errors import ParameterError
 from stokesfil.jsonio import jsonable
 from stokesfil.kernels import regularized_blakelet
+from stokesfil.model.manufactured import AngleWave3D, ManufacturedScene
+from stokesfil.model.scene import single_scene
 from stokesfil.studies.engine import (
     Provenance,
     StudyContext,
@@ -380,11 +383,6 @@ def test_the_3d_manufactured_wave_is_inextensible_out_of_plane_and_its_rate_is_e
     off the x-z plane, dy*/dt equal to central differences of y* (step 1e-6: error
     O(1e-12 |y'''|), well under 1e-6 relative); with no lean and no swing its x, z are the
     planar AngleWave's to round-off."""
-    from dataclasses import replace
-
-    from stokesfil.model.manufactured import AngleWave3D, ManufacturedScene
-    from stokesfil.model.scene import single_scene
-
     scene = single_scene(1.0, n_segments=6, dimensions=3).with_filaments(lean=0.2)
     mms = ManufacturedScene(scene, period=0.25)
     assert isinstance(mms.solution(), AngleWave3D)
@@ -417,3 +415,23 @@ def test_mms_time_on_the_3d_problem_rk4_at_order_four(tmp_path):
     assert abs(rows["located"]["state order"] - 4) <= 0.6
     assert abs(rows["located"]["event order"] - 4) <= 0.6
     assert all(0 < run["delay over step"] <= 1 for run in rows["step-end"]["runs"])
+
+
+@pytest.mark.slow
+def test_sbt_on_the_3d_problem_converges_in_n_from_a_leaning_start(tmp_path):
+    """convergence_N_sbt_3d --quick (about 2 min with the compile of bdf on the 3D sbt
+    problem, 4 s once compiled): the nodes at T = 0.5 of a filament starting 0.3 rad out of
+    the x-z plane converge in N = 10, 20, 40 (differences 4.9e-3, 1.5e-3: order 1.71 > 2 -
+    0.5), the filament well out of the plane; omega's series and its GCI are reported (at
+    these N omega does not converge: a FINDING, not a failure). At N = 80 and 160 the
+    order of the state falls to 1.46 and 0.88 (docs/verification.md: the 3D problem
+    converges at first order from a leaning start, rft too)."""
+    result = run_check("convergence_N_sbt_3d", "quick", tmp_path)
+    assert result.status in ("PASS", "FINDING"), result.details
+    state = result.data["state_at_T"]
+    assert state["converging"] and min(state["orders"]) > 1.5
+    assert state["differences"][-1] < 0.5 * state["differences"][0]
+    assert all(r["max |y| at phase 0 (l)"] > 0.3 for r in result.data["rows"])
+    assert result.data["omega_gci"]["status"] in ("converging", "shrinking", "oscillatory",
+                                                  "not converging")
+    assert ("omega, sbt 3D: converges" in result.details) == result.data["omega"]["converging"]

@@ -18,8 +18,9 @@ import pytest
 
 from stokesfil.cli import main as cli_main
 from stokesfil.model.scene import single_scene
+from stokesfil.studies.verification import load_definitions
 from stokesfil.studies.verification.common import stability_scale
-from stokesfil.studies.verification.runner import skip_reason
+from stokesfil.studies.verification.runner import full_only_reason, skip_reason
 from stokesfil.studies.verification.space_convergence import scene_n_levels
 
 SUITE_DIR = Path(__file__).resolve().parents[1] / "verification"
@@ -206,3 +207,15 @@ def test_mms_time_runs_on_a_3d_scene(short_suite, tmp_path):
     assert check["status"] == "PASS" and check["data"]["scene"]["dimensions"] == 3
     assert "(3D problem)" in check["details"]
     assert code == 0
+
+
+def test_full_only_checks_are_left_out_of_a_plain_quick_run(short_suite, tmp_path):
+    """mms_time_3d and convergence_N_sbt_3d compile a problem each (minutes): a plain
+    --quick reports them as INFO with the reason; --only names them to run (the slow tests
+    of tests/test_verification.py run their quick sizes)."""
+    suite, _ = short_suite
+    definitions = load_definitions(suite)
+    for name in ("mms_time_3d", "convergence_N_sbt_3d"):
+        why = full_only_reason(name, definitions[name])
+        assert why.startswith(f"runs with --full or --quick --only {name} (")
+    assert full_only_reason("mms_time", definitions["mms_time"]) is None

@@ -82,6 +82,17 @@ def skip_reason(definition: dict, scene) -> str | None:
     return None
 
 
+def full_only_reason(name: str, definition: dict) -> str | None:
+    """Why a check with a ``full_only`` entry is not run by a plain ``--quick`` (each is a
+    compiled problem of its own, a minute or more of compile: the quick suite stays lean);
+    ``--full`` runs it, and so does ``--quick --only NAME`` (its quick sizes). None for
+    the other checks."""
+    why = definition.get("full_only")
+    if not why:
+        return None
+    return f"runs with --full or --quick --only {name} ({why})"
+
+
 def main(args: argparse.Namespace) -> int:
     """Entry point of ``stokesfil verify`` (arguments parsed in :mod:`.cli`)."""
     mode = "full" if getattr(args, "full", False) else "quick"
@@ -99,6 +110,9 @@ def main(args: argparse.Namespace) -> int:
     scene = user_scene_of(args)
     skip = ({} if scene is None else
             {n: why for n in names if (why := skip_reason(definitions[n], scene)) is not None})
+    if mode == "quick" and not only:
+        skip.update({n: why for n in names if n not in skip
+                     and (why := full_only_reason(n, definitions[n])) is not None})
     figure_dir = out / FIGURE_SUBDIR
     figure_dir.mkdir(parents=True, exist_ok=True)
     command = ("stokesfil verify --" + mode + (" --only " + " ".join(names) if only else "")

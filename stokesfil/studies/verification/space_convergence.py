@@ -245,8 +245,10 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     default stokeslets, docs/model.md §9) of the check's definition, on the 3D problem with
     its filament leaning ``lean`` rad out of the x-z plane when sizes.lean is set (docs/model.md
     §10: a start in the plane would be the planar run to round-off), the shapes then
-    compared in 3D. The grid convergence index of omega (Celik et al. 2008, three finest N)
-    is reported, not graded. PASS when every local
+    compared in 3D; with sizes.state_T the nodes at that fixed time too (their distance at
+    equal arclength between successive N, graded like the shape). The grid convergence index
+    of omega (Celik et al. 2008, three finest N), and of the tip's y at state_T, is
+    reported, not graded. PASS when every local
     observed order of both is above min_order - tolerance, FINDING when a series does not
     converge, FAIL when the time-integration error of omega (rtol against control_rtol at
     the finest N) is not below a tenth of the smallest N-difference (the N-dependence would
@@ -264,6 +266,7 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     time_fraction = ctx.criterion("time_error_fraction")
     reading = presets.get(name)
     lean = _optional_size(ctx, "lean", None)
+    state_t = _optional_size(ctx, "state_T", None)  # the state at this fixed time, vs N
     if lean is not None:
         label += " 3D"
 
@@ -272,7 +275,7 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
                                      "hydrodynamics": hydrodynamics})
         return scene if lean is None else scene.with_filaments(lean=float(lean))
 
-    rows, shapes = [], []
+    rows, shapes, states = [], [], []
     for n in n_values:
         scene = scene_at(n)
         result = run(scene, "bdf", t_end, rtol=rtol, max_strain=1.0)
@@ -283,6 +286,10 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
                      "steps": result.stats["steps"]})
         if scene.dim == 3:  # how far out of the x-z plane the filament is at phase 0 (l)
             rows[-1]["max |y| at phase 0 (l)"] = float(np.abs(shapes[-1][:, 1]).max())
+        if state_t is not None:  # the nodes (x, y, z; base included) at the fixed time
+            at_t = run(scene, "bdf", float(state_t), rtol=rtol, max_strain=1.0)
+            states.append(obs.node_positions_3d(at_t, 0)[-1])
+            rows[-1][f"tip at T = {state_t:g} (x, y, z)"] = states[-1][-1].tolist()
     for row, nodes in zip(rows, shapes, strict=True):
         row["shape distance to finest N (l)"] = shape_distance(nodes, shapes[-1])
     threshold = min_order - tolerance
@@ -290,15 +297,24 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     shape_diffs = [shape_distance(a, b) for a, b in zip(shapes, shapes[1:], strict=False)]
     shape = _difference_orders(shape_diffs, threshold)
     gci = grid_convergence([1.0 / n for n in n_values], [r["omega (cycles/T)"] for r in rows])
+    state, tip_gci = None, None
+    if state_t is not None:
+        state = _difference_orders(
+            [shape_distance(a, b) for a, b in zip(states, states[1:], strict=False)], threshold)
+        tip_gci = grid_convergence([1.0 / n for n in n_values], [p[-1][1] for p in states])
     finest = scene_at(n_values[-1])
     omega_tight = obs.frequency(run(finest, "bdf", t_end, rtol=control_rtol,
                                     max_strain=1.0), 0, t_from)
     time_error = abs(omega_tight - rows[-1]["omega (cycles/T)"])
     valid = bool(time_error < time_fraction * min(omega["differences"]))
     converging = omega["converging"] and shape["converging"]
+    if state is not None:
+        converging = converging and state["converging"]
     status = "FAIL" if not valid else ("PASS" if converging else "FINDING")
     verdicts = [_verdict(f"omega, {label}", omega), _verdict(f"shape at phase 0, {label}",
                                                              shape)]
+    if state is not None:
+        verdicts.append(_verdict(f"state at T = {state_t:g}, {label}", state))
     thickness = (f"eps = {finest.regularization:g}" if hydrodynamics == "stokeslets"
                  else f"a = {finest.radius:g}")
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10.5, 4.2))
@@ -324,6 +340,8 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
         f"rtol {rtol:g}, T = {t_end:g}, omega over [{t_from:g}, T], shape at the last left "
         "switch. " + "; ".join(verdicts)
         + f"; omega by the three finest N (Celik et al. 2008): {gci.message}"
+        + ("" if tip_gci is None else
+           f"; the tip's y at T = {state_t:g} by the three finest N: {tip_gci.message}")
         + f". Time-integration error of omega at N = {n_values[-1]} (rtol {rtol:g} vs "
         f"{control_rtol:g}): {time_error:.1e}. The verdict holds for these N only: "
         f"{report}.")
@@ -333,7 +351,9 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
         f"{tolerance:g} (PASS; else FINDING), time error < {time_fraction:g} x smallest "
         "N-difference (else FAIL)", details,
         {"rows": rows, "omega": omega, "shape": shape, "time_error": time_error,
-         "omega_gci": asdict(gci)}, [figure],
+         "omega_gci": asdict(gci),
+         **({} if state is None else {"state_at_T": state, "tip_y_gci": asdict(tip_gci)})},
+        [figure],
         summary="; ".join(v.split(", successive")[0] for v in verdicts)
         + f" (N = {n_values[0]}..{n_values[-1]})")
 
