@@ -49,6 +49,11 @@ from ..engine import StudyContext, StudyResult, pass_or_fail
 from . import register
 from .common import loglog_with_slopes, save_figure, scene_record, user_scene
 
+#: the spread of the waves' phases over a scene's filaments (rad): a pair's switches fall
+#: 0.04 period apart, and every phase is below 0.5, so that every filament starts between
+#: its targets (the base angle 1.5 target sin(p) at t = 0 needs sin(p) < 1 / 1.5)
+PHASE_SPREAD = 0.5
+
 
 def euler_limit(scene: Scene) -> float:
     """Forward Euler's spectral step limit at the scene's start (T)."""
@@ -137,7 +142,10 @@ def manufactured_in_time(ctx: StudyContext, check: str, own_scene: Scene) -> Stu
     limit = euler_limit(scene)
     period = float(ctx.size("period_over_limit")) * limit
     t_end = float(f"{periods * period:.6g}")
-    mms = ManufacturedScene(scene, period=period, horizon=t_end)
+    # filament k's wave lags by k PHASE_SPREAD / F: identical waves would switch every
+    # filament at the same instant (a root of g_k that brackets none of the others')
+    mms = ManufacturedScene(scene, period=period, horizon=t_end,
+                            phase_step=PHASE_SPREAD / scene.n_filaments)
     exact_t, exact_k = mms.exact_events()
     steps = [limit * 2.0 ** -k for k in range(1, levels + 1)]
     available = [m for m in methods if m == "all" or m in names()]

@@ -235,6 +235,16 @@ def _optional_size(ctx: StudyContext, key: str, default: Any) -> Any:
         return default
 
 
+def _gci(h: list[float], values: list[float]) -> dict[str, Any]:
+    """The three-level GCI of :func:`~stokesfil.studies.convergence.grid_convergence` as a
+    dict, or its ``message`` alone saying why not (fewer than three levels, a value not
+    measured)."""
+    if len(values) < 3 or not np.all(np.isfinite(values)):
+        return {"message": "not computed: needs three finite values (a level not measured "
+                           "or fewer than three levels)"}
+    return asdict(grid_convergence(h, values))
+
+
 @register("convergence_N_sbt_3d")
 @register("convergence_N_sbt")  # decorators apply bottom up: registered in report order
 @register("convergence_N_rft")
@@ -296,12 +306,12 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     omega = _series_order([r["omega (cycles/T)"] for r in rows], threshold)
     shape_diffs = [shape_distance(a, b) for a, b in zip(shapes, shapes[1:], strict=False)]
     shape = _difference_orders(shape_diffs, threshold)
-    gci = grid_convergence([1.0 / n for n in n_values], [r["omega (cycles/T)"] for r in rows])
+    gci = _gci([1.0 / n for n in n_values], [r["omega (cycles/T)"] for r in rows])
     state, tip_gci = None, None
     if state_t is not None:
         state = _difference_orders(
             [shape_distance(a, b) for a, b in zip(states, states[1:], strict=False)], threshold)
-        tip_gci = grid_convergence([1.0 / n for n in n_values], [p[-1][1] for p in states])
+        tip_gci = _gci([1.0 / n for n in n_values], [p[-1][1] for p in states])
     finest = scene_at(n_values[-1])
     omega_tight = obs.frequency(run(finest, "bdf", t_end, rtol=control_rtol,
                                     max_strain=1.0), 0, t_from)
@@ -339,9 +349,9 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
         + f"N = {n_values}, M_b = 1, bdf "
         f"rtol {rtol:g}, T = {t_end:g}, omega over [{t_from:g}, T], shape at the last left "
         "switch. " + "; ".join(verdicts)
-        + f"; omega by the three finest N (Celik et al. 2008): {gci.message}"
+        + f"; omega by the three finest N (Celik et al. 2008): {gci['message']}"
         + ("" if tip_gci is None else
-           f"; the tip's y at T = {state_t:g} by the three finest N: {tip_gci.message}")
+           f"; the tip's y at T = {state_t:g} by the three finest N: {tip_gci['message']}")
         + f". Time-integration error of omega at N = {n_values[-1]} (rtol {rtol:g} vs "
         f"{control_rtol:g}): {time_error:.1e}. The verdict holds for these N only: "
         f"{report}.")
@@ -351,8 +361,8 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
         f"{tolerance:g} (PASS; else FINDING), time error < {time_fraction:g} x smallest "
         "N-difference (else FAIL)", details,
         {"rows": rows, "omega": omega, "shape": shape, "time_error": time_error,
-         "omega_gci": asdict(gci),
-         **({} if state is None else {"state_at_T": state, "tip_y_gci": asdict(tip_gci)})},
+         "omega_gci": gci,
+         **({} if state is None else {"state_at_T": state, "tip_y_gci": tip_gci})},
         [figure],
         summary="; ".join(v.split(", successive")[0] for v in verdicts)
         + f" (N = {n_values[0]}..{n_values[-1]})")
