@@ -219,3 +219,35 @@ def test_full_only_checks_are_left_out_of_a_plain_quick_run(short_suite, tmp_pat
         why = full_only_reason(name, definitions[name])
         assert why.startswith(f"runs with --full or --quick --only {name} (")
     assert full_only_reason("mms_time", definitions["mms_time"]) is None
+
+
+PAIR_ACROSS = """
+[scene]
+N = 8
+
+[[filament]]
+Mb = 2.0
+
+[[filament]]
+Mb = 2.0
+y = 0.7
+"""
+
+
+@pytest.mark.slow
+def test_a_pair_side_by_side_runs_the_3d_checks(short_suite, tmp_path):
+    """A pair whose second base stands at y = 0.7 (a 3D scene, docs/model.md §10.1):
+    mms_time on the 3D problem with both filaments' waves (six exact switches; rk4 at
+    order 4: measured 3.98 / 4.07) and length_vs_K (3D lengths: order 1.00)."""
+    suite, _ = short_suite
+    scene = tmp_path / "pair.toml"
+    scene.write_text(PAIR_ACROSS)
+    code, doc = _verify(suite, scene, tmp_path / "out", "mms_time", "length_vs_K")
+    checks = {c["name"]: c for c in doc["checks"]}
+    mms = checks["mms_time"]
+    assert mms["status"] == "PASS" and mms["data"]["scene"]["dimensions"] == 3
+    assert len(mms["data"]["exact_switch_times"]) == 6
+    located = next(r for r in mms["data"]["rows"] if r["graded as"] == "located")
+    assert abs(located["state order"] - 4) <= 0.6 and abs(located["event order"] - 4) <= 0.6
+    assert checks["length_vs_K"]["status"] == "PASS"
+    assert code == 0
