@@ -25,7 +25,7 @@ from pathlib import Path
 from ...blas import limit_blas_threads
 from ...cli import add_scene_arguments, scene_dict
 from ...errors import ParameterError
-from ...model.scene import scene_label
+from ...model.scene import Scene, scene_label
 from ..engine import (
     Provenance,
     StudyContext,
@@ -71,7 +71,7 @@ def not_for_scene(definition: dict) -> str:
     return definition.get("not_for_scene") or "its suite definition has no `scene` entry"
 
 
-def skip_reason(definition: dict, scene) -> str | None:
+def skip_reason(definition: dict, scene: Scene) -> str | None:
     """Why a check does not run on ``scene`` (None: it runs): no `scene` entry (the
     reason of :func:`not_for_scene`), or a 3D scene (``scene.dim == 3``, docs/model.md §10)
     and a `not_for_3d_scene` entry (its reason)."""
