@@ -18,7 +18,9 @@ import pytest
 
 from stokesfil.cli import main as cli_main
 from stokesfil.model.scene import single_scene
+from stokesfil.studies.verification import load_definitions
 from stokesfil.studies.verification.common import stability_scale
+from stokesfil.studies.verification.runner import full_only_reason, skip_reason
 from stokesfil.studies.verification.space_convergence import scene_n_levels
 
 SUITE_DIR = Path(__file__).resolve().parents[1] / "verification"
@@ -145,3 +147,107 @@ def test_dt_study_and_agreement_on_a_scene(short_suite, tmp_path):
     agree = checks["integrator_agreement"]
     assert agree["status"] == "PASS" and agree["data"]["scene"]["N"] == 10
     assert code == (1 if any(c["status"] == "FAIL" for c in doc["checks"]) else 0)
+
+
+LEANING_SCENE = """
+[scene]
+N = 8
+
+[[filament]]
+Mb = 2.0
+lean = 0.2
+"""
+
+
+def test_a_3d_scene_runs_what_applies_and_states_why_not_the_rest(short_suite, tmp_path):
+    """A filament leaning out of the x-z plane runs the 3D problem (docs/model.md §10):
+    length_vs_K runs on it (bdf on the 3D problem, the loop tests/test_filament3d.py
+    compiles) with the 3D segment lengths; the checks that do not apply to a 3D scene say
+    why (a `not_for_3d_scene` entry: :func:`skip_reason`) and those that apply to no scene
+    say theirs."""
+    suite, _ = short_suite
+    scene = tmp_path / "leaning.toml"
+    scene.write_text(LEANING_SCENE)
+    code, doc = _verify(suite, scene, tmp_path / "out", "kernel_no_slip", "operator_3d",
+                        "length_vs_K")
+    checks = {c["name"]: c for c in doc["checks"]}
+    assert checks["kernel_no_slip"]["status"] == "INFO"
+    assert checks["operator_3d"]["status"] == "INFO"
+    k_check = checks["length_vs_K"]
+    assert k_check["status"] in ("PASS", "FAIL") and k_check["data"]["scene"]["dimensions"] == 3
+    rows = k_check["data"]["tables"]["M_b = 2"]
+    # the strain (median over time of the largest, 3D lengths) falls like 1/K in 3D too:
+    # 4x per 4x in K within the check's |p - 1| <= 0.15 (measured 4.006x, 4.002x)
+    strains = [r["median over time of max strain"] for r in rows]
+    for coarse, fine in zip(strains, strains[1:], strict=False):
+        assert 4.0 ** 0.85 <= coarse / fine <= 4.0 ** 1.15
+    assert code == (1 if any(c["status"] == "FAIL" for c in doc["checks"]) else 0)
+
+
+def test_a_check_can_be_not_applicable_to_3d_scenes_only():
+    planar = single_scene(2.0)
+    leaning = planar.with_filaments(lean=0.2)
+    assert leaning.dim == 3 and planar.dim == 2
+    definition = {"scene": "runs on it", "not_for_3d_scene": "no 3D reading"}
+    assert skip_reason(definition, planar) is None
+    assert skip_reason(definition, leaning) == "a 3D scene: no 3D reading"
+    assert skip_reason({"scene": "runs on it"}, leaning) is None
+    assert skip_reason({"not_for_scene": "its own filament"}, planar) == "its own filament"
+
+
+@pytest.mark.slow
+def test_mms_time_runs_on_a_3d_scene(short_suite, tmp_path):
+    """mms_time on the leaning filament's scene (N = 8): the 3D manufactured wave, rk4 at
+    order 4 within the check's tolerance (the loop mms_time_3d compiles)."""
+    suite, _ = short_suite
+    scene = tmp_path / "leaning.toml"
+    scene.write_text(LEANING_SCENE)
+    code, doc = _verify(suite, scene, tmp_path / "out", "mms_time")
+    (check,) = doc["checks"]
+    assert check["status"] == "PASS" and check["data"]["scene"]["dimensions"] == 3
+    assert "(3D problem)" in check["details"]
+    assert code == 0
+
+
+def test_full_only_checks_are_left_out_of_a_plain_quick_run(short_suite, tmp_path):
+    """mms_time_3d and convergence_N_sbt_3d compile a problem each (minutes): a plain
+    --quick reports them as INFO with the reason; --only names them to run (the slow tests
+    of tests/test_verification.py run their quick sizes)."""
+    suite, _ = short_suite
+    definitions = load_definitions(suite)
+    for name in ("mms_time_3d", "convergence_N_sbt_3d"):
+        why = full_only_reason(name, definitions[name])
+        assert why.startswith(f"runs with --full or --quick --only {name} (")
+    assert full_only_reason("mms_time", definitions["mms_time"]) is None
+
+
+PAIR_ACROSS = """
+[scene]
+N = 8
+
+[[filament]]
+Mb = 2.0
+
+[[filament]]
+Mb = 2.0
+y = 0.7
+"""
+
+
+@pytest.mark.slow
+def test_a_pair_side_by_side_runs_the_3d_checks(short_suite, tmp_path):
+    """A pair whose second base stands at y = 0.7 (a 3D scene, docs/model.md §10.1):
+    mms_time on the 3D problem with both filaments' waves (six exact switches; rk4 at
+    order 4: measured 3.98 / 4.07) and length_vs_K (3D lengths: order 1.00)."""
+    suite, _ = short_suite
+    scene = tmp_path / "pair.toml"
+    scene.write_text(PAIR_ACROSS)
+    code, doc = _verify(suite, scene, tmp_path / "out", "mms_time", "length_vs_K")
+    checks = {c["name"]: c for c in doc["checks"]}
+    mms = checks["mms_time"]
+    assert mms["status"] == "PASS" and mms["data"]["scene"]["dimensions"] == 3
+    assert len(mms["data"]["exact_switch_times"]) == 6
+    located = next(r for r in mms["data"]["rows"] if r["graded as"] == "located")
+    assert abs(located["state order"] - 4) <= 0.6 and abs(located["event order"] - 4) <= 0.6
+    assert checks["length_vs_K"]["status"] == "PASS"
+    assert code == 0

@@ -27,7 +27,7 @@ scene's K, which takes the place of 5000.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +38,7 @@ from ... import observables as obs
 from ...errors import ParameterError
 from ...kernels import mobility_matrix
 from ...model.scene import scene_label, single_scene
-from ..convergence import observed_order
+from ..convergence import grid_convergence, observed_order
 from ..engine import StudyContext, StudyResult, pass_or_fail
 from . import register
 from .common import (
@@ -46,6 +46,7 @@ from .common import (
     run,
     save_figure,
     scene_record,
+    segment_strains,
     shape_at_left_switch,
     shape_distance,
     user_scene,
@@ -114,13 +115,13 @@ def convergence_N(ctx: StudyContext) -> StudyResult:
             scene = replace(base, n_segments=n, eps=eps).validate()
             # the strain stop is lifted: the growth of the strain with N is what is measured
             result = run(scene, "ros2", t_end, rtol=sweep_rtol, max_strain=1.0)
-            nodes = shape_at_left_switch(result)
+            nodes = shape_at_left_switch(result, dims=scene.dim)  # 3D: x, y, z
             shapes[label].append(nodes)
             y0, _ = scene.initial_state()
-            ev = np.linalg.eigvalsh(mobility_matrix(y0.reshape(-1, 2), scene.regularization))
-            all_nodes = obs.node_positions(result, 0)
-            seg = np.hypot(*np.moveaxis(np.diff(all_nodes, axis=1), -1, 0))
-            strain = (seg - scene.ds) / scene.ds
+            # the x-z mobility of a planar scene, the 3 x 3 one of a 3D scene (docs/model.md §10)
+            ev = np.linalg.eigvalsh(mobility_matrix(y0.reshape(-1, scene.dim),
+                                                    scene.regularization))
+            strain = segment_strains(result)
             worst_sample = int(np.argmax(np.abs(strain).max(axis=1)))
             rows.append({"N": n, "eps/ds": scene.regularization * n,
                          "omega (cycles/T)": obs.frequency(result, 0, t_from),
@@ -216,7 +217,7 @@ def _n_figure(series_rows, shapes, n_values, figure_dir: Path) -> str:
     for k, (label, nodes_list) in enumerate(shapes.items()):
         ax = axes[1 + k]
         for n, nodes in zip(n_values, nodes_list, strict=True):
-            ax.plot(nodes[:, 0], nodes[:, 1], label=f"N = {n}")
+            ax.plot(nodes[:, 0], nodes[:, -1], label=f"N = {n}")  # x, z
         ax.axhline(0.0, color="0.3", lw=2)
         ax.set_aspect("equal")
         ax.set_title(f"shape at phase 0, {label}", fontsize=9)
@@ -234,13 +235,30 @@ def _optional_size(ctx: StudyContext, key: str, default: Any) -> Any:
         return default
 
 
+def _gci(h: list[float], values: list[float]) -> dict[str, Any]:
+    """The three-level GCI of :func:`~stokesfil.studies.convergence.grid_convergence` as a
+    dict, or its ``message`` alone saying why not (fewer than three levels, a value not
+    measured)."""
+    if len(values) < 3 or not np.all(np.isfinite(values)):
+        return {"message": "not computed: needs three finite values (a level not measured "
+                           "or fewer than three levels)"}
+    return asdict(grid_convergence(h, values))
+
+
+@register("convergence_N_sbt_3d")
 @register("convergence_N_sbt")  # decorators apply bottom up: registered in report order
 @register("convergence_N_rft")
 @register("convergence_N_convergent")
 def convergence_N_series(ctx: StudyContext) -> StudyResult:
     """omega and the shape at phase 0 against N for one model of one filament at M_b = 1:
     the preset (sizes.preset, default literal) and the hydrodynamics (sizes.hydrodynamics,
-    default stokeslets, docs/model.md §9) of the check's definition. PASS when every local
+    default stokeslets, docs/model.md §9) of the check's definition, on the 3D problem with
+    its filament leaning ``lean`` rad out of the x-z plane when sizes.lean is set (docs/model.md
+    §10: a start in the plane would be the planar run to round-off), the shapes then
+    compared in 3D; with sizes.state_T the nodes at that fixed time too (their distance at
+    equal arclength between successive N, graded like the shape). The grid convergence index
+    of omega (Celik et al. 2008, three finest N), and of the tip's y at state_T, is
+    reported, not graded. PASS when every local
     observed order of both is above min_order - tolerance, FINDING when a series does not
     converge, FAIL when the time-integration error of omega (rtol against control_rtol at
     the finest N) is not below a tenth of the smallest N-difference (the N-dependence would
@@ -257,35 +275,56 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     min_order, tolerance = ctx.criterion("min_order"), ctx.criterion("order_tolerance")
     time_fraction = ctx.criterion("time_error_fraction")
     reading = presets.get(name)
+    lean = _optional_size(ctx, "lean", None)
+    state_t = _optional_size(ctx, "state_T", None)  # the state at this fixed time, vs N
+    if lean is not None:
+        label += " 3D"
 
     def scene_at(n: int):
-        return single_scene(1.0, **{**reading.scene_overrides(n), "n_segments": n,
-                                    "hydrodynamics": hydrodynamics})
+        scene = single_scene(1.0, **{**reading.scene_overrides(n), "n_segments": n,
+                                     "hydrodynamics": hydrodynamics})
+        return scene if lean is None else scene.with_filaments(lean=float(lean))
 
-    rows, shapes = [], []
+    rows, shapes, states = [], [], []
     for n in n_values:
         scene = scene_at(n)
         result = run(scene, "bdf", t_end, rtol=rtol, max_strain=1.0)
-        shapes.append(shape_at_left_switch(result))
+        shapes.append(shape_at_left_switch(result, dims=scene.dim))
         rows.append({"N": n, "eps/ds": scene.regularization * n,
                      "omega (cycles/T)": obs.frequency(result, 0, t_from),
                      "max strain": obs.length_error_max(result),
                      "steps": result.stats["steps"]})
+        if scene.dim == 3:  # how far out of the x-z plane the filament is at phase 0 (l)
+            rows[-1]["max |y| at phase 0 (l)"] = float(np.abs(shapes[-1][:, 1]).max())
+        if state_t is not None:  # the nodes (x, y, z; base included) at the fixed time
+            at_t = run(scene, "bdf", float(state_t), rtol=rtol, max_strain=1.0)
+            states.append(obs.node_positions_3d(at_t, 0)[-1])
+            rows[-1][f"tip at T = {state_t:g} (x, y, z)"] = states[-1][-1].tolist()
     for row, nodes in zip(rows, shapes, strict=True):
         row["shape distance to finest N (l)"] = shape_distance(nodes, shapes[-1])
     threshold = min_order - tolerance
     omega = _series_order([r["omega (cycles/T)"] for r in rows], threshold)
     shape_diffs = [shape_distance(a, b) for a, b in zip(shapes, shapes[1:], strict=False)]
     shape = _difference_orders(shape_diffs, threshold)
+    gci = _gci([1.0 / n for n in n_values], [r["omega (cycles/T)"] for r in rows])
+    state, tip_gci = None, None
+    if state_t is not None:
+        state = _difference_orders(
+            [shape_distance(a, b) for a, b in zip(states, states[1:], strict=False)], threshold)
+        tip_gci = _gci([1.0 / n for n in n_values], [p[-1][1] for p in states])
     finest = scene_at(n_values[-1])
     omega_tight = obs.frequency(run(finest, "bdf", t_end, rtol=control_rtol,
                                     max_strain=1.0), 0, t_from)
     time_error = abs(omega_tight - rows[-1]["omega (cycles/T)"])
     valid = bool(time_error < time_fraction * min(omega["differences"]))
     converging = omega["converging"] and shape["converging"]
+    if state is not None:
+        converging = converging and state["converging"]
     status = "FAIL" if not valid else ("PASS" if converging else "FINDING")
     verdicts = [_verdict(f"omega, {label}", omega), _verdict(f"shape at phase 0, {label}",
                                                              shape)]
+    if state is not None:
+        verdicts.append(_verdict(f"state at T = {state_t:g}, {label}", state))
     thickness = (f"eps = {finest.regularization:g}" if hydrodynamics == "stokeslets"
                  else f"a = {finest.radius:g}")
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10.5, 4.2))
@@ -294,7 +333,7 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     ax1.set_ylabel("omega (cycles / T)")
     ax1.set_title(f"{label}: omega vs N (M_b = 1, {thickness})", fontsize=9)
     for n, nodes in zip(n_values, shapes, strict=True):
-        ax2.plot(nodes[:, 0], nodes[:, 1], label=f"N = {n}")
+        ax2.plot(nodes[:, 0], nodes[:, -1], label=f"N = {n}")  # x, z (3D: the projection)
     ax2.axhline(0.0, color="0.3", lw=2)
     ax2.set_aspect("equal")
     ax2.set_xlabel("x / l")
@@ -304,9 +343,15 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
     fig.tight_layout()
     figure = save_figure(fig, ctx.figure_dir, f"{check}.png")
     details = (
-        f"Preset {name}, hydrodynamics {hydrodynamics}, N = {n_values}, M_b = 1, bdf "
+        f"Preset {name}, hydrodynamics {hydrodynamics}, "
+        + ("" if lean is None else f"3D problem, the start leaning {float(lean):g} rad out "
+           "of the x-z plane (shapes compared in x, y, z), ")
+        + f"N = {n_values}, M_b = 1, bdf "
         f"rtol {rtol:g}, T = {t_end:g}, omega over [{t_from:g}, T], shape at the last left "
         "switch. " + "; ".join(verdicts)
+        + f"; omega by the three finest N (Celik et al. 2008): {gci['message']}"
+        + ("" if tip_gci is None else
+           f"; the tip's y at T = {state_t:g} by the three finest N: {tip_gci['message']}")
         + f". Time-integration error of omega at N = {n_values[-1]} (rtol {rtol:g} vs "
         f"{control_rtol:g}): {time_error:.1e}. The verdict holds for these N only: "
         f"{report}.")
@@ -315,7 +360,10 @@ def convergence_N_series(ctx: StudyContext) -> StudyResult:
         f"every local order of omega and of the shape at phase 0 > {min_order:g} - "
         f"{tolerance:g} (PASS; else FINDING), time error < {time_fraction:g} x smallest "
         "N-difference (else FAIL)", details,
-        {"rows": rows, "omega": omega, "shape": shape, "time_error": time_error}, [figure],
+        {"rows": rows, "omega": omega, "shape": shape, "time_error": time_error,
+         "omega_gci": gci,
+         **({} if state is None else {"state_at_T": state, "tip_y_gci": tip_gci})},
+        [figure],
         summary="; ".join(v.split(", successive")[0] for v in verdicts)
         + f" (N = {n_values[0]}..{n_values[-1]})")
 
@@ -368,9 +416,7 @@ def length_vs_K(ctx: StudyContext) -> StudyResult:
             # the stiff tension mode's derivative error (K = 80000: median strain 9.0e-6
             # against 1.9e-6 at its step ends, 1.7e-6 for bdf's samples)
             result = run(scene_k, "bdf", t_end, rtol=rtol, sample_dt=1e-3)
-            nodes = obs.node_positions(result, 0)
-            seg = np.hypot(*np.moveaxis(np.diff(nodes, axis=1), -1, 0))
-            strain = np.abs(seg - result.scene.ds) / result.scene.ds
+            strain = np.abs(segment_strains(result))
             late = result.t >= t_from
             peak_t = float(result.t[int(np.argmax(strain.max(axis=1)))])
             before = result.event_t[result.event_t <= peak_t]
