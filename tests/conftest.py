@@ -145,7 +145,7 @@ def pytest_configure(config):
 
 #: test files that compile the 3D filament problem (its kernels and its bdf loop, about a
 #: minute and a half of compile on a cold cache): one worker compiles them once
-THREE_D_GROUP = ("test_filament3d.py", "test_geometry.py")
+THREE_D_GROUP = ("test_filament3d.py", "test_geometry.py", "test_verify_scene.py")
 
 
 def pytest_collection_modifyitems(config, items):
