@@ -34,7 +34,15 @@ from typing import Any
 
 from .errors import ParameterError
 from .jsonio import write_json
-from .signals import ALIVE, GONE, Terminated, process_identity, process_state, signal_name
+from .signals import (
+    ALIVE,
+    GONE,
+    Terminated,
+    ending_signals_blocked,
+    process_identity,
+    process_state,
+    signal_name,
+)
 
 SUMMARY = "summary.json"
 STATUS_RUNNING, STATUS_OK, STATUS_FAILED, STATUS_INTERRUPTED, STATUS_TERMINATED = (
@@ -200,16 +208,20 @@ class RunDirectory:
             write_json(tmp, record, indent=2)
 
     def begin(self, info: dict[str, Any]) -> None:
-        """The run starts: remove an earlier run's outputs, mark the directory running."""
-        self.info = {"command": ["stokesfil", *sys.argv[1:]], "started": _now(),
-                     **process_identity(), **info}
-        earlier = self.earlier_outputs()  # before the summary that lists them is replaced
-        self._summary(STATUS_RUNNING)  # first: the old "ok" goes at once
-        for old in earlier:
-            if old.name != SUMMARY:
-                old.unlink()
-        self.replaced = [p.name for p in earlier]
-        self.begun = True
+        """The run starts: remove an earlier run's outputs, mark the directory running.
+        ``begun`` is set before the running summary is written: a signal that arrived
+        between the two once left "running" behind (fail() rewrites the summary only once
+        begun); the ending signals also wait while the earlier outputs are removed."""
+        with ending_signals_blocked():
+            self.info = {"command": ["stokesfil", *sys.argv[1:]], "started": _now(),
+                         **process_identity(), **info}
+            earlier = self.earlier_outputs()  # before the summary that lists them goes
+            self.begun = True
+            self._summary(STATUS_RUNNING)  # first: the old "ok" goes at once
+            for old in earlier:
+                if old.name != SUMMARY:
+                    old.unlink()
+            self.replaced = [p.name for p in earlier]
 
     def write(self, name: str, writer: Callable[[Path], Any]) -> Path:
         """Write one output atomically: writer(temporary path), then rename to name."""
