@@ -4,6 +4,8 @@ start a child process that a test will signal."""
 from __future__ import annotations
 
 import signal
+import sqlite3
+from pathlib import Path
 
 import pytest
 
@@ -49,3 +51,51 @@ def skip_without_extra(requires: str | None) -> None:
     install 'stokesfil[...]') is not installed."""
     if requires:
         pytest.importorskip(EXTRA_IMPORTS.get(requires, requires))
+
+
+# ------------------------------------------------- processes and stores read from /proc
+
+def process_parents() -> dict[int, int]:
+    """Every process id of this machine with its parent's (Linux: /proc)."""
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            found[int(entry.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+    return found
+
+
+def descendants(pid: int) -> set[int]:
+    """Process ids whose parent chain reaches pid (from /proc)."""
+    parents = process_parents()
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {c for c, p in parents.items() if p in frontier} - found
+        found |= frontier
+    return found
+
+
+def alive(pid: int) -> bool:
+    """pid exists and is not a zombie (Linux: /proc)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def row_count(path: Path) -> int:
+    """Rows of a sweep store, read-only (0 while it does not exist or cannot be read)."""
+    if not path.exists():
+        return 0
+    try:
+        conn = sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True)
+        try:
+            return conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+        finally:
+            conn.close()
+    except sqlite3.Error:
+        return 0

@@ -16,14 +16,20 @@ import json
 import os
 import signal
 import socket
-import sqlite3
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
-from clihelpers import default_signal_dispositions, one_error_line, run_cli
+from clihelpers import (
+    alive,
+    default_signal_dispositions,
+    one_error_line,
+    process_parents,
+    row_count,
+    run_cli,
+)
 
 from stokesfil.output import RunDirectory
 from stokesfil.signals import (
@@ -84,18 +90,6 @@ def summary_status(out: Path) -> str | None:
         return None
 
 
-def _parents() -> dict[int, int]:
-    found = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            found[int(entry.name)] = int(stat.rsplit(")", 1)[1].split()[1])
-    return found
-
-
 def pool_workers(pid: int) -> set[int]:
     """The multiprocessing workers among pid's children: those seen twice, 0.2 s apart (a
     fork that is about to exec another program, as the start of the resource tracker, is
@@ -116,7 +110,7 @@ def _worker_children(pid: int) -> set[int]:
         own = Path(f"/proc/{pid}/cmdline").read_bytes()
     except OSError:
         return workers
-    for child, parent in _parents().items():
+    for child, parent in process_parents().items():
         if parent == pid:
             try:
                 cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
@@ -125,27 +119,6 @@ def _worker_children(pid: int) -> set[int]:
             if b"spawn_main" in cmdline or cmdline == own:
                 workers.add(child)
     return workers
-
-
-def alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
-def row_count(path: Path) -> int:
-    if not path.exists():
-        return 0
-    try:
-        conn = sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True)
-        try:
-            return conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
-        finally:
-            conn.close()
-    except sqlite3.Error:
-        return 0
 
 
 def assert_no_orphans(workers: set[int]) -> None:

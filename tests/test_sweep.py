@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from clihelpers import one_error_line, run_cli
+from clihelpers import alive, descendants, one_error_line, row_count, run_cli
 
 from stokesfil import observables as obs
 from stokesfil.integrators import integrate
@@ -315,44 +315,6 @@ def test_show_and_plot_read_a_store(tmp_path, capsys):
 
 # ---------------------------------------------------------------------------- executors
 
-def _descendants(pid: int) -> set[int]:
-    """Process ids whose parent chain reaches pid (from /proc)."""
-    parents = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            parents[int(entry.name)] = int(stat.rsplit(")", 1)[1].split()[1])
-    found, frontier = set(), {pid}
-    while frontier:
-        frontier = {c for c, p in parents.items() if p in frontier} - found
-        found |= frontier
-    return found
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
-def _row_count(path: Path) -> int:
-    if not path.exists():
-        return 0
-    try:
-        conn = sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True)
-        try:
-            return conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
-        finally:
-            conn.close()
-    except sqlite3.Error:
-        return 0
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_sigkill_mid_sweep_then_resume_matches_an_uninterrupted_sweep(tmp_path, capsys):
     grid_args = ["--Mb", "2", "--d", "0.7,0.9", "--dphi0", "0.1,0.2,0.3,0.4", "--T", "2",
@@ -364,18 +326,18 @@ def test_sigkill_mid_sweep_then_resume_matches_an_uninterrupted_sweep(tmp_path, 
                              "--workers", "2", "--quiet", "--store", str(killed)],
                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 600  # only a guard: a loaded CPU may take minutes
-    while _row_count(killed) < 2 and proc.poll() is None and time.monotonic() < deadline:
+    while row_count(killed) < 2 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
-    workers = _descendants(proc.pid)
+    workers = descendants(proc.pid)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()
     assert workers, "the sweep had started no worker"
     deadline = time.monotonic() + 10
-    while any(_alive(p) for p in workers) and time.monotonic() < deadline:
+    while any(alive(p) for p in workers) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert not any(_alive(p) for p in workers), "workers outlived the killed sweep"
-    done = _row_count(killed)
+    assert not any(alive(p) for p in workers), "workers outlived the killed sweep"
+    done = row_count(killed)
     assert 2 <= done < 8, f"kill landed after {done} of 8 runs"
     with Store(killed) as store:  # opens: no partial row, no corruption
         assert all(r["status"] == "ok" and "Q" in r["results"] for r in store.rows())
