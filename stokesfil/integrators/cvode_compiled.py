@@ -50,7 +50,7 @@ from .. import problem as problem_contract
 from ..errors import IntegrationError, ParameterError
 from .base import STAT_NAMES
 from .compiled_abi import ENTRY_PROTOTYPE, compiled_problem_for
-from .peers import EVENT_SLACK
+from .peers import EVENT_SLACK, require_located_events
 from .result import EventLog, Recorder, finish, progress_bar, start_state
 
 CV_ADAMS, CV_BDF = 1, 2
@@ -375,10 +375,7 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
     name = method.info.name
     if not available():
         raise ParameterError(MISSING.format(name=name))
-    if settings["events"] != "located":
-        raise ParameterError(
-            f"events must be 'located' for the peer integrator {name} (CVODE locates the "
-            f"switch with its root finder), got {settings['events']!r}")
+    require_located_events(name, settings, "CVODE locates the switch with its root finder")
     lmm = CV_ADAMS if "adams" in name else CV_BDF
     system, y, alpha = start_state(scene, y0, alpha0, settings["max_strain"])
     y = np.ascontiguousarray(y, dtype=float)

@@ -44,7 +44,7 @@ from .. import problem as problem_contract
 from ..errors import IntegrationError, ParameterError
 from .base import STAT_NAMES
 from .compiled_abi import ENTRY_POINTER_PROTOTYPE, compiled_problem_for
-from .peers import EVENT_SLACK
+from .peers import EVENT_SLACK, require_located_events
 from .result import EventLog, Recorder, finish, start_state
 
 #: switch times are located to this (absolute, units of T)
@@ -196,10 +196,7 @@ def integrate_lsoda_compiled(scene, method, settings: dict[str, Any], *, y0=None
     name = method.info.name
     if not available():
         raise ParameterError(MISSING.format(name=name))
-    if settings["events"] != "located":
-        raise ParameterError(
-            f"events must be 'located' for the peer integrator {name} (switches are located "
-            f"by bisection), got {settings['events']!r}")
+    require_located_events(name, settings, "switches are located by bisection")
     system, y, alpha = start_state(scene, y0, alpha0, settings["max_strain"])
     y = np.ascontiguousarray(y, dtype=float)
     alpha_data = np.append(np.asarray(alpha, dtype=float), 0.0)

@@ -61,7 +61,8 @@ from .base import STAT_NAMES
 from .ode import EVENT_SLACK, OdeProblem
 from .result import EventLog, Recorder, RunResult, finish, progress_bar
 
-__all__ = ["EVENT_SLACK", "PEER_METHODS", "SCIPY_METHODS", "integrate_peer", "scipy_events"]
+__all__ = ["EVENT_SLACK", "PEER_METHODS", "SCIPY_METHODS", "integrate_peer",
+           "require_located_events", "scipy_events"]
 
 SCIPY_METHODS = {"scipy-bdf": "BDF", "scipy-radau": "Radau", "scipy-lsoda": "LSODA"}
 PEER_METHODS = (*SCIPY_METHODS, "cvode")
@@ -123,6 +124,14 @@ def scipy_events(mode: _Mode) -> list:
     return [event(k) for k in range(mode.alpha.size)]
 
 
+def require_located_events(name: str, settings: dict[str, Any], why: str) -> None:
+    """The one-line ParameterError of a peer asked for events other than 'located'; why
+    says how that peer finds its switches."""
+    if settings["events"] != "located":
+        raise ParameterError(f"events must be 'located' for the peer integrator {name} "
+                             f"({why}), got {settings['events']!r}")
+
+
 def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=None,
                    progress: bool = False, stop_after_events: int | None = None,
                    on_start=None, on_running=None, runner_factory=None) -> RunResult:
@@ -136,12 +145,8 @@ def integrate_peer(scene, method, settings: dict[str, Any], *, y0=None, alpha0=N
     stretch plugin, :mod:`.plugins`)
     """
     name = method.info.name
-    if settings["events"] != "located":
-        raise ParameterError(
-            f"events must be 'located' for the peer integrator {name} (the library locates "
-            f"the switch with its root finder; 'step-end' has no meaning there), got "
-            f"{settings['events']!r}"
-        )
+    require_located_events(name, settings, "the library locates the switch with its root "
+                           "finder; 'step-end' has no meaning there")
     ode = OdeProblem(scene, y0, alpha0, settings["max_strain"])
     y, alpha = ode.y0.copy(), ode.alpha0.copy()
     mode = _Mode(ode, alpha)
