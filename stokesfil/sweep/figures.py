@@ -500,6 +500,16 @@ def map_grid(table) -> tuple[np.ndarray, np.ndarray]:
     return np.array(ds), np.array(mbs)
 
 
+def _label_map_axes(ax, title: str, ds, mbs) -> None:
+    """Title, axis labels and the grid's ticks of one (d, M_b) map panel."""
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("d / l")
+    ax.set_ylabel("M_b")
+    ax.set_xticks(ds)
+    ax.set_yticks(mbs)
+    ax.tick_params(labelsize=7)
+
+
 def _fig8(table, note, path: Path, longer: dict | None = None) -> Path | None:
     """The maps of figure 8 at the main horizon; with ``longer`` (cells of a longer T,
     :func:`longer_horizon_cells`) a second row: Q from both starts, the regions at each
@@ -567,12 +577,7 @@ def _fig8(table, note, path: Path, longer: dict | None = None) -> Path | None:
             handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in REGION_COLOURS]
             ax.legend(handles, REGIONS, fontsize=7, loc="upper center",
                       bbox_to_anchor=(0.5, -0.22), ncol=2)
-        ax.set_title(title, fontsize=9)
-        ax.set_xlabel("d / l")
-        ax.set_ylabel("M_b")
-        ax.set_xticks(ds)
-        ax.set_yticks(mbs)
-        ax.tick_params(labelsize=7)
+        _label_map_axes(ax, title, ds, mbs)
     fig.suptitle(f"Pair synchronization over (d, M_b) (paper figure 8); grid d = "
                  f"{', '.join(f'{d:g}' for d in ds)}; M_b = {', '.join(f'{m:g}' for m in mbs)};"
                  f" Monte Carlo draws per cell: {', '.join(str(n) for n in n_mc)}"
@@ -642,12 +647,7 @@ def _lag_maps(table, note, path: Path, longer: dict | None = None) -> Path | Non
             else:
                 m = ax.pcolormesh(xe, ye, g, cmap="coolwarm", vmin=-1, vmax=1)
                 fig.colorbar(m, ax=ax, label="Q", location="bottom", shrink=0.8)
-            ax.set_title(title, fontsize=9)
-            ax.set_xlabel("d / l")
-            ax.set_ylabel("M_b")
-            ax.set_xticks(ds)
-            ax.set_yticks(mbs)
-            ax.tick_params(labelsize=7)
+            _label_map_axes(ax, title, ds, mbs)
     n_mc = sorted({len(c["mc"]) for c in table.values()})
     fig.suptitle("Locked phase lag of the pair over (d, M_b), next to Q; lag = phi_2 - phi_1 "
                  "(event phase), locked when its spread and drift over [T*, T] are below "
