@@ -2,7 +2,9 @@
 
 Checks: the 3D forces of a state in the x-z plane are the planar forces (and have no
 y-components); the discrete moment balance holds at every joint above the base in 3D, and
-at the base for the motor's part normal to t_0 (the part along t_0 is the twist left out);
+at the base for the motor's part normal to t_0 (the part along t_0 is the twist left out),
+the motor projected normal to the base tangent (3 t_0 - t_1) / 2; on a smooth shape that
+meets the end conditions the force on node 1 falls like 1 / N, in and out of the plane;
 the exact elastic Jacobian equals central finite differences, for bent out-of-plane states
 and for straight ones (where the bending factor's series is used); the block Jacobian is
 the dense one's diagonal; the 3D mobility is symmetric, zero on the wall and the matrix of
@@ -82,11 +84,45 @@ def test_moment_balance_above_the_base_and_twist_left_at_the_base(seed):
         lever = nodes[j + 1:] - nodes[j]
         balance = moments[j] - np.cross(lever, f[j:]).sum(axis=0)
         t = (nodes[j + 1] - nodes[j]) / np.linalg.norm(nodes[j + 1] - nodes[j])
-        if j == 0:  # the motor's part along t_0 is the twist torque the base holds
+        if j == 0:  # the twist torque the base holds: M_0's part along t_0
             np.testing.assert_allclose(balance, (moments[0] @ t) * t, atol=1e-12 * scale)
             assert abs(moments[0] @ t) > 1e-2 * scale  # the check is not vacuous
+            # M_0 = alpha M_b (a - (a . u) u / |u|^2), u = (3 t_0 - t_1) / 2 (alpha M_b = 2)
+            t1 = (nodes[2] - nodes[1]) / np.linalg.norm(nodes[2] - nodes[1])
+            u = 1.5 * t - 0.5 * t1
+            np.testing.assert_allclose(moments[0], 2.0 * (AXIS - (AXIS @ u) / (u @ u) * u),
+                                       atol=1e-14 * scale)
         else:
             assert np.abs(balance).max() <= 1e-12 * scale
+
+
+def smooth_shape_nodes(n: int, lean: float, bend_out: float, base_moment: float = 2.0):
+    """Nodes (N + 1, 3) of a smooth filament (segments of exactly 1 / N along the tangent at
+    their midpoints) that meets the continuum end conditions of alpha = +1: free tip (t' =
+    t'' = 0 at s = 1) and, at s = 0, the bending moment -t x t' equal to the motor's part
+    normal to t(0), i.e. t'(0) = t(0) x M_b e2. Tangent (cos b sin h, sin b, cos b cos h),
+    h = 0.4 - M_b (1 - (1 - s)^3) / 3, b = lean + bend_out (s^2 / 2 - 2 s^3 / 3 + s^4 / 4)."""
+    s = (np.arange(n) + 0.5) / n
+    h = 0.4 - base_moment * (1.0 - (1.0 - s) ** 3) / 3.0
+    b = lean + bend_out * (s ** 2 / 2 - 2 * s ** 3 / 3 + s ** 4 / 4)
+    t = np.column_stack([np.cos(b) * np.sin(h), np.sin(b), np.cos(b) * np.cos(h)])
+    return np.vstack([[0.0, 0.0, 0.1], [0.0, 0.0, 0.1] + np.cumsum(t, axis=0) / n])
+
+
+@pytest.mark.parametrize(("lean", "bend_out"), [(0.0, 0.0), (0.3, 0.0), (0.3, 3.0)],
+                         ids=["planar", "leaning", "bent-out"])
+def test_force_on_the_first_node_is_a_density_on_a_smooth_shape(lean, bend_out):
+    """On a smooth shape that meets the end conditions, the force on node 1 is a force
+    density times its weight 1 / N: it falls at order 1 in N (N = 40 .. 320, measured
+    0.94 .. 0.99 on all three shapes; N |f_1| tends to 7.7, 8.7, 17.2). With the motor
+    projected normal to t_0 (the tangent at s = ds / 2) instead of the base tangent
+    (3 t_0 - t_1) / 2, the leaning shapes kept an O(1) force on node 1 (orders -1.2 .. -0.05,
+    N |f_1| growing like N), an O(ds) error of the bending moment at s = 0 that made the 3D
+    problem converge at first order in N off the plane (docs/model.md §10)."""
+    first = [np.linalg.norm(forces_only(smooth_shape_nodes(n, lean, bend_out))[0][0])
+             for n in (40, 80, 160, 320)]
+    orders = np.log2(np.array(first[:-1]) / np.array(first[1:]))
+    assert np.all(np.abs(orders - 1.0) < 0.1), orders
 
 
 @pytest.mark.parametrize("nodes", [bent_nodes(7, 4), bent_nodes(5, 5, out_of_plane=0.8),

@@ -420,18 +420,15 @@ def test_mms_time_on_the_3d_problem_rk4_at_order_four(tmp_path):
 @pytest.mark.slow
 def test_sbt_on_the_3d_problem_converges_in_n_from_a_leaning_start(tmp_path):
     """convergence_N_sbt_3d --quick (about 2 min with the compile of bdf on the 3D sbt
-    problem, 4 s once compiled): the nodes at T = 0.5 of a filament starting 0.3 rad out of
-    the x-z plane converge in N = 10, 20, 40 (differences 4.9e-3, 1.5e-3: order 1.71 > 2 -
-    0.5), the filament well out of the plane; omega's series and its GCI are reported (at
-    these N omega does not converge: a FINDING, not a failure). At N = 80 and 160 the
-    order of the state falls to 1.46 and 0.88 (docs/verification.md: the 3D problem
-    converges at first order from a leaning start, rft too)."""
+    problem, about 30 s once compiled): from a start 0.3 rad out of the x-z plane, omega,
+    the shape at phase 0 and the nodes at T = 0.5 converge at second order in N = 20, 40,
+    80 (measured 1.98, 2.01, 1.98), the filament well out of the plane. Before the motor
+    was projected normal to the base tangent (3 t_0 - t_1) / 2 rather than t_0 (docs/
+    model.md §10) the same series gave omega 0.03, the shape 0.87 and the state 1.46."""
     result = run_check("convergence_N_sbt_3d", "quick", tmp_path)
-    assert result.status in ("PASS", "FINDING"), result.details
-    state = result.data["state_at_T"]
-    assert state["converging"] and min(state["orders"]) > 1.5
-    assert state["differences"][-1] < 0.5 * state["differences"][0]
+    assert result.status == "PASS", result.details
+    for series in ("omega", "shape", "state_at_T"):
+        orders = result.data[series]["orders"]
+        assert orders and all(abs(p - 2.0) < 0.3 for p in orders), (series, orders)
     assert all(r["max |y| at phase 0 (l)"] > 0.3 for r in result.data["rows"])
-    assert result.data["omega_gci"]["status"] in ("converging", "shrinking", "oscillatory",
-                                                  "not converging")
-    assert ("omega, sbt 3D: converges" in result.details) == result.data["omega"]["converging"]
+    assert result.data["omega_gci"]["status"] == "converging"

@@ -7,7 +7,11 @@ docs/model.md §3 in vector form (B = 1):
 
   bending moment at joint j    M_j = -(phi_j / ds) b_j,  b_j phi_j = atan2(|c_j|, t_{j-1}.t_j)
                                                            c_j / |c_j|,  c_j = t_{j-1} x t_j
-  motor at the base            M_0 = alpha M_b a   (a: the filament's drive axis, e2 by default)
+  motor at the base            M_0 = alpha M_b (a - (a . u) u / |u|^2)   (a: the filament's
+                               drive axis, e2 by default; u = (3 t_0 - t_1) / 2 the tangent
+                               at s = 0 to second order: the base holds the motor's part
+                               along it, the twist; t_0 alone, the tangent at ds / 2, would
+                               make the moment at s = 0 first order in N)
   tension                      as §3 (f_n^par along t_{n-1})
   moment balance               f_n^perp = [M_{n-1} - sum_{m>n} (r_m - r_{n-1}) x f_m]
                                           x dr_{n-1} / |dr_{n-1}|^2, from the tip down
@@ -144,6 +148,30 @@ def bend_factor_slope(s, co, g):
     return h1, h2
 
 
+@njit(cache=True, inline="always")
+def base_tangent_estimate(tan):
+    """u = (3 t_0 - t_1) / 2 (t_0 with one segment): the tangent at s = 0 to second
+    order (t_0 alone is the tangent at s = ds / 2), not normalized; tan (N, 3)."""
+    if tan.shape[0] < 2:
+        return tan[0, 0], tan[0, 1], tan[0, 2]
+    return (1.5 * tan[0, 0] - 0.5 * tan[1, 0], 1.5 * tan[0, 1] - 0.5 * tan[1, 1],
+            1.5 * tan[0, 2] - 0.5 * tan[1, 2])
+
+
+@njit(cache=True, inline="always")
+def base_motor_moment(motor, axis, tan, mom):
+    """mom[0] = M_0 = motor (a - (a . u) u / |u|^2): the motor moment alpha M_b a less its
+    part along the base tangent u of :func:`base_tangent_estimate`, the twist the base
+    holds (module docstring). Projecting on t_0 instead would read the tangent at ds / 2: an
+    O(ds) error of the bending moment at s = 0, a spurious O(1) force on node 1 and first
+    order in N off the plane (docs/model.md §10)."""
+    u0, u1, u2 = base_tangent_estimate(tan)
+    k = (axis[0] * u0 + axis[1] * u1 + axis[2] * u2) / (u0 * u0 + u1 * u1 + u2 * u2)
+    mom[0, 0] = motor * (axis[0] - k * u0)
+    mom[0, 1] = motor * (axis[1] - k * u1)
+    mom[0, 2] = motor * (axis[2] - k * u2)
+
+
 @njit(cache=True)
 def forces_3d(nodes, alpha, base_moment, axis, stiffness, ds, work, out):
     """Forces exerted on the fluid by nodes 1..N of one filament (module docstring).
@@ -159,8 +187,7 @@ def forces_3d(nodes, alpha, base_moment, axis, stiffness, ds, work, out):
         length[n] = np.sqrt(seg[n, 0] ** 2 + seg[n, 1] ** 2 + seg[n, 2] ** 2)
         for c in range(3):
             tan[n, c] = seg[n, c] / length[n]
-    for c in range(3):
-        mom[0, c] = alpha * base_moment * axis[c]
+    base_motor_moment(alpha * base_moment, axis, tan, mom)
     for j in range(1, n_seg):
         c0, c1, c2 = _cross(tan[j - 1, 0], tan[j - 1, 1], tan[j - 1, 2],
                             tan[j, 0], tan[j, 1], tan[j, 2])
@@ -206,11 +233,13 @@ def forces_3d(nodes, alpha, base_moment, axis, stiffness, ds, work, out):
 
 
 @njit(cache=True)
-def forces_direction_3d(nodes, forces, stiffness, ds, top, work):
+def forces_direction_3d(nodes, forces, motor, axis, stiffness, ds, top, work):
     """work.d_forces = the derivative of the forces along the node direction work.d_nodes
     ((N + 1, 3), row 0 zero: the base is fixed), with the geometry, moments and ``forces``
-    of :func:`forces_3d` at ``nodes``. Rows above ``top`` (1-based node) are taken as zero:
-    a direction at node j changes the forces of nodes 1 .. min(N, j + 2) only.
+    of :func:`forces_3d` at ``nodes``; motor = alpha M_b and axis (3,) the drive axis a.
+    Rows above ``top`` (1-based node) are taken as zero: a direction at node j changes the
+    forces of nodes 1 .. min(N, j + 2) only (M_0 reads t_0 and t_1: it moves with nodes 1,
+    2 and acts on node 1).
     """
     n_seg = nodes.shape[0] - 1
     seg, length, tan, mom = work.seg, work.length, work.tangent, work.moment
@@ -223,8 +252,16 @@ def forces_direction_3d(nodes, forces, stiffness, ds, top, work):
         dlen[n] = tan[n, 0] * dseg[n, 0] + tan[n, 1] * dseg[n, 1] + tan[n, 2] * dseg[n, 2]
         for c in range(3):
             dtan[n, c] = (dseg[n, c] - tan[n, c] * dlen[n]) / length[n]
-    for c in range(3):
-        dmom[0, c] = 0.0
+    # M_0 = m (a - (a . u) u / |u|^2), u = (3 t_0 - t_1) / 2: dM_0 along du
+    u0, u1, u2 = base_tangent_estimate(tan)
+    du0, du1, du2 = base_tangent_estimate(dtan)
+    uu = u0 * u0 + u1 * u1 + u2 * u2
+    au = (axis[0] * u0 + axis[1] * u1 + axis[2] * u2) / uu
+    dau = ((axis[0] * du0 + axis[1] * du1 + axis[2] * du2)
+           - 2.0 * au * (u0 * du0 + u1 * du1 + u2 * du2)) / uu
+    dmom[0, 0] = -motor * (dau * u0 + au * du0)
+    dmom[0, 1] = -motor * (dau * u1 + au * du1)
+    dmom[0, 2] = -motor * (dau * u2 + au * du2)
     for j in range(1, last):
         u0, u1, u2 = tan[j - 1, 0], tan[j - 1, 1], tan[j - 1, 2]
         v0, v1, v2 = tan[j, 0], tan[j, 1], tan[j, 2]
@@ -332,7 +369,8 @@ def forces_jacobian_3d(nodes, alpha, base_moment, axis, stiffness, ds, work, for
         top = min(n_seg, m + 2)
         for d in range(3):
             work.d_nodes[m, d] = 1.0
-            forces_direction_3d(nodes, forces, stiffness, ds, top, work)
+            forces_direction_3d(nodes, forces, alpha * base_moment, axis, stiffness, ds,
+                                top, work)
             work.d_nodes[m, d] = 0.0
             col = 3 * (m - 1) + d
             for p in range(top):
