@@ -170,7 +170,9 @@ def _rms_scaled(x, scale, coeff):
     return np.sqrt(acc / x.shape[0])
 
 
-@njit(cache=True)
+# inlined (one compiled caller): a compiled level fewer, and numba emits every level with
+# all its callees' code again (reports/compile_time.md)
+@njit(cache=True, inline="always")
 def _newton(system, work, method_work, alpha, c, y_new, stats, tol, maxiter, rate_memory):
     """Simplified Newton for the corrector from y_new = the prediction (in place); the
     correction d goes to stages[ROW_CORR]. Returns (converged, iterations, last rate).

@@ -130,7 +130,9 @@ def system_rhs(system, work, alpha, y, out):
     _velocities(system, work, y, out)
 
 
-@njit(cache=True)
+# inlined (one compiled caller): a compiled level fewer, and numba emits every level with
+# all its callees' code again (reports/compile_time.md)
+@njit(cache=True, inline="always")
 def system_mobility(system, work, y):
     """Fill work.mobility (2FN, 2FN) with M(y)."""
     pos = y.reshape((-1, 2))
@@ -151,7 +153,9 @@ def force_jacobians(system, work, alpha, y):
         )
 
 
-@njit(cache=True)
+# inlined (one compiled caller): a compiled level fewer, and numba emits every level with
+# all its callees' code again (reports/compile_time.md)
+@njit(cache=True, inline="always")
 def jacobian_from_mobility(system, work, out):
     """out = M J_f (2FN, 2FN), block by filament, from the M in work.mobility and the J_f in
     work.jac_forces (J_f is block diagonal: one filament's forces depend on its nodes)."""
@@ -161,7 +165,9 @@ def jacobian_from_mobility(system, work, out):
             np.ascontiguousarray(work.mobility[:, k * m:(k + 1) * m]), work.jac_forces[k]))
 
 
-@njit(cache=True)
+# inlined (one compiled caller): a compiled level fewer, and numba emits every level with
+# all its callees' code again (reports/compile_time.md)
+@njit(cache=True, inline="always")
 def rhs_from_mobility(work, f_out):
     """f_out = M f from the M in work.mobility and the f in work.forces."""
     f = work.forces.reshape(-1)
@@ -173,7 +179,9 @@ def rhs_from_mobility(work, f_out):
         f_out[i] = acc
 
 
-@njit(cache=True)
+# inlined (one compiled caller): a compiled level fewer, and numba emits every level with
+# all its callees' code again (reports/compile_time.md)
+@njit(cache=True, inline="always")
 def system_jacobian(system, work, alpha, y, out):
     """out = M(y) J_f(y), shape (2FN, 2FN): the RHS Jacobian with the mobility frozen.
 
