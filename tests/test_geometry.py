@@ -334,3 +334,23 @@ def test_carpet_not_measured_says_why_and_a_row_along_y_is_a_row():
     assert wave["wave_number"] == pytest.approx(-np.mean(wave["neighbour_lags"]) / 0.7,
                                                 rel=1e-12)
     assert wave["wave_direction"] == ("+y" if wave["wave_number"] > 0 else "-y")
+
+
+def test_a_run_on_the_3d_problem_has_a_model_version_of_its_own():
+    """The base-motor fix changed the 3D runs only: a pair off the beat plane or a row along
+    y gets MODEL_VERSION_3D in its key (its rows from before the fix are recomputed), a
+    planar pair keeps MODEL_VERSION and its key."""
+    from stokesfil.sweep import Grid
+    from stokesfil.sweep.grid import key_of
+    from stokesfil.sweep.pair import MODEL_VERSION, MODEL_VERSION_3D
+
+    assert MODEL_VERSION_3D != MODEL_VERSION
+    for kind, values, version in (
+            ("filament-pair", {"Mb": "2", "psi": "0.785"}, MODEL_VERSION_3D),
+            ("filament-row", {"Mb": "2", "filaments": "3", "row_axis": "y"}, MODEL_VERSION_3D),
+            ("filament-pair", {"Mb": "2"}, MODEL_VERSION),
+            ("filament-row", {"Mb": "2", "filaments": "3"}, MODEL_VERSION)):
+        (point,) = Grid.from_strings(kind, values).points()
+        assert point.key == key_of(kind, version, point.params), (kind, values)
+        assert point.key != key_of(kind, ({MODEL_VERSION, MODEL_VERSION_3D} - {version}).pop(),
+                                   point.params)

@@ -129,7 +129,8 @@ def _compute(todo: list[Point], db: Store, executor, counts: dict[str, int], pro
             if point is None:
                 return
             kind = kinds[point.kind]
-            in_flight[executor.submit(kind.run, point.params, kind.model_version)] = point
+            in_flight[executor.submit(kind.run, point.params,
+                                      kind.version_of(point.params))] = point
 
     try:
         fill()  # starts the pool: forked workers are started before the bar's thread
@@ -142,7 +143,7 @@ def _compute(todo: list[Point], db: Store, executor, counts: dict[str, int], pro
             for future in executor.wait_any(in_flight):
                 point = in_flight.pop(future)
                 outcome = executor.outcome(future)
-                outcome.setdefault("model_version", kinds[point.kind].model_version)
+                outcome.setdefault("model_version", kinds[point.kind].version_of(point.params))
                 db.record(point, outcome, __version__, commit)
                 counts[outcome["status"]] += 1
                 if bar is not None:

@@ -102,8 +102,9 @@ class Point:
 
 
 def run_key(kind: RunKind, params: dict[str, Any]) -> str:
-    """SHA-256 (32 hex digits) of the kind, its model version and the resolved parameters."""
-    return key_of(kind.name, kind.model_version, params)
+    """SHA-256 (32 hex digits) of the kind, the run's model version and the resolved
+    parameters."""
+    return key_of(kind.name, kind.version_of(params), params)
 
 
 def key_of(kind: str, model_version: str, params: dict[str, Any]) -> str:

@@ -128,6 +128,9 @@ class RunKind:
         so two spellings of the same computation share one row
     model_version : a string changed whenever the same parameters would give different
         results (a fix in the model or in an observable); it is part of every row's key
+    model_version_of : ``model_version_of(params) -> str``, for a fix that changes some
+        runs only (the 3D problem's, say): each run's own version (:meth:`version_of`), so
+        the runs the fix leaves alone keep their keys and their rows are reused
     warm : ``warm(params)`` loads (or compiles) the kernels a run of these parameters needs
         (a tiny run); every worker calls it once as it starts, before its first run
     figures : ``figures(rows, out_dir) -> list of paths`` draws this kind's figures for
@@ -144,6 +147,13 @@ class RunKind:
     mc: MonteCarlo | None = None
     warm: Callable[[dict[str, Any]], None] | None = None
     figures: Callable[[list[dict[str, Any]], Any], list[Any]] | None = None
+    model_version_of: Callable[[dict[str, Any]], str] | None = None
+
+    def version_of(self, params: dict[str, Any]) -> str:
+        """The model version of a run of these resolved parameters (part of its key)."""
+        if self.model_version_of is None:
+            return self.model_version
+        return self.model_version_of(params)
 
     def param(self, name: str) -> Param:
         for p in self.params:

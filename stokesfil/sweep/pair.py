@@ -47,6 +47,10 @@ from .kinds import Column, MonteCarlo, Param, RunKind, canonical_float, register
 SAMPLE_DT = 0.01
 #: bumped when the same parameters would give different results
 MODEL_VERSION = "1"
+#: the runs on the 3D problem (a scene the planar problem cannot represent): "2" since the
+#: motor at the base is projected normal to the tangent at s = 0 (it was the tangent at
+#: ds / 2: an O(ds) error off the plane); the planar runs are unchanged and keep "1"
+MODEL_VERSION_3D = "2"
 PAPER_THETA = 0.15 * math.pi
 
 
@@ -290,6 +294,12 @@ def run_filament(p: dict[str, Any]) -> dict[str, Any]:
             "length_error_max": obs.length_error_max(result), **_work(result)}
 
 
+def model_version_of(p: dict[str, Any]) -> str:
+    """The model version of a run of resolved parameters p (:data:`MODEL_VERSION_3D` for a
+    run on the 3D problem)."""
+    return MODEL_VERSION_3D if _scene(p, start=False).dim == 3 else MODEL_VERSION
+
+
 def warm(p: dict[str, Any]) -> None:
     """Compile (or load from the on-disk cache) the kernels of a run with these settings."""
     _integrate(p, min(0.01, p["T"]))
@@ -324,6 +334,7 @@ PAIR_KIND = register_kind(RunKind(
              Column("dphi_end", "phi_2 - phi_1 at T, wrapped to [-0.5, 0.5)", ".4f"))
     + WORK_COLUMNS,
     model_version=MODEL_VERSION,
+    model_version_of=model_version_of,
     resolve=resolve_pair,
     mc=MonteCarlo("dphi0", -0.5, 0.5),
     warm=warm,
@@ -337,6 +348,7 @@ FILAMENT_KIND = register_kind(RunKind(
     run=run_filament,
     columns=(Column("omega", "omega (cycles / T)", ".5g"),) + WORK_COLUMNS,
     model_version=MODEL_VERSION,
+    model_version_of=model_version_of,
     resolve=resolve_filament,
     warm=warm,
 ))

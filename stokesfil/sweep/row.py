@@ -28,6 +28,7 @@ from .pair import (
     WORK_COLUMNS,
     _integrate,
     _work,
+    model_version_of,
     resolve_common,
     warm,
 )
@@ -140,6 +141,7 @@ ROW_KIND = register_kind(RunKind(
              Column("omega_mean", "mean omega of the filaments (cycles / T)", ".5g"))
     + WORK_COLUMNS,
     model_version=MODEL_VERSION,
+    model_version_of=model_version_of,
     resolve=resolve_row,
     warm=warm,
     figures=row_sweep_figure,
