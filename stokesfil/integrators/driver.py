@@ -38,6 +38,7 @@ import time
 import numba
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from .. import (
     _numba_cache,  # installs the cache locator before the njit below
@@ -45,6 +46,7 @@ from .. import (
 )
 from ..errors import IntegrationError, ParameterError
 from ..kernels.arrays import copy_row
+from ..problem import direct_implementation
 from .base import (
     EVENT_STEPS,
     N_STATS,
@@ -62,6 +64,7 @@ from .native import (
     after_accept,
     after_reject,
     has_dense_output,
+    method_has_dense_output,
     native_step,
     step_dense_output,
 )
@@ -280,6 +283,53 @@ DERIV_VALID = 3
 N_EVENT_STATE = 4
 
 
+@njit(cache=True)
+def _sample_dense_output(system, work, method_work, alpha, t_prev, y_prev, t, y, s, row,
+                         derivs, event_state, stats, have_ends):
+    """row <- the method's continuous extension of its step at s (t_prev < s < t)."""
+    step_dense_output(method_work, s - t_prev, row)
+    return have_ends
+
+
+@njit(cache=True)
+def _sample_hermite(system, work, method_work, alpha, t_prev, y_prev, t, y, s, row,
+                    derivs, event_state, stats, have_ends):
+    """row <- the cubic Hermite interpolant of the step at s (t_prev < s < t), with the
+    end derivatives in derivs (formed here unless have_ends; the start's is reused when
+    event_state[DERIV_VALID]); returns True (the ends are formed)."""
+    if not have_ends:
+        if event_state[DERIV_VALID] == 0.0:
+            problem.rhs(system, work, alpha, y_prev, derivs[0])
+            stats[SAMPLE_RHS_EVALS] += 1
+        problem.rhs(system, work, alpha, y, derivs[1])
+        stats[SAMPLE_RHS_EVALS] += 1
+    hermite(y_prev, derivs[0], y, derivs[1], t - t_prev, (s - t_prev) / (t - t_prev), row)
+    return True
+
+
+def sample_inside_step(system, work, method_work, alpha, t_prev, y_prev, t, y, s, row,
+                       derivs, event_state, stats, have_ends):
+    """A sample at s inside the step (row, the new have_ends): from the method's continuous
+    extension when it has one, else from the cubic Hermite interpolant. Compiled callers
+    get only the branch of their method (the overload below picks it by the scratch type):
+    a BDF loop compiles no Hermite sampling and its RHS calls."""
+    sample = _sample_dense_output if has_dense_output(method_work) else _sample_hermite
+    return sample(system, work, method_work, alpha, t_prev, y_prev, t, y, s, row, derivs,
+                  event_state, stats, have_ends)
+
+
+@overload(sample_inside_step, strict=False)
+def _sample_inside_step(system, work, method_work, alpha, t_prev, y_prev, t, y, s, row,
+                        derivs, event_state, stats, have_ends):
+    sample = (_sample_dense_output if method_has_dense_output(method_work)
+              else _sample_hermite)
+    return direct_implementation(
+        sample, lambda system, work, method_work, alpha, t_prev, y_prev, t, y, s, row, derivs,
+        event_state, stats, have_ends: sample(system, work, method_work, alpha, t_prev, y_prev,
+                                              t, y, s, row, derivs, event_state, stats,
+                                              have_ends))
+
+
 @njit(cache=True, nogil=True, inline="always")
 def sample_step(system, work, method_work, alpha, t_prev, y_prev, t, y, t_end, sample_dt,
                 tiny, samples_t, samples_y, samples_alpha, n_samples, derivs, event_state,
@@ -305,18 +355,10 @@ def sample_step(system, work, method_work, alpha, t_prev, y_prev, t, y, t_end, s
         if s >= t - tiny:
             for i in range(y.shape[0]):
                 row[i] = y[i]
-        elif has_dense_output(method_work):
-            step_dense_output(method_work, s - t_prev, row)
         else:
-            if not have_ends:
-                if event_state[DERIV_VALID] == 0.0:
-                    problem.rhs(system, work, alpha, y_prev, derivs[0])
-                    stats[SAMPLE_RHS_EVALS] += 1
-                problem.rhs(system, work, alpha, y, derivs[1])
-                stats[SAMPLE_RHS_EVALS] += 1
-                have_ends = True
-            hermite(y_prev, derivs[0], y, derivs[1], t - t_prev, (s - t_prev) / (t - t_prev),
-                    row)
+            have_ends = sample_inside_step(system, work, method_work, alpha, t_prev, y_prev,
+                                           t, y, s, row, derivs, event_state, stats,
+                                           have_ends)
         samples_t[ns] = min(s, t_end)
         copy_row(samples_alpha, ns, alpha)
         n_samples[0] = ns + 1

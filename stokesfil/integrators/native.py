@@ -75,6 +75,13 @@ def _functions(method_work_type) -> StepFunctions | None:
     return STEPS.get(getattr(method_work_type, "instance_class", None))
 
 
+def method_has_dense_output(method_work_type) -> bool:
+    """At compile time (in an overload): whether the method of a scratch type has a
+    continuous extension (:attr:`StepFunctions.dense_output`)."""
+    fns = _functions(method_work_type)
+    return fns is not None and fns.dense_output is not None
+
+
 # Compiled callers get the overloads below, which pick the method's function by the
 # scratch type at compile time; the Python bodies pick the same one at run time
 # (NUMBA_DISABLE_JIT).
