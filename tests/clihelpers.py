@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from stokesfil.cli import main
+from stokesfil.integrators.registry import EXTRA_IMPORTS
 
 #: the signals the CLI ends its work on; a child that a test signals gets them at default
 HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -40,10 +41,6 @@ def one_error_line(capsys) -> str:
     assert len(lines) == 1 and "Traceback" not in err, err
     assert lines[0].startswith(("stokesfil: error: ", "stokesfil sweep: error: ")), lines[0]
     return lines[0]
-
-
-#: the import name of the library behind each optional extra a method requires
-EXTRA_IMPORTS = {"peers": "sksundae", "lsoda": "numbalsoda"}
 
 
 def skip_without_extra(requires: str | None) -> None:

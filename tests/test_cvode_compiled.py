@@ -137,3 +137,45 @@ def test_adams_finds_the_same_switches(scene):
     bdf = integrate(scene, "cvode-compiled", 0.3, rtol=1e-8)
     np.testing.assert_array_equal(adams.event_filament, bdf.event_filament)
     np.testing.assert_allclose(adams.event_t, bdf.event_t, rtol=0, atol=1e-6)
+
+
+def test_the_scratch_loader_rebuilds_nested_scratch_at_the_same_memory():
+    """A wrapped problem's scratch holds its inner problem's scratch (the manufactured
+    solution's ``inner``): the loader rebuilds both levels over the same arrays; anything
+    else than arrays and NamedTuples of them is refused in one line."""
+    from typing import NamedTuple
+
+    from stokesfil.integrators.compiled_abi import _scratch_loader
+
+    class Inner(NamedTuple):
+        a: np.ndarray
+        b: np.ndarray
+
+    class Outer(NamedTuple):
+        inner: Inner
+        c: np.ndarray
+
+    work = Outer(Inner(np.arange(3.0), np.zeros((2, 2))), np.ones(4))
+    loaded = _scratch_loader(work)()
+    assert type(loaded) is Outer and type(loaded.inner) is Inner
+    loaded.inner.b[1, 0] = 7.0  # the same memory: written through the rebuilt arrays
+    assert work.inner.b[1, 0] == 7.0
+    assert np.array_equal(loaded.inner.a, work.inner.a) and loaded.c.shape == (4,)
+    with pytest.raises(TypeError, match=r"scratch field work\.inner\.a is neither"):
+        _scratch_loader(Outer(Inner(np.arange(6.0)[::2], np.zeros(1)), np.ones(1)))
+
+
+def test_a_method_whose_extra_is_missing_is_named_with_the_extra():
+    from stokesfil.integrators.registry import EXTRA_IMPORTS, get, missing_extra
+
+    assert missing_extra("bdf") is None
+    for name in names():
+        requires = get(name).info.requires
+        if requires is None:
+            continue
+        import importlib.util
+
+        installed = importlib.util.find_spec(EXTRA_IMPORTS[requires]) is not None
+        assert (missing_extra(name) is None) == installed
+        if not installed:
+            assert f"'{requires}'" in missing_extra(name)

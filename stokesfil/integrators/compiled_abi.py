@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import itertools
 import pickle
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -71,21 +72,32 @@ def pointer_at(typingctx, address, dtype):
 
 def _scratch_loader(work: Any):
     """An njit function of no arguments returning ``work`` rebuilt from its arrays'
-    addresses (the same NamedTuple class, the same shapes and dtypes, the same memory).
+    addresses (the same NamedTuple classes, the same shapes and dtypes, the same memory).
+    A field may itself be a NamedTuple of arrays (a wrapped problem's scratch, such as the
+    manufactured solution's ``inner``): it is rebuilt the same way.
 
     The loader is generated as source because a NamedTuple of arrays of different ranks
     cannot be assembled field by field in a loop in compiled code.
     """
-    namespace: dict[str, Any] = {"carray": carray, "pointer_at": pointer_at,
-                                 "work_class": type(work)}
-    parts = []
-    for i, array in enumerate(work):
-        if not (isinstance(array, np.ndarray) and array.flags.c_contiguous):
-            raise TypeError(f"scratch field {work._fields[i]} is not a C-contiguous array")
-        namespace[f"dtype_{i}"] = array.dtype.type
-        namespace[f"address_{i}"] = array.ctypes.data
-        parts.append(f"carray(pointer_at(address_{i}, dtype_{i}), {tuple(array.shape)!r})")
-    source = "def load_scratch():\n    return work_class(" + ", ".join(parts) + ")\n"
+    namespace: dict[str, Any] = {"carray": carray, "pointer_at": pointer_at}
+    counter = itertools.count()
+
+    def expression(value: Any, name: str) -> str:
+        if isinstance(value, tuple) and hasattr(value, "_fields"):
+            class_name = f"class_{next(counter)}"
+            namespace[class_name] = type(value)
+            fields = (expression(v, f"{name}.{f}")
+                      for f, v in zip(value._fields, value, strict=True))
+            return f"{class_name}(" + ", ".join(fields) + ")"
+        if not (isinstance(value, np.ndarray) and value.flags.c_contiguous):
+            raise TypeError(f"scratch field {name} is neither a C-contiguous array nor a "
+                            f"NamedTuple of them")
+        i = next(counter)
+        namespace[f"dtype_{i}"] = value.dtype.type
+        namespace[f"address_{i}"] = value.ctypes.data
+        return f"carray(pointer_at(address_{i}, dtype_{i}), {tuple(value.shape)!r})"
+
+    source = "def load_scratch():\n    return " + expression(work, "work") + "\n"
     exec(compile(source, f"<scratch loader of {type(work).__name__}>", "exec"), namespace)
     return njit(namespace["load_scratch"])
 

@@ -104,6 +104,22 @@ def get(name: str):
         ) from None
 
 
+#: the module each optional extra of :attr:`MethodInfo.requires` provides
+EXTRA_IMPORTS = {"peers": "sksundae", "lsoda": "numbalsoda"}
+
+
+def missing_extra(name: str) -> str | None:
+    """Why method ``name`` cannot run on this installation (the optional extra it requires
+    is not installed), or None when it can."""
+    requires = get(name).info.requires
+    if requires is None:
+        return None
+    module = EXTRA_IMPORTS.get(requires, requires)
+    if importlib.util.find_spec(module) is None:
+        return f"{name} needs the optional extra '{requires}' ({module} is not installed)"
+    return None
+
+
 def names() -> list[str]:
     """Every registered name, the installed and listed plugins' included."""
     load_plugins()

@@ -41,6 +41,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ...integrators import get, integrate, names
+from ...integrators.registry import missing_extra
 from ...integrators.spectral import spectral_dt_limit
 from ...model.manufactured import ManufacturedScene
 from ...model.scene import Scene, scene_label, single_scene
@@ -255,15 +256,8 @@ def _adaptive_step_end_row(mms, t_end, exact_t, exact_k, name, rtols, located_ru
 
 
 def _runnable(name: str) -> bool:
-    """A peer whose library is missing is left out of "all"."""
-    info = get(name).info
-    if info.requires is None:
-        return True
-    try:
-        import sksundae  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    """A peer whose optional library is missing is left out of "all"."""
+    return missing_extra(name) is None
 
 
 def _figure(curves, figure_dir, scene: Scene, t_end: float, name: str) -> str:
