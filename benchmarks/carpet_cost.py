@@ -31,12 +31,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import time
 from pathlib import Path
 
 import numpy as np
 from benchhelpers import repeat_rhs
+from checkouts import median_spread
 
 from stokesfil import problem
 from stokesfil.errors import StokesfilError
@@ -95,8 +95,8 @@ def run_bdf(scene) -> dict:
 
 
 def summary(values: list[float]) -> dict:
-    return {"median": statistics.median(values), "spread": max(values) - min(values),
-            "rounds": len(values)}
+    median, spread = median_spread(values)
+    return {"median": median, "spread": spread, "rounds": len(values)}
 
 
 def slope(ns, ts) -> float:

@@ -21,10 +21,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import subprocess
 import sys
+
+from checkouts import (
+    add_checkout_arguments,
+    checkout_env,
+    interleaved_rounds,
+    parse_checkouts,
+    ratio_of_medians,
+)
 
 CHILD = r"""
 import json, sys, time
@@ -47,8 +54,7 @@ print(json.dumps({"wall": time.perf_counter() - t0, "cpu": time.process_time() -
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("checkouts", nargs="+", help="checkout directories (holding stokesfil/)")
-    p.add_argument("--repeats", type=int, default=3)
+    add_checkout_arguments(p, repeats=3, labels=False)
     p.add_argument("--Mb", type=float, default=3.0)
     p.add_argument("--d", type=float, default=0.7)
     p.add_argument("--method", default="ros34pw2")
@@ -58,25 +64,26 @@ def main() -> int:
     p.add_argument("--T", type=float, default=20.0, help="end time of the timed run")
     p.add_argument("--sample-dt", type=float, default=1e-3,
                    help="sampling interval of the timed run (default 1e-3, the run default)")
-    a = p.parse_args()
-    print(f"load before {os.getloadavg()}")
-    runs: dict[str, list[dict]] = {c: [] for c in a.checkouts}
-    for _ in range(a.repeats):
-        for c in a.checkouts:
-            env = dict(os.environ, PYTHONPATH=os.path.abspath(c))
-            out = subprocess.run([sys.executable, "-c", CHILD, str(a.Mb), str(a.d), a.method,
-                                  str(a.rtol), str(a.filaments), str(a.T),
-                                  str(a.sample_dt)], cwd=c, env=env,
-                                 capture_output=True, text=True, check=True)
-            runs[c].append(json.loads(out.stdout.strip().splitlines()[-1]))
-    print(f"load after {os.getloadavg()}")
-    base = None
+    a, _ = parse_checkouts(p)
+
+    def timed_run(c: str, _round: int) -> dict:
+        out = subprocess.run([sys.executable, "-c", CHILD, str(a.Mb), str(a.d), a.method,
+                              str(a.rtol), str(a.filaments), str(a.T), str(a.sample_dt)],
+                             cwd=c, env=checkout_env(c, one_blas_thread=False),
+                             capture_output=True, text=True, check=True)
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    rounds = interleaved_rounds(a.checkouts, a.repeats, timed_run)
+    print(f"load before {rounds.load_before}")
+    print(f"load after {rounds.load_after}")
+    runs = rounds.by_checkout
+    first_cpu = [r["cpu"] for r in runs[a.checkouts[0]]]
     for c, rs in runs.items():
         cpu = statistics.median(r["cpu"] for r in rs)
-        base = base or cpu
         print(f"{c}: wall {[round(r['wall'], 2) for r in rs]} median "
               f"{statistics.median(r['wall'] for r in rs):.2f} s | cpu "
-              f"{[round(r['cpu'], 2) for r in rs]} median {cpu:.2f} s ({base / cpu:.2f}x) | "
+              f"{[round(r['cpu'], 2) for r in rs]} median {cpu:.2f} s "
+              f"({ratio_of_medians(first_cpu, [r['cpu'] for r in rs]):.2f}x) | "
               f"{rs[0]['stats']} samples {rs[0]['samples']} omega {rs[0]['omega'][0]:.8f}")
     return 0
 

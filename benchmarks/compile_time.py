@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import shlex
 import statistics
 import subprocess
@@ -26,6 +25,17 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from checkouts import (
+    add_checkout_arguments,
+    checkout_env,
+    children_cpu_seconds,
+    exit_on_failure,
+    interleaved_rounds,
+    median_spread,
+    parse_checkouts,
+    ratio_of_medians,
+)
 
 from stokesfil.studies.engine.provenance import cpu_model, cpu_target
 
@@ -41,41 +51,32 @@ def first_run_wall_cpu(checkout: str, command: list[str]) -> tuple[float, float]
     """(wall, CPU) seconds of ``python -m stokesfil COMMAND`` in checkout, cache empty; CPU:
     user + system of the process and its children (the figure writers)."""
     with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
-        env = dict(os.environ, PYTHONPATH=os.path.abspath(checkout), XDG_CACHE_HOME=cache,
-                   OPENBLAS_NUM_THREADS="1")
+        env = checkout_env(checkout, XDG_CACHE_HOME=cache)
         env.pop("NUMBA_CACHE_DIR", None)
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        before = children_cpu_seconds()
         t0 = time.perf_counter()
         proc = subprocess.run([sys.executable, "-m", "stokesfil", *command, "--out", out],
                               env=env, cwd=out, capture_output=True, text=True)
         seconds = time.perf_counter() - t0
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if proc.returncode != 0:
-        raise SystemExit(f"{checkout}: exit {proc.returncode}\n{proc.stderr[-2000:]}")
-    return seconds, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        cpu = children_cpu_seconds() - before
+    exit_on_failure(proc, checkout)
+    return seconds, cpu
 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("checkouts", nargs="+", help="checkout directories (holding stokesfil/)")
-    p.add_argument("--repeats", type=int, default=2)
+    add_checkout_arguments(p, repeats=2, labels=False, out="markdown file to write")
     p.add_argument("--command", default=DEFAULT_COMMAND,
                    help=f"stokesfil arguments (default {DEFAULT_COMMAND!r}; --out is added)")
-    p.add_argument("--out", help="markdown file to write")
-    a = p.parse_args()
+    a, _ = parse_checkouts(p)
     command = shlex.split(a.command)
-    load0 = os.getloadavg()
-    times: dict[str, list[float]] = {c: [] for c in a.checkouts}
-    cpu: dict[str, list[float]] = {c: [] for c in a.checkouts}
-    for r in range(a.repeats):
-        for c in a.checkouts:
-            wall, used = first_run_wall_cpu(c, command)
-            times[c].append(wall)
-            cpu[c].append(used)
-            print(f"round {r + 1}: {c}: {wall:.1f} s wall, {used:.1f} s CPU", flush=True)
-    load1 = os.getloadavg()
-    base = statistics.median(times[a.checkouts[0]])
-    base_cpu = statistics.median(cpu[a.checkouts[0]])
+    rounds = interleaved_rounds(
+        a.checkouts, a.repeats, lambda c, _round: first_run_wall_cpu(c, command),
+        lambda r, c, m: f"round {r}: {c}: {m[0]:.1f} s wall, {m[1]:.1f} s CPU")
+    load0, load1 = rounds.load_before, rounds.load_after
+    times = {c: [m[0] for m in ms] for c, ms in rounds.by_checkout.items()}
+    cpu = {c: [m[1] for m in ms] for c, ms in rounds.by_checkout.items()}
+    first = a.checkouts[0]
     lines = [
         "# First run after a fresh install (compile time)",
         "",
@@ -91,12 +92,12 @@ def main() -> int:
         "|---|---|---|---|---|---|---|---|",
     ]
     for c, ts in times.items():
-        med = statistics.median(ts)
-        med_cpu = statistics.median(cpu[c])
+        med, spread = median_spread(ts)
         lines.append(f"| {c} | {', '.join(f'{t:.1f}' for t in ts)} | {med:.1f} | "
-                     f"{max(ts) - min(ts):.1f} | {med / base:.2f} | "
-                     f"{', '.join(f'{t:.1f}' for t in cpu[c])} | {med_cpu:.1f} | "
-                     f"{med_cpu / base_cpu:.2f} |")
+                     f"{spread:.1f} | {ratio_of_medians(ts, times[first]):.2f} | "
+                     f"{', '.join(f'{t:.1f}' for t in cpu[c])} | "
+                     f"{statistics.median(cpu[c]):.1f} | "
+                     f"{ratio_of_medians(cpu[c], cpu[first]):.2f} |")
     text = "\n".join(lines) + "\n"
     print(text)
     if a.out:

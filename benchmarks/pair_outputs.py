@@ -16,12 +16,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import statistics
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from checkouts import (
+    add_checkout_arguments,
+    checkout_env,
+    interleaved_rounds,
+    median_spread_text,
+    parse_checkouts,
+    ratio_of_medians,
+)
 
 CHILD = r"""
 import json, os, sys, tempfile
@@ -56,36 +63,31 @@ for _ in sys.stdin:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("checkouts", nargs="+", help="checkout directories (holding stokesfil/)")
-    p.add_argument("--repeats", type=int, default=7)
-    p.add_argument("--labels", help="comma-separated names of the checkouts")
-    p.add_argument("--out", help="JSON file to write every measurement to")
-    a = p.parse_args()
-    labels = a.labels.split(",") if a.labels else a.checkouts
+    add_checkout_arguments(p, repeats=7, out="JSON file to write every measurement to")
+    a, labels = parse_checkouts(p)
     procs = {}
     for c in a.checkouts:
-        env = dict(os.environ, PYTHONPATH=os.path.abspath(c), OPENBLAS_NUM_THREADS="1")
         # cwd: not a checkout (python -c puts the cwd first on the path)
-        procs[c] = subprocess.Popen([sys.executable, "-c", CHILD], env=env, text=True,
-                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+        procs[c] = subprocess.Popen([sys.executable, "-c", CHILD], env=checkout_env(c),
+                                    text=True, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                     cwd=tempfile.gettempdir())
     for c, proc in procs.items():
         if proc.stdout.readline().strip() != "ready":
             raise SystemExit(f"{c}: the child did not start")
-    load0 = os.getloadavg()
-    times: dict[str, list[dict[str, float]]] = {c: [] for c in a.checkouts}
-    for r in range(a.repeats):
-        for c, proc in procs.items():
-            proc.stdin.write("go\n")
-            proc.stdin.flush()
-            times[c].append(json.loads(proc.stdout.readline()))
-            print(f"round {r + 1} {c}: " + ", ".join(f"{k} {v:.3f} s"
-                                                      for k, v in times[c][-1].items()),
-                  flush=True)
+
+    def write_outputs(c: str, _round: int) -> dict[str, float]:
+        procs[c].stdin.write("go\n")
+        procs[c].stdin.flush()
+        return json.loads(procs[c].stdout.readline())
+
+    rounds = interleaved_rounds(
+        a.checkouts, a.repeats, write_outputs, lambda r, c, m: f"round {r} {c}: " + ", ".join(
+            f"{k} {v:.3f} s" for k, v in m.items()))
     for proc in procs.values():
         proc.stdin.close()
         proc.wait()
-    load1 = os.getloadavg()
+    times = rounds.by_checkout
+    load0, load1 = rounds.load_before, rounds.load_after
     first = a.checkouts[0]
     names = list(times[first][0])
     print(f"\nCPU seconds per output, median (spread) of {a.repeats} interleaved rounds; load "
@@ -93,11 +95,11 @@ def main() -> int:
     print("| checkout | " + " | ".join(names) + " | " +
           " | ".join(f"{n} / first's" for n in names) + " |")
     print("|---|" + "---|" * (2 * len(names)))
-    med = {c: {n: statistics.median(t[n] for t in times[c]) for n in names} for c in times}
     for c, label in zip(a.checkouts, labels, strict=True):
-        spread = {n: max(t[n] for t in times[c]) - min(t[n] for t in times[c]) for n in names}
-        cells = [f"{med[c][n]:.3f} ({spread[n]:.3f})" for n in names]
-        ratios = [f"{med[c][n] / med[first][n]:.2f}" for n in names]
+        column = {n: [t[n] for t in times[c]] for n in names}
+        cells = [median_spread_text(column[n], digits=3) for n in names]
+        ratios = [f"{ratio_of_medians(column[n], [t[n] for t in times[first]]):.2f}"
+                  for n in names]
         print(f"| {label} | " + " | ".join(cells) + " | " + " | ".join(ratios) + " |")
     if a.out:
         Path(a.out).write_text(json.dumps({"load": [load0[0], load1[0]], "times": times,

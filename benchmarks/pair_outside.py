@@ -24,13 +24,22 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
-import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from checkouts import (
+    add_checkout_arguments,
+    checkout_env,
+    children_cpu_seconds,
+    exit_on_failure,
+    interleaved_rounds,
+    median_spread_text,
+    parse_checkouts,
+    per_round_ratios,
+)
 
 PAIR = ["run", "--filaments", "2", "--Mb", "3", "--d", "0.7", "--dphi0", "0.49", "--T", "20",
         "--quiet"]
@@ -61,52 +70,37 @@ cli.entry()
 """
 
 
-def one_run(checkout: str) -> dict[str, float]:
+def one_run(checkout: str, _round: int = 0) -> dict[str, float]:
     """Wall and CPU seconds of one pair run with figures in checkout."""
-    env = dict(os.environ, PYTHONPATH=os.path.abspath(checkout), OPENBLAS_NUM_THREADS="1")
     with tempfile.TemporaryDirectory() as out:
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        before = children_cpu_seconds()
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-c", PROBE, *PAIR, "--out", out], env=env,
-                              cwd=out, capture_output=True, text=True)
+        proc = subprocess.run([sys.executable, "-c", PROBE, *PAIR, "--out", out],
+                              env=checkout_env(checkout), cwd=out, capture_output=True,
+                              text=True)
         wall = time.perf_counter() - t0
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-        if proc.returncode != 0:
-            raise SystemExit(f"{checkout}: exit {proc.returncode}\n{proc.stderr[-2000:]}")
+        cpu = children_cpu_seconds() - before
+        exit_on_failure(proc, checkout)
         summary = json.loads((Path(out) / "summary.json").read_text())
     probe = json.loads(next(line for line in proc.stdout.splitlines()
                             if line.startswith("PROBE "))[6:])
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     loop = summary["wall_seconds"]
     return {"wall": wall, "loop_wall": loop, "outside_wall": wall - loop, "cpu": cpu,
             "loop_cpu": probe["loop_cpu"], "outside_cpu": cpu - probe["loop_cpu"]}
 
 
-def spread(values: list[float]) -> str:
-    return f"{statistics.median(values):.2f} ({max(values) - min(values):.2f})"
-
-
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("checkouts", nargs="+", help="checkout directories (holding stokesfil/)")
-    p.add_argument("--repeats", type=int, default=7)
-    p.add_argument("--labels", help="comma-separated names of the checkouts")
-    p.add_argument("--out", help="JSON file to write every measurement to")
-    a = p.parse_args()
-    labels = a.labels.split(",") if a.labels else a.checkouts
-    if len(labels) != len(a.checkouts):
-        p.error("--labels: one name per checkout")
+    add_checkout_arguments(p, repeats=7, out="JSON file to write every measurement to")
+    a, labels = parse_checkouts(p)
     for c in a.checkouts:  # warm each checkout's compile cache (and the page cache)
         one_run(c)
-    load0 = os.getloadavg()
-    runs: dict[str, list[dict[str, float]]] = {c: [] for c in a.checkouts}
-    for r in range(a.repeats):
-        for c in a.checkouts:
-            runs[c].append(m := one_run(c))
-            print(f"round {r + 1} {c}: wall {m['wall']:.2f} loop {m['loop_wall']:.2f} "
-                  f"outside {m['outside_wall']:.2f} s | cpu {m['cpu']:.2f} loop "
-                  f"{m['loop_cpu']:.2f} outside {m['outside_cpu']:.2f} s", flush=True)
-    load1 = os.getloadavg()
+    rounds = interleaved_rounds(
+        a.checkouts, a.repeats, one_run,
+        lambda r, c, m: f"round {r} {c}: wall {m['wall']:.2f} loop {m['loop_wall']:.2f} "
+                        f"outside {m['outside_wall']:.2f} s | cpu {m['cpu']:.2f} loop "
+                        f"{m['loop_cpu']:.2f} outside {m['outside_cpu']:.2f} s")
+    runs, load0, load1 = rounds.by_checkout, rounds.load_before, rounds.load_after
     first = a.checkouts[0]
     print(f"\nload {load0[0]:.2f} before, {load1[0]:.2f} after; {os.cpu_count()} cores; "
           f"median (spread) of {a.repeats} interleaved rounds, seconds")
@@ -115,12 +109,11 @@ def main() -> int:
     print("|---|---|---|---|---|---|---|---|---|")
     for c, label in zip(a.checkouts, labels, strict=True):
         col = {k: [m[k] for m in runs[c]] for k in runs[c][0]}
-        ratios = {k: [m[k] / b[k] for m, b in zip(runs[c], runs[first], strict=True)]
+        ratios = {k: per_round_ratios(col[k], [m[k] for m in runs[first]])
                   for k in ("outside_wall", "outside_cpu")}
-        print(f"| {label} | {spread(col['wall'])} | {spread(col['loop_wall'])} | "
-              f"{spread(col['outside_wall'])} | {spread(col['cpu'])} | "
-              f"{spread(col['loop_cpu'])} | {spread(col['outside_cpu'])} | "
-              f"{spread(ratios['outside_wall'])} | {spread(ratios['outside_cpu'])} |")
+        print("| " + " | ".join([label] + [median_spread_text(v) for v in (
+            col["wall"], col["loop_wall"], col["outside_wall"], col["cpu"], col["loop_cpu"],
+            col["outside_cpu"], ratios["outside_wall"], ratios["outside_cpu"])]) + " |")
     if a.out:
         Path(a.out).parent.mkdir(parents=True, exist_ok=True)
         Path(a.out).write_text(json.dumps({

@@ -33,6 +33,17 @@ import tempfile
 import time
 from pathlib import Path
 
+from checkouts import (
+    add_checkout_arguments,
+    checkout_env,
+    exit_on_failure,
+    interleaved_rounds,
+    median_spread_text,
+    parse_checkouts,
+    per_round_ratios,
+    ratio_of_medians,
+)
+
 from stokesfil.studies.engine.provenance import cpu_model, cpu_target
 
 PAIR = ["run", "--filaments", "2", "--Mb", "3", "--d", "0.7", "--dphi0", "0.49", "--T", "20",
@@ -48,7 +59,6 @@ COMMANDS = {
 
 def timed(checkout: str, args: list[str] | None) -> tuple[float, float | None]:
     """(whole-process seconds, integration seconds or None) of one command in checkout."""
-    env = dict(os.environ, PYTHONPATH=os.path.abspath(checkout), OPENBLAS_NUM_THREADS="1")
     with tempfile.TemporaryDirectory() as out:
         if args is None:
             argv = [sys.executable, "-c", "import numpy"]
@@ -57,33 +67,23 @@ def timed(checkout: str, args: list[str] | None) -> tuple[float, float | None]:
             if args[0] == "run":
                 argv += ["--out", out]
         t0 = time.perf_counter()
-        proc = subprocess.run(argv, env=env, cwd=out, capture_output=True, text=True)
+        proc = subprocess.run(argv, env=checkout_env(checkout), cwd=out, capture_output=True,
+                              text=True)
         seconds = time.perf_counter() - t0
-        if proc.returncode != 0:
-            raise SystemExit(f"{checkout}: {' '.join(argv[1:])}: exit {proc.returncode}\n"
-                             f"{proc.stderr[-2000:]}")
+        exit_on_failure(proc, f"{checkout}: {' '.join(argv[1:])}")
         summary = Path(out) / "summary.json"
         inside = json.loads(summary.read_text())["wall_seconds"] if summary.exists() else None
     return seconds, inside
 
 
-def stats(values: list[float]) -> str:
-    return f"{statistics.median(values):.2f} ({max(values) - min(values):.2f})"
-
-
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("checkouts", nargs="+", help="checkout directories (holding stokesfil/)")
-    p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--labels", help="comma-separated names of the checkouts in the report "
-                   "(default: their paths)")
+    add_checkout_arguments(p, repeats=5, out="markdown file to write (and its .json next to it)",
+                           labels_help="comma-separated names of the checkouts in the report "
+                           "(default: their paths)")
     p.add_argument("--after-verification", action="store_true",
                    help="warm each cache with `verify --quick --only mms_time` first")
-    p.add_argument("--out", help="markdown file to write (and its .json next to it)")
-    a = p.parse_args()
-    names = a.labels.split(",") if a.labels else a.checkouts
-    if len(names) != len(a.checkouts) or len(set(names)) != len(names):
-        p.error("--labels: one distinct name per checkout")
+    a, names = parse_checkouts(p)
     labels = dict(zip(a.checkouts, names, strict=True))
     for c in a.checkouts:  # warm each checkout's cache
         if a.after_verification:
@@ -91,19 +91,17 @@ def main() -> int:
                 timed(c, ["verify", "--quick", "--only", "mms_time", "--out", out])
         for args in COMMANDS.values():
             timed(c, args)
-    load0 = os.getloadavg()
-    whole: dict[tuple[str, str], list[float]] = {}
-    inside: dict[tuple[str, str], list[float]] = {}
-    for r in range(a.repeats):
-        for c in a.checkouts:
-            for name, args in COMMANDS.items():
-                seconds, loop = timed(c, args)
-                whole.setdefault((c, name), []).append(seconds)
-                if loop is not None:
-                    inside.setdefault((c, name), []).append(loop)
-            print(f"round {r + 1}: {c}: " + ", ".join(
-                f"{n} {whole[(c, n)][-1]:.2f} s" for n in COMMANDS), flush=True)
-    load1 = os.getloadavg()
+    rounds = interleaved_rounds(
+        a.checkouts, a.repeats, lambda c, _round: {n: timed(c, args)
+                                                   for n, args in COMMANDS.items()},
+        lambda r, c, m: f"round {r}: {c}: " + ", ".join(f"{n} {m[n][0]:.2f} s"
+                                                        for n in COMMANDS))
+    load0, load1 = rounds.load_before, rounds.load_after
+    #: whole-process seconds, and the integration's where there is one, by (checkout, command)
+    whole = {(c, n): [m[n][0] for m in ms] for c, ms in rounds.by_checkout.items()
+             for n in COMMANDS}
+    inside = {(c, n): [m[n][1] for m in ms] for c, ms in rounds.by_checkout.items()
+              for n in COMMANDS if ms[0][n][1] is not None}
     lines = [
         "# Start-up and the time around a run's loop",
         "",
@@ -124,10 +122,10 @@ def main() -> int:
     record: dict = {"cpu": cpu_model(), "cpu_target": cpu_target(),
                     "load": [load0[0], load1[0]], "repeats": a.repeats, "checkouts": {}}
     for c in a.checkouts:
-        numpy_s = statistics.median(whole[(c, "import numpy")])
-        lines.append(f"| {labels[c]} | {stats(whole[(c, 'import numpy')])} | "
-                     f"{stats(whole[(c, '--version')])} | {stats(whole[(c, '--help')])} | "
-                     f"{statistics.median(whole[(c, '--version')]) / numpy_s:.2f} |")
+        version_to_numpy = ratio_of_medians(whole[(c, "--version")], whole[(c, "import numpy")])
+        lines.append("| " + " | ".join([labels[c]] + [
+            median_spread_text(whole[(c, n)]) for n in ("import numpy", "--version", "--help")])
+            + f" | {version_to_numpy:.2f} |")
     lines += [
         "",
         "The pair run (`stokesfil " + " ".join(PAIR) + "`): whole process, integration "
@@ -142,11 +140,11 @@ def main() -> int:
         for name in ("pair run", "pair run --no-figures"):
             w, i = whole[(c, name)], inside[(c, name)]
             outside = [x - y for x, y in zip(w, i, strict=True)]
-            share = [o / x for o, x in zip(outside, w, strict=True)]
+            share = per_round_ratios(outside, w)
             entry[f"{name}, integration"] = i
             figures = "no" if "no-figures" in name else "yes"
-            lines.append(f"| {labels[c]} | {figures} | {stats(w)} | {stats(i)} | "
-                         f"{stats(outside)} | "
+            cells = " | ".join(median_spread_text(v) for v in (w, i, outside))
+            lines.append(f"| {labels[c]} | {figures} | {cells} | "
                          f"{statistics.median(share):.0%} ({min(share):.0%} to "
                          f"{max(share):.0%}) |")
     text = "\n".join(lines) + "\n"

@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import shlex
 import statistics
 import subprocess
@@ -35,6 +34,14 @@ import time
 from pathlib import Path
 
 import pytest
+from checkouts import (
+    checkout_env,
+    children_cpu_seconds,
+    interleaved_rounds,
+    median_spread,
+    per_round_ratios,
+    ratio_of_medians,
+)
 
 from stokesfil.studies.engine.provenance import cpu_model, cpu_target
 
@@ -59,49 +66,51 @@ def time_sweep_cpu(grid: str, workers: int, store: Path,
                    checkout: Path = REPO) -> tuple[float, float]:
     """(wall, CPU) seconds of one sweep subprocess of ``checkout`` into a fresh store; CPU:
     user + system of the sweep and its workers."""
-    env = {**os.environ, "PYTHONPATH": str(Path(checkout).resolve())}
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    env = checkout_env(str(Path(checkout).resolve()), one_blas_thread=False)
+    before = children_cpu_seconds()
     start = time.perf_counter()
     # cwd: the store's directory, not a checkout (python -m puts the cwd first on the path)
     subprocess.run([sys.executable, "-m", "stokesfil", "sweep", *shlex.split(grid),
                     "--workers", str(workers), "--quiet", "--store", str(store)],
                    env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                    cwd=Path(store).parent)
-    wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return time.perf_counter() - start, children_cpu_seconds() - before
 
 
 def compare_checkouts(grid: str, checkouts: list[str], repeats: int) -> dict:
     """Every checkout at 1 and 2 workers in every round (module docstring)."""
-    seconds = {c: {1: [], 2: []} for c in checkouts}
-    cpu = {c: {1: [], 2: []} for c in checkouts}
-    load_before = _load()
     with tempfile.TemporaryDirectory() as tmp:
         for i, c in enumerate(checkouts):  # warm each checkout's compile cache
             time_sweep_cpu(grid, 1, Path(tmp) / f"warm_{i}.sqlite", c)
-        for r in range(repeats):
-            for i, c in enumerate(checkouts):
-                for w in ((1, 2) if r % 2 == 0 else (2, 1)):
-                    wall, used = time_sweep_cpu(grid, w, Path(tmp) / f"r{r}_c{i}_w{w}.sqlite",
-                                                c)
-                    seconds[c][w].append(wall)
-                    cpu[c][w].append(used)
-                    print(f"round {r + 1} {c} workers {w}: {wall:.2f} s wall, {used:.2f} s "
-                          "CPU", file=sys.stderr, flush=True)
-    out = {"grid": grid, "repeats": repeats, "load_before": load_before, "load_after": _load(),
-           "cores": os.cpu_count(), "cpu": cpu_model(), "cpu_target": cpu_target(),
-           "seconds": seconds, "cpu_seconds": cpu, "checkouts": {}}
+
+        def both_worker_counts(c: str, r: int) -> dict[int, tuple[float, float]]:
+            """(wall, CPU) seconds by worker count, their order alternating between rounds."""
+            measured = {}
+            for w in ((1, 2) if r % 2 == 0 else (2, 1)):
+                store = Path(tmp) / f"r{r}_c{checkouts.index(c)}_w{w}.sqlite"
+                measured[w] = wall, used = time_sweep_cpu(grid, w, store, c)
+                print(f"round {r + 1} {c} workers {w}: {wall:.2f} s wall, {used:.2f} s "
+                      "CPU", file=sys.stderr, flush=True)
+            return measured
+
+        rounds = interleaved_rounds(checkouts, repeats, both_worker_counts)
+    seconds = {c: {w: [m[w][0] for m in ms] for w in (1, 2)}
+               for c, ms in rounds.by_checkout.items()}
+    cpu = {c: {w: [m[w][1] for m in ms] for w in (1, 2)} for c, ms in rounds.by_checkout.items()}
+    out = {"grid": grid, "repeats": repeats, "load_before": list(rounds.load_before),
+           "load_after": list(rounds.load_after), "cores": os.cpu_count(), "cpu": cpu_model(),
+           "cpu_target": cpu_target(), "seconds": seconds, "cpu_seconds": cpu, "checkouts": {}}
     for c in checkouts:
-        med = {w: statistics.median(seconds[c][w]) for w in (1, 2)}
-        per_round = [a / b for a, b in zip(seconds[c][1], seconds[c][2], strict=True)]
+        wall = {w: median_spread(v) for w, v in seconds[c].items()}
+        per_round = per_round_ratios(seconds[c][1], seconds[c][2])
+        speedup_median, speedup_spread = median_spread(per_round)
         out["checkouts"][c] = {
-            "median_wall": med, "spread_wall": {w: max(v) - min(v) for w, v in
-                                               seconds[c].items()},
+            "median_wall": {w: m for w, (m, _) in wall.items()},
+            "spread_wall": {w: s for w, (_, s) in wall.items()},
             "median_cpu": {w: statistics.median(v) for w, v in cpu[c].items()},
-            "speedup_of_medians": med[1] / med[2], "speedup_per_round": per_round,
-            "speedup_median": statistics.median(per_round),
-            "speedup_spread": max(per_round) - min(per_round)}
+            "speedup_of_medians": ratio_of_medians(seconds[c][1], seconds[c][2]),
+            "speedup_per_round": per_round,
+            "speedup_median": speedup_median, "speedup_spread": speedup_spread}
     return out
 
 
@@ -121,7 +130,7 @@ def measure(grid: str, workers: tuple[int, ...] = (1, 2), repeats: int = 2,
     med = {w: statistics.median(v) for w, v in times.items()}
     base = workers[0]
     return {"grid": grid, "order": order, "seconds": times, "median_seconds": med,
-            "spread_seconds": {w: max(v) - min(v) for w, v in times.items()},
+            "spread_seconds": {w: median_spread(v)[1] for w, v in times.items()},
             "speedup_vs_first": {w: med[base] / med[w] for w in workers},
             "load_before": load_before, "load_after": _load(), "cores": os.cpu_count(),
             "cpu": cpu_model(), "cpu_target": cpu_target()}
