@@ -18,6 +18,7 @@ import statistics
 import subprocess
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Generic, TypeVar
 
 Measurement = TypeVar("Measurement")
@@ -36,12 +37,14 @@ def add_checkout_arguments(parser: argparse.ArgumentParser, repeats: int,
         parser.add_argument("--out", help=out)
 
 
-def parse_checkouts(parser: argparse.ArgumentParser) -> tuple[argparse.Namespace, list[str]]:
-    """The parsed arguments and one name a checkout: ``--labels`` split at commas, else the
-    checkouts as given. Exits with the parser's error unless every checkout is named once
-    (measurements are kept by checkout: compare a checkout with itself as ``. ./``), there is
-    one distinct label a checkout and at least one repeat."""
-    args = parser.parse_args()
+def parse_checkouts(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None,
+                    ) -> tuple[argparse.Namespace, list[str]]:
+    """The arguments parsed from ``argv`` (the command line if None) and one name a checkout:
+    ``--labels`` split at commas, else the checkouts as given. Exits with the parser's error
+    unless every checkout is named once (measurements are kept by checkout: compare a
+    checkout with itself as ``. ./``), there is one distinct label a checkout and at least
+    one repeat."""
+    args = parser.parse_args(argv)
     if len(set(args.checkouts)) != len(args.checkouts):
         parser.error("checkouts: each once (a checkout against itself: `. ./`)")
     names = args.labels.split(",") if getattr(args, "labels", None) else list(args.checkouts)
@@ -120,3 +123,12 @@ def ratio_of_medians(values: Sequence[float], reference: Sequence[float]) -> flo
 def per_round_ratios(values: Sequence[float], reference: Sequence[float]) -> list[float]:
     """``values[r] / reference[r]`` for every round r (the two of equal length)."""
     return [v / b for v, b in zip(values, reference, strict=True)]
+
+
+def print_and_write(lines: Sequence[str], out: str | None) -> None:
+    """Print the report ``lines`` (one string, a newline after each line) and write them to
+    the file ``out`` unless it is None."""
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if out:
+        Path(out).write_text(text)

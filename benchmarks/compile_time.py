@@ -24,7 +24,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 from checkouts import (
     add_checkout_arguments,
@@ -34,6 +33,7 @@ from checkouts import (
     interleaved_rounds,
     median_spread,
     parse_checkouts,
+    print_and_write,
     ratio_of_medians,
 )
 
@@ -98,10 +98,7 @@ def main() -> int:
                      f"{', '.join(f'{t:.1f}' for t in cpu[c])} | "
                      f"{statistics.median(cpu[c]):.1f} | "
                      f"{ratio_of_medians(cpu[c], cpu[first]):.2f} |")
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if a.out:
-        Path(a.out).write_text(text)
+    print_and_write(lines, a.out)
     return 0
 
 

@@ -41,6 +41,7 @@ from checkouts import (
     median_spread_text,
     parse_checkouts,
     per_round_ratios,
+    print_and_write,
     ratio_of_medians,
 )
 
@@ -147,10 +148,8 @@ def main() -> int:
             lines.append(f"| {labels[c]} | {figures} | {cells} | "
                          f"{statistics.median(share):.0%} ({min(share):.0%} to "
                          f"{max(share):.0%}) |")
-    text = "\n".join(lines) + "\n"
-    print(text)
+    print_and_write(lines, a.out)
     if a.out:
-        Path(a.out).write_text(text)
         Path(a.out).with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
     return 0
 
