@@ -311,11 +311,19 @@ def test_summary_scene_is_accepted_back_as_a_scene_json():
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
-    """The wheel ``pip`` builds from this checkout (no build isolation: the installed
-    setuptools, no download)."""
+    """The wheel ``pip`` builds from a copy of this checkout's sources (no build isolation:
+    the installed setuptools, no download). A copy, because setuptools writes ``build/``
+    into the directory it builds: in the checkout, two test processes (or two runs) would
+    race on it, and a stale ``build/`` from an older tree breaks the build."""
+    source = tmp_path_factory.mktemp("source")
+    for name in ("pyproject.toml", "setup.py", "README.md"):
+        shutil.copy2(REPO / name, source / name)
+    skip = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    for name in ("stokesfil", "verification"):
+        shutil.copytree(REPO / name, source / name, ignore=skip)
     out = tmp_path_factory.mktemp("wheel")
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
-                           "--no-build-isolation", "-q", "-w", str(out), str(REPO)],
+                           "--no-build-isolation", "-q", "-w", str(out), str(source)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     (path,) = out.glob("stokesfil-*.whl")
