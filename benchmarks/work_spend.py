@@ -127,8 +127,8 @@ def _cvode_getters() -> dict[str, Any]:
 
 
 def _cvode_tracer(log: StepLog, nni_check: list[int]):
-    """A stand-in for cvode_compiled's compiled loop: one CVODE step per call."""
-    real_run, add_counters = cvode_compiled._time_loop()
+    """A stand-in for cvode_compiled's compiled loop (``_run``): one CVODE step per call."""
+    real_run = cvode_compiled._run
     getters = _cvode_getters()
 
     def get(mem, name):
@@ -146,8 +146,8 @@ def _cvode_tracer(log: StepLog, nni_check: list[int]):
 
     def traced(*args):
         args = list(args)
-        mem, state, ev_count, counters = args[0], args[7], args[21], args[22]
-        args[13] = 1  # chunk_steps
+        mem, state, ev_count, counters = args[1], args[8], args[22], args[23]
+        args[14] = 1  # chunk_steps
         while True:
             cum_before = counters[:6] + live(mem)
             nni_before = get(mem, "CVodeGetNumNonlinSolvIters")
@@ -174,7 +174,7 @@ def _cvode_tracer(log: StepLog, nni_check: list[int]):
                 return code
 
     traced.compile = real_run.compile  # cvode_compiled compiles the loop before timing
-    return traced, add_counters
+    return traced
 
 
 def traced_run(scene, method: str, rtol: float, t_end: float, sample_dt: float
@@ -192,13 +192,12 @@ def traced_run(scene, method: str, rtol: float, t_end: float, sample_dt: float
         finally:
             driver.run_segment = saved
     elif name == "cvode-compiled":
-        saved = cvode_compiled._time_loop
-        pair = _cvode_tracer(log, nni_check)
-        cvode_compiled._time_loop = lambda: pair
+        saved = cvode_compiled._run
+        cvode_compiled._run = _cvode_tracer(log, nni_check)
         try:
             result = integrate(scene, method, t_end, rtol=rtol, atol=rtol, sample_dt=sample_dt)
         finally:
-            cvode_compiled._time_loop = saved
+            cvode_compiled._run = saved
     else:
         raise ParameterError(f"--method must name one of {', '.join(TRACEABLE)}, got "
                              f"{method!r}")

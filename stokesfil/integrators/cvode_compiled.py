@@ -30,8 +30,9 @@ the stretches between switches (``CVodeReInit`` zeroes them): ``steps`` (CVodeGe
 ``jacobian_evals``, ``lu_decompositions`` (linear-solver setups: each forms and factors
 I - gamma J), ``event_function_evals`` (CVodeGetNumGEvals, plus one per root for the flip).
 
-Compile cost: the entry points of a new scene, 30-90 s (cached per process by the
-system's parameters); the loop, once per process and problem type.
+Compile cost: the entry points of a new scene (cached per process by the system's
+parameters: they hold the system as a constant, which numba cannot cache on disk); the loop
+once per problem type, cached on disk as the native driver is.
 """
 
 from __future__ import annotations
@@ -198,109 +199,119 @@ def _callbacks(compiled) -> tuple[Any, Any, Any]:
 
 
 @lru_cache(maxsize=1)
-def _time_loop():
-    """The compiled time loop (built once the libraries are loaded: it calls them)."""
+def _library() -> tuple:
+    """The SUNDIALS functions the compiled loop calls, as one tuple of ctypes functions
+    (:func:`_run`'s first argument): CVode, CVodeGetDky, CVodeReInit, CVodeGetRootInfo,
+    CVodeSetStopTime and the counter getters (COUNTER_NAMES order)."""
     api = _api()
-    cvode, get_dky, reinit = api.CVode, api.CVodeGetDky, api.CVodeReInit
-    root_info, stop_time = api.CVodeGetRootInfo, api.CVodeSetStopTime
     getters = (api.CVodeGetNumSteps, api.CVodeGetNumRhsEvals, api.CVodeGetNumJacEvals,
                api.CVodeGetNumLinSolvSetups, api.CVodeGetNumErrTestFails,
                api.CVodeGetNumNonlinSolvConvFails, api.CVodeGetNumGEvals)
+    return (api.CVode, api.CVodeGetDky, api.CVodeReInit, api.CVodeGetRootInfo,
+            api.CVodeSetStopTime, getters)
+
+
+# The loop takes the library's functions as an argument, not as globals: numba then reads
+# their addresses at each call instead of freezing them into the code, so the compiled loop
+# is cached on disk like the native driver (frozen addresses would compile it anew in every
+# process, some 4 s).
+
+@njit(cache=True)
+def _add_counters(getters, mem, buffer, totals):
+    """totals += CVODE's counters of the current stretch (read into buffer)."""
     get0, get1, get2, get3, get4, get5, get6 = getters
+    get0(mem, buffer[0:].ctypes.data)
+    get1(mem, buffer[1:].ctypes.data)
+    get2(mem, buffer[2:].ctypes.data)
+    get3(mem, buffer[3:].ctypes.data)
+    get4(mem, buffer[4:].ctypes.data)
+    get5(mem, buffer[5:].ctypes.data)
+    get6(mem, buffer[6:].ctypes.data)
+    for i in range(totals.shape[0]):
+        totals[i] += buffer[i]
 
-    @njit
-    def add_counters(mem, buffer, totals):
-        """totals += CVODE's counters of the current stretch (read into buffer)."""
-        get0(mem, buffer[0:].ctypes.data)
-        get1(mem, buffer[1:].ctypes.data)
-        get2(mem, buffer[2:].ctypes.data)
-        get3(mem, buffer[3:].ctypes.data)
-        get4(mem, buffer[4:].ctypes.data)
-        get5(mem, buffer[5:].ctypes.data)
-        get6(mem, buffer[6:].ctypes.data)
-        for i in range(totals.shape[0]):
-            totals[i] += buffer[i]
 
-    @njit
-    def record(rec_t, rec_y, rec_alpha, rec_count, t, y, alpha):
-        i = rec_count[0]
-        rec_t[i] = t
-        rec_y[i, :] = y
-        rec_alpha[i, :] = alpha
-        rec_count[0] = i + 1
+@njit(cache=True)
+def _record(rec_t, rec_y, rec_alpha, rec_count, t, y, alpha):
+    i = rec_count[0]
+    rec_t[i] = t
+    rec_y[i, :] = y
+    rec_alpha[i, :] = alpha
+    rec_count[0] = i + 1
 
-    @njit
-    def run(mem, y_vec, y, alpha, system, g, roots, state, t_end, sample_dt, strain_bound,
-            max_steps, stop_after_events, chunk_steps, rec_t, rec_y, rec_alpha, rec_count,
-            ev_t, ev_switch, ev_alpha, ev_count, counters, buffer, y_sample, sample_vec):
-        """Step CVODE from state[0] (time) to t_end; returns a code (module constants) and
-        leaves the time reached in state[0]. state: [t, t of the last step end, steps
-        taken, 1 when CVODE was just (re)initialised]. The samples and events are appended
-        to the given buffers in place; the caller gives room for every sample left and
-        for F events. y_vec and sample_vec are N_Vectors over y and y_sample."""
-        n_switch = alpha.shape[0]
-        t_ret = np.zeros(1)
-        tiny = 1e-9 * sample_dt
-        taken = 0
-        while True:
-            if ev_count[0] + n_switch > ev_t.shape[0]:
-                return EVENTS_FULL
-            if chunk_steps > 0 and taken >= chunk_steps:
-                return CHUNK
-            # on the first call after an (re)init, tout scales CVODE's first-step estimate:
-            # the next sample time, as the cvode peer's output times give it
-            t_out = t_end
-            if state[3] != 0.0:
-                t_out = min((np.floor((state[0] + tiny) / sample_dt) + 1.0) * sample_dt, t_end)
-                state[3] = 0.0
-            flag = cvode(mem, t_out, y_vec, t_ret.ctypes.data, CV_ONE_STEP)
-            if flag < 0:
-                return flag
-            taken += 1
-            state[2] += 1
-            t_now = t_ret[0]
-            if state[2] > max_steps:
-                state[0] = t_now
-                return TOO_MANY_STEPS
-            if not problem_contract.admissible(system, y, strain_bound):
-                state[0] = t_now
-                return DIVERGED
-            # samples in (t_last, t_now], the multiples of sample_dt (the peers' rule), from
-            # CVODE's interpolant; one at t_now itself is y
-            first = int(np.floor((state[1] + tiny) / sample_dt)) + 1
-            last = int(np.floor((t_now + tiny) / sample_dt))
-            for k in range(first, last + 1):
-                ts = min(k * sample_dt, t_now)
-                if ts < t_now:
-                    get_dky(mem, ts, 0, sample_vec)
-                    record(rec_t, rec_y, rec_alpha, rec_count, ts, y_sample, alpha)
-                else:
-                    record(rec_t, rec_y, rec_alpha, rec_count, t_now, y, alpha)
-            state[1] = t_now
+
+@njit(cache=True)
+def _run(library, mem, y_vec, y, alpha, system, g, roots, state, t_end, sample_dt,
+         strain_bound, max_steps, stop_after_events, chunk_steps, rec_t, rec_y, rec_alpha,
+         rec_count, ev_t, ev_switch, ev_alpha, ev_count, counters, buffer, y_sample,
+         sample_vec):
+    """Step CVODE from state[0] (time) to t_end; returns a code (module constants) and
+    leaves the time reached in state[0]. library : :func:`_library`; state: [t, t of the
+    last step end, steps taken, 1 when CVODE was just (re)initialised]. The samples and
+    events are appended to the given buffers in place; the caller gives room for every
+    sample left and for F events. y_vec and sample_vec are N_Vectors over y and y_sample."""
+    cvode, get_dky, reinit, root_info, stop_time, getters = library
+    n_switch = alpha.shape[0]
+    t_ret = np.zeros(1)
+    tiny = 1e-9 * sample_dt
+    taken = 0
+    while True:
+        if ev_count[0] + n_switch > ev_t.shape[0]:
+            return EVENTS_FULL
+        if chunk_steps > 0 and taken >= chunk_steps:
+            return CHUNK
+        # on the first call after an (re)init, tout scales CVODE's first-step estimate:
+        # the next sample time, as the cvode peer's output times give it
+        t_out = t_end
+        if state[3] != 0.0:
+            t_out = min((np.floor((state[0] + tiny) / sample_dt) + 1.0) * sample_dt, t_end)
+            state[3] = 0.0
+        flag = cvode(mem, t_out, y_vec, t_ret.ctypes.data, CV_ONE_STEP)
+        if flag < 0:
+            return flag
+        taken += 1
+        state[2] += 1
+        t_now = t_ret[0]
+        if state[2] > max_steps:
             state[0] = t_now
-            if flag == CV_ROOT_RETURN:
-                root_info(mem, roots.ctypes.data)
-                problem_contract.switch_functions(system, alpha, y, g)
-                counters[N_COUNTERS] += 1  # that evaluation of g
-                for k in range(n_switch):
-                    if roots[k] != 0 or g[k] >= -EVENT_SLACK:
-                        alpha[k] = -alpha[k]
-                        i = ev_count[0]
-                        ev_t[i] = t_now
-                        ev_switch[i] = k
-                        ev_alpha[i] = alpha[k]
-                        ev_count[0] = i + 1
-                record(rec_t, rec_y, rec_alpha, rec_count, t_now, y, alpha)
-                add_counters(mem, buffer, counters)
-                reinit(mem, t_now, y_vec)
-                stop_time(mem, t_end)
-                state[3] = 1.0
-                if stop_after_events > 0 and ev_count[0] >= stop_after_events:
-                    return STOPPED
-            elif flag == CV_TSTOP_RETURN or t_now >= t_end:
-                return DONE
-
-    return run, add_counters
+            return TOO_MANY_STEPS
+        if not problem_contract.admissible(system, y, strain_bound):
+            state[0] = t_now
+            return DIVERGED
+        # samples in (t_last, t_now], the multiples of sample_dt (the peers' rule), from
+        # CVODE's interpolant; one at t_now itself is y
+        first = int(np.floor((state[1] + tiny) / sample_dt)) + 1
+        last = int(np.floor((t_now + tiny) / sample_dt))
+        for k in range(first, last + 1):
+            ts = min(k * sample_dt, t_now)
+            if ts < t_now:
+                get_dky(mem, ts, 0, sample_vec)
+                _record(rec_t, rec_y, rec_alpha, rec_count, ts, y_sample, alpha)
+            else:
+                _record(rec_t, rec_y, rec_alpha, rec_count, t_now, y, alpha)
+        state[1] = t_now
+        state[0] = t_now
+        if flag == CV_ROOT_RETURN:
+            root_info(mem, roots.ctypes.data)
+            problem_contract.switch_functions(system, alpha, y, g)
+            counters[N_COUNTERS] += 1  # that evaluation of g
+            for k in range(n_switch):
+                if roots[k] != 0 or g[k] >= -EVENT_SLACK:
+                    alpha[k] = -alpha[k]
+                    i = ev_count[0]
+                    ev_t[i] = t_now
+                    ev_switch[i] = k
+                    ev_alpha[i] = alpha[k]
+                    ev_count[0] = i + 1
+            _record(rec_t, rec_y, rec_alpha, rec_count, t_now, y, alpha)
+            _add_counters(getters, mem, buffer, counters)
+            reinit(mem, t_now, y_vec)
+            stop_time(mem, t_end)
+            state[3] = 1.0
+            if stop_after_events > 0 and ev_count[0] >= stop_after_events:
+                return STOPPED
+        elif flag == CV_TSTOP_RETURN or t_now >= t_end:
+            return DONE
 
 
 class _Solver:
@@ -382,7 +393,7 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
     alpha = np.ascontiguousarray(alpha, dtype=float)
     compile0 = time.perf_counter()
     compiled = compiled_problem_for(system, y.size, alpha.size)
-    run, _ = _time_loop()
+    library = _library()
     t_end, sample_dt = settings["T"], settings["sample_dt"]
     rec = Recorder(y.size, alpha.size, t_end, sample_dt)
     rec.add(0.0, y, alpha)
@@ -401,13 +412,13 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
         def call():
             while rec.t.size < n_grid + events.t_buf.size + 2:
                 rec.grow()
-            return run(solver.mem, solver.y_vec, y, alpha, system, g, roots, state, t_end,
+            return _run(library, solver.mem, solver.y_vec, y, alpha, system, g, roots, state, t_end,
                        sample_dt, settings["max_strain"], settings["max_steps"], stop, chunk,
                        rec.t, rec.y, rec.alpha, rec.count, events.t_buf, events.switch_buf,
                        events.alpha_buf, events.count, counters, buffer, solver.y_sample,
                        solver.sample_vec)
 
-        _compile_loop(run, solver, y, alpha, system, g, roots, state, t_end, sample_dt,
+        _compile_loop(library, solver, y, alpha, system, g, roots, state, t_end, sample_dt,
                       settings, rec, events, counters, buffer)
         compile_seconds = time.perf_counter() - compile0
         if on_start is not None:
@@ -425,8 +436,7 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
             elif code != CHUNK:
                 break
         wall = time.perf_counter() - wall0
-        _, add_counters = _time_loop()
-        add_counters(solver.mem, buffer, counters)
+        _add_counters(library[-1], solver.mem, buffer, counters)
     finally:
         if bar is not None:
             bar.close()
@@ -456,14 +466,14 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
                   compile_seconds)
 
 
-def _compile_loop(run, solver, y, alpha, system, g, roots, state, t_end, sample_dt, settings,
-                  rec, events, counters, buffer) -> None:
-    """Compile the loop for these argument types without running it (so the run's wall
-    time leaves the compile out)."""
-    args = (solver.mem, solver.y_vec, y, alpha, system, g, roots, state, t_end, sample_dt,
-            settings["max_strain"], settings["max_steps"], 0, 0, rec.t, rec.y, rec.alpha,
-            rec.count, events.t_buf, events.switch_buf, events.alpha_buf, events.count,
-            counters, buffer, solver.y_sample, solver.sample_vec)
-    run.compile(tuple(typeof(a) for a in args))
-    _, add_counters = _time_loop()
-    add_counters.compile((typeof(solver.mem), typeof(buffer), typeof(counters)))
+def _compile_loop(library, solver, y, alpha, system, g, roots, state, t_end, sample_dt,
+                  settings, rec, events, counters, buffer) -> None:
+    """Compile (or load from the cache) the loop for these argument types without running
+    it (so the run's wall time leaves the compile out)."""
+    args = (library, solver.mem, solver.y_vec, y, alpha, system, g, roots, state, t_end,
+            sample_dt, settings["max_strain"], settings["max_steps"], 0, 0, rec.t, rec.y,
+            rec.alpha, rec.count, events.t_buf, events.switch_buf, events.alpha_buf,
+            events.count, counters, buffer, solver.y_sample, solver.sample_vec)
+    _run.compile(tuple(typeof(a) for a in args))
+    _add_counters.compile((typeof(library[-1]), typeof(solver.mem), typeof(buffer),
+                           typeof(counters)))
