@@ -148,9 +148,22 @@ def pytest_configure(config):
 THREE_D_GROUP = ("test_filament3d.py", "test_geometry.py", "test_verify_scene.py")
 
 
-def pytest_collection_modifyitems(config, items):
-    import pytest
+#: the test that reruns the ``signals`` tests in a pytest with SIGINT and SIGHUP ignored from
+#: birth (tests/test_launch.py)
+SIGNALS_RERUN = "test_launch.py::test_the_signal_tests_pass_with_sigint_inherited_as_ignored"
 
+
+@pytest.hookimpl(trylast=True)  # after -m and -k have deselected theirs
+def pytest_collection_modifyitems(config, items):
+    """Put the files of one compiled problem on one worker (QUICK_SUITE_GROUP, THREE_D_GROUP),
+    and run the ``signals`` tests once: when the session also runs SIGNALS_RERUN, they run
+    inside it (with SIGINT inherited as ignored, the harder launch; their children start
+    with the default dispositions either way), not a second time here."""
+    if any(item.nodeid.endswith(SIGNALS_RERUN) for item in items):
+        rerun = [item for item in items if item.get_closest_marker("signals")]
+        if rerun:
+            config.hook.pytest_deselected(items=rerun)
+            items[:] = [item for item in items if not item.get_closest_marker("signals")]
     for item in items:
         if item.path.name in QUICK_SUITE_GROUP:
             item.add_marker(pytest.mark.xdist_group("quick-suite"))

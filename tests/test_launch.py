@@ -1,7 +1,8 @@
 """The suite passes however it is launched: the tests that signal a child process (marked
-``signals``) run again here in a pytest launched as a background job is, with SIGINT and
-SIGHUP inherited as ignored (what ``cmd &`` in a non-interactive shell, ``nohup`` and many
-CI runners give a job). Only those tests run twice, not the whole suite."""
+``signals``) run here in a pytest launched as a background job is, with SIGINT and SIGHUP
+inherited as ignored (what ``cmd &`` in a non-interactive shell, ``nohup`` and many CI runners
+give a job). A session that runs this test leaves them out of its own run
+(tests/conftest.py), so each runs once; run their files alone and they run directly."""
 
 from __future__ import annotations
 
