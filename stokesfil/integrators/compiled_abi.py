@@ -25,7 +25,8 @@ How the callbacks reach the problem: the system (a NamedTuple of parameters) is 
 the compiled code as a constant, and the problem's scratch (``make_work(system)``, plus a
 dense (n, n) Jacobian and an (n,) vector) is owned by the :class:`CompiledProblem` and read
 by its fixed addresses. So the callbacks are specific to one system instance (a new scene
-compiles anew, 30-90 s; numba cannot cache a function that holds such constants), and they
+compiles anew: about 2 s with the problem's kernels in numba's disk cache, 30-90 s on a
+cold cache; numba cannot cache a function that holds such constants), and they
 are **not reentrant**: one solve at a time per CompiledProblem. The CompiledProblem keeps
 its cfuncs and scratch alive; the addresses are valid while it is.
 """
@@ -144,7 +145,8 @@ def compile_problem(system: Any, n_unknowns: int, n_switches: int) -> CompiledPr
     """Compile the three entry points of a registered system (module docstring).
 
     n_unknowns, n_switches : the sizes n of y and F of alpha (the scene's initial state).
-    Compiling costs 30-90 s for a filament scene (each call compiles anew).
+    Each call compiles anew (about 2 s for a filament scene whose kernels are in the disk
+    cache, 30-90 s on a cold cache).
     """
     fns = problem_contract.functions_of(system)
     n = int(n_unknowns)

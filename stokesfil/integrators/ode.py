@@ -204,7 +204,8 @@ class OdeProblem:
         """The compiled entry points of rhs, Jacobian and switch functions (numba cfunc
         addresses with the C signature of :mod:`stokesfil.integrators.compiled_abi`), for a
         compiled solver with no Python in its loop. The first call for a system compiles
-        (30-90 s); later calls in this process return the kept one. Not reentrant: one
+        them (about 2 s with the problem's kernels in the disk cache, 30-90 s on a cold
+        cache); later calls in this process return the kept one. Not reentrant: one
         solve at a time on the returned object."""
         return compiled_problem_for(self.system, self.n, self.n_switches)
 
