@@ -16,7 +16,9 @@ measured::
     nice -n 19 python benchmarks/carpet_random.py --carpet 8x8 --seeds 1 2 --T 3 \\
         --out reports/carpets/random
 
-Nothing is read from the runs but their summary.json: "not measured" stays not measured.
+What the table shows comes from each run's summary.json (the carpet observables: "not
+measured" stays not measured) and trajectory.npz (how far each filament leaned out of its
+beat plane by T and when it last switched, by ``pair_angles_lean.shape_facts``).
 """
 
 from __future__ import annotations
@@ -27,8 +29,10 @@ import subprocess
 import sys
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
+from pair_angles_lean import shape_facts  # benchmarks/ (this script's directory)
 
 from stokesfil.errors import ParameterError
 from stokesfil.integrators.result import DEFAULTS, start_state
@@ -87,11 +91,32 @@ def _fmt(value, digits: int = 3) -> str:
     return str(value)
 
 
+def lean_columns(run_dir: Path, summary: dict) -> list[str]:
+    """The lean at T (median / max over filaments), the count of filaments with no switch
+    in [T*, T] and the earliest last switch, from the run's trajectory.npz."""
+    path = run_dir / "trajectory.npz"
+    if not path.exists():
+        return ["not measured"] * 3
+    z = np.load(path)
+    run = SimpleNamespace(t=z["t"], y=z["y"], y_end=z["y"][-1], event_t=z["event_t"],
+                          event_filament=z["event_filament"])
+    scene = summary["scene"]
+    bases = np.array([[f["base_x"], f["base_y"], scene["base_height"]]
+                      for f in scene["filaments"]])
+    facts = shape_facts(run, bases, float(summary["Tstar"]))
+    lean = np.degrees([f["lean_end"] for f in facts])
+    last = [f["last_switch"] for f in facts if f["last_switch"] is not None]
+    return [f"{np.median(lean):.0f} / {lean.max():.0f}",
+            str(sum(f["switches_late"] == 0 for f in facts)),
+            f"{min(last):.2f}" if last else "no switch"]
+
+
 def table(out: Path) -> str:
     """OUT/README.md's table, from every ``*_seed*/summary.json`` under OUT."""
-    rows = ["| run | status | T reached | wave vector (kx, ky), cycles/l | spread | angle to "
+    rows = ["| run | status | T | wave vector (kx, ky), cycles/l | spread | angle to "
             "the beat (deg) | wavelength (l) | wave state | fit resultant | Kuramoto R "
-            "(mean, end) | locked from t | note |", "|" + "---|" * 12]
+            "(mean, end) | locked from t | lean at T, median / max (deg) | filaments that "
+            "did not switch in [T*, T] | earliest last switch (t) | note |", "|" + "---|" * 15]
     for summary_path in sorted(out.glob("*_seed*/summary.json")):
         s = json.loads(summary_path.read_text())
         c = s.get("carpet") or {}
@@ -102,7 +127,7 @@ def table(out: Path) -> str:
             _fmt(c.get("wave_angle_deg")), _fmt(c.get("wavelength")),
             _fmt(c.get("wave_state")), _fmt(c.get("fit_resultant")),
             _fmt([c.get("kuramoto_mean"), c.get("kuramoto_end")]),
-            _fmt(c.get("locked_from_t")),
+            _fmt(c.get("locked_from_t")), *lean_columns(summary_path.parent, s),
             (c.get("note") or s.get("error") or "").replace("|", "/")]) + " |")
     return "\n".join(rows) + "\n"
 
