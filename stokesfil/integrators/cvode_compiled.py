@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 from numba import cfunc, njit, typeof, types
 
+from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
 from .. import problem as problem_contract
 from ..errors import IntegrationError, ParameterError
 from .base import STAT_NAMES
