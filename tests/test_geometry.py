@@ -140,18 +140,19 @@ def test_rows_along_x_or_y_and_carpets_square_and_hex():
     assert carpet_geometry(_bases(square)).kind == "square lattice"
 
 
-def test_the_example_carpet_file_is_the_4x4_flag_carpet():
+@pytest.mark.parametrize("size, n", [("4x4", 16), ("8x8", 64)])
+def test_the_example_carpet_files_are_the_flag_carpets(size, n):
     from pathlib import Path
 
-    path = Path(__file__).resolve().parent.parent / "examples" / "carpet_4x4.toml"
+    path = Path(__file__).resolve().parent.parent / "examples" / f"carpet_{size}.toml"
     scene, run = load_scene_file(path)
-    flags = _flags(["--carpet", "4x4", "--d", "0.7", "--dphi0", "0.25", "--Mb", "2", "--N",
+    flags = _flags(["--carpet", size, "--d", "0.7", "--dphi0", "0.25", "--Mb", "2", "--N",
                     "10"])
     np.testing.assert_allclose(_bases(scene), _bases(flags), atol=1e-14)
     for field in ("phase", "base_moment"):
         assert [getattr(f, field) for f in scene.filaments] == pytest.approx(
             [getattr(f, field) for f in flags.filaments], abs=1e-14)
-    assert scene.n_filaments == 16 and scene.dim == 3 and run["T"] > run["Tstar"]
+    assert scene.n_filaments == n and scene.dim == 3 and run["T"] > run["Tstar"]
 
 
 @pytest.mark.parametrize("argv, message", [
