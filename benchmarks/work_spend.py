@@ -45,7 +45,7 @@ import numpy as np
 
 from stokesfil.cli import add_scene_arguments, build_scene
 from stokesfil.errors import ParameterError
-from stokesfil.integrators import cvode_compiled, driver, integrate
+from stokesfil.integrators import cvode_compiled, driver, integrate, sundials
 from stokesfil.integrators.base import (
     HIST_ORDER,
     HIST_VALID,
@@ -109,7 +109,7 @@ def _bdf_tracer(log: StepLog):
 
 def _cvode_getters() -> dict[str, Any]:
     """ctypes functions of CVODE's counters and order/step queries."""
-    lib = cvode_compiled._api().libraries["cvode"]
+    lib = sundials.cvode_library()
     out = {}
     for name, res in (("CVodeGetNumSteps", ctypes.c_long), ("CVodeGetNumRhsEvals", ctypes.c_long),
                       ("CVodeGetNumJacEvals", ctypes.c_long),

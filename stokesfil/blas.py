@@ -30,17 +30,20 @@ def limit_blas_threads(threads: int = 1) -> list[str]:
         return []
     libs = sorted({line.split()[-1] for line in maps.splitlines()
                    if re.search(r"openblas[^/]*\.so", line.split()[-1])})
-    done = []
-    for path in libs:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for symbol in _OPENBLAS_SETTERS:
-            setter = getattr(lib, symbol, None)
-            if setter is not None:
-                setter.argtypes = [ctypes.c_int]
-                setter(int(threads))
-                done.append(Path(path).name)
-                break
-    return done
+    return [Path(path).name for path in libs if set_openblas_threads(path, threads)]
+
+
+def set_openblas_threads(path: str | Path, threads: int) -> bool:
+    """Set the thread count of the OpenBLAS shared library at path (loaded if it is not
+    yet); False when it cannot be loaded or has no known setter."""
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError:
+        return False
+    for symbol in _OPENBLAS_SETTERS:
+        setter = getattr(lib, symbol, None)
+        if setter is not None:
+            setter.argtypes = [ctypes.c_int]
+            setter(int(threads))
+            return True
+    return False

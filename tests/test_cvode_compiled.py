@@ -22,13 +22,13 @@ import pytest
 import stokesfil as sf
 from stokesfil import problem
 from stokesfil.errors import ParameterError
-from stokesfil.integrators import cvode_compiled, integrate
+from stokesfil.integrators import integrate, sundials
 from stokesfil.integrators.compiled_abi import compiled_problem_for
 from stokesfil.integrators.registry import CVODE_ADAMS_COMPILED, names
 from stokesfil.model.scene import pair_scene, single_scene
 
 pytest.importorskip("sksundae")
-if not cvode_compiled.available():
+if not sundials.available():
     pytest.skip("scikit-sundae without its SUNDIALS libraries", allow_module_level=True)
 
 STATE_TOL = 1e-10
@@ -110,7 +110,7 @@ def test_entry_points_match_the_problem_functions(scene):
 
 
 def test_missing_libraries_give_one_line_install_hint(scene, monkeypatch):
-    monkeypatch.setattr(cvode_compiled, "available", lambda: False)
+    monkeypatch.setattr(sundials, "available", lambda: False)
     with pytest.raises(ParameterError, match=r"cvode-compiled needs the SUNDIALS libraries "
                                              r"of scikit-sundae: pip install -e '\.\[peers\]'"):
         integrate(scene, "cvode-compiled", 0.1)

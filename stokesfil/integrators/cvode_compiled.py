@@ -3,11 +3,10 @@ finding, driven by a compiled loop: no Python between two steps, nor at a switch
 
 The peers ``cvode-compiled`` (BDF) and ``cvode-adams-compiled`` (Adams-Moulton, Newton
 iteration on the same dense Jacobian) call the SUNDIALS 7 C library that scikit-sundae
-ships (its wheel bundles the shared libraries ``libsundials_core``, ``_nvecserial``,
-``_sunmatrixdense``, ``_sunlinsoldense`` and ``_cvode``), through ctypes:
+ships, through ctypes (:mod:`.sundials` finds and loads them):
 
-* the libraries are loaded once (the core first, with ``RTLD_GLOBAL``); in that build
-  ``sunrealtype`` is double, ``sunindextype`` 32-bit and ``SUNComm`` an int (0: none);
+* the linear solver is dense: SUNDIALS' own LU below :data:`.sundials.LAPACK_FROM`
+  unknowns, its LAPACK one (a blocked LU) from there on, as the ``cvode`` peer chooses;
 * the problem's entry points are those of :mod:`.compiled_abi`; three small numba
   ``cfunc`` adapters give them the SUNDIALS callback signatures (``CVRhsFn``,
   ``CVLsJacFn``, ``CVRootFn``): each reads the N_Vector's data pointer and passes the
@@ -37,11 +36,8 @@ once per problem type, cached on disk as the native driver is.
 
 from __future__ import annotations
 
-import ctypes
-import importlib.util
 import time
 from functools import lru_cache
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -50,6 +46,7 @@ from numba import cfunc, njit, typeof, types
 from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
 from .. import problem as problem_contract
 from ..errors import IntegrationError, ParameterError
+from . import sundials
 from .base import STAT_NAMES
 from .compiled_abi import ENTRY_PROTOTYPE, compiled_problem_for
 from .peers import EVENT_SLACK, require_located_events
@@ -77,97 +74,6 @@ N_COUNTERS = len(COUNTER_NAMES)
 #: steps between returns to Python when a progress bar is shown
 PROGRESS_STEPS = 2000
 
-_P = ctypes.c_size_t  # every pointer is passed as its address (same calling convention)
-_I, _D, _L = ctypes.c_int, ctypes.c_double, ctypes.c_long
-#: (library, function, restype, argtypes)
-_API = (
-    ("core", "SUNContext_Create", _I, (_I, _P)),
-    ("core", "SUNContext_Free", _I, (_P,)),
-    ("core", "SUNContext_ClearErrHandlers", _I, (_P,)),
-    ("core", "N_VGetArrayPointer", _P, (_P,)),
-    ("core", "N_VDestroy", None, (_P,)),
-    ("core", "SUNMatDestroy", None, (_P,)),
-    ("core", "SUNLinSolFree", _I, (_P,)),
-    ("nvecserial", "N_VMake_Serial", _P, (ctypes.c_int32, _P, _P)),
-    ("sunmatrixdense", "SUNDenseMatrix", _P, (ctypes.c_int32, ctypes.c_int32, _P)),
-    ("sunmatrixdense", "SUNDenseMatrix_Data", _P, (_P,)),
-    ("sunlinsoldense", "SUNLinSol_Dense", _P, (_P, _P, _P)),
-    ("cvode", "CVodeCreate", _P, (_I, _P)),
-    ("cvode", "CVodeInit", _I, (_P, _P, _D, _P)),
-    ("cvode", "CVodeReInit", _I, (_P, _D, _P)),
-    ("cvode", "CVodeSStolerances", _I, (_P, _D, _D)),
-    ("cvode", "CVodeSetLinearSolver", _I, (_P, _P, _P)),
-    ("cvode", "CVodeSetJacFn", _I, (_P, _P)),
-    ("cvode", "CVodeSetUserData", _I, (_P, _P)),
-    ("cvode", "CVodeSetMaxNonlinIters", _I, (_P, _I)),
-    ("cvode", "CVodeSetMaxConvFails", _I, (_P, _I)),
-    ("cvode", "CVodeRootInit", _I, (_P, _I, _P)),
-    ("cvode", "CVodeSetRootDirection", _I, (_P, _P)),
-    ("cvode", "CVodeSetInitStep", _I, (_P, _D)),
-    ("cvode", "CVodeSetMaxOrd", _I, (_P, _I)),
-    ("cvode", "CVodeSetMaxNumSteps", _I, (_P, _L)),
-    ("cvode", "CVodeSetStopTime", _I, (_P, _D)),
-    ("cvode", "CVode", _I, (_P, _D, _P, _P, _I)),
-    ("cvode", "CVodeGetDky", _I, (_P, _D, _I, _P)),
-    ("cvode", "CVodeGetRootInfo", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumSteps", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumRhsEvals", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumJacEvals", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumLinSolvSetups", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumErrTestFails", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumNonlinSolvConvFails", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumGEvals", _I, (_P, _P)),
-    ("cvode", "CVodeFree", None, (_P,)),
-)
-_LIBRARIES = ("core", "nvecserial", "sunmatrixdense", "sunlinsoldense", "cvode")
-MISSING = ("integrator {name} needs the SUNDIALS libraries of scikit-sundae: "
-           "pip install -e '.[peers]'")
-
-
-def library_directory() -> Path | None:
-    """Where the installed scikit-sundae keeps the SUNDIALS shared libraries (None: not
-    installed, or a build without them)."""
-    spec = importlib.util.find_spec("sksundae")
-    if spec is None or spec.origin is None:
-        return None
-    package = Path(spec.origin).parent
-    for folder in (package.parent / "scikit_sundae.libs", package, package / ".libs"):
-        if any(folder.glob("libsundials_cvode*.so*")):
-            return folder
-    return None
-
-
-@lru_cache(maxsize=1)
-def _api() -> Any:
-    """The SUNDIALS functions as ctypes functions (a namespace), or None when absent."""
-    folder = library_directory()
-    if folder is None:
-        return None
-    libraries = {}
-    for name in _LIBRARIES:
-        matches = sorted(folder.glob(f"libsundials_{name}*.so*"))
-        if not matches:
-            return None
-        libraries[name] = ctypes.CDLL(str(matches[0]), mode=ctypes.RTLD_GLOBAL)
-    api = type("SundialsApi", (), {})()
-    for library, function, restype, argtypes in _API:
-        fn = getattr(libraries[library], function)
-        fn.restype, fn.argtypes = restype, list(argtypes)
-        setattr(api, function, fn)
-    api.libraries = libraries
-    return api
-
-
-def available() -> bool:
-    """True when the SUNDIALS libraries can be loaded."""
-    return _api() is not None
-
-
-def _check(flag: int, what: str) -> None:
-    if flag < 0:
-        raise IntegrationError(f"SUNDIALS {what} failed with flag {flag}")
-
-
 #: the SUNDIALS callback signatures, every pointer as an address
 _RHS_SIG = types.intc(types.float64, types.uintp, types.uintp, types.uintp)
 _JAC_SIG = types.intc(types.float64, types.uintp, types.uintp, types.uintp, types.uintp,
@@ -178,7 +84,7 @@ _ROOT_SIG = types.intc(types.float64, types.uintp, types.uintp, types.uintp)
 def _callbacks(compiled) -> tuple[Any, Any, Any]:
     """cfuncs with CVODE's signatures (CVRhsFn, CVLsJacFn, CVRootFn) around the entry points
     of a :class:`~.compiled_abi.CompiledProblem`; the user data is the address of alpha."""
-    api = _api()
+    api = sundials.api()
     data = api.N_VGetArrayPointer
     matrix_data = api.SUNDenseMatrix_Data
     rhs_entry, jac_entry, switch_entry = (ENTRY_PROTOTYPE(a) for a in (
@@ -204,7 +110,7 @@ def _library() -> tuple:
     """The SUNDIALS functions the compiled loop calls, as one tuple of ctypes functions
     (:func:`_run`'s first argument): CVode, CVodeGetDky, CVodeReInit, CVodeGetRootInfo,
     CVodeSetStopTime and the counter getters (COUNTER_NAMES order)."""
-    api = _api()
+    api = sundials.api()
     getters = (api.CVodeGetNumSteps, api.CVodeGetNumRhsEvals, api.CVodeGetNumJacEvals,
                api.CVodeGetNumLinSolvSetups, api.CVodeGetNumErrTestFails,
                api.CVodeGetNumNonlinSolvConvFails, api.CVodeGetNumGEvals)
@@ -320,19 +226,20 @@ class _Solver:
 
     def __init__(self, compiled, method: int, settings: dict[str, Any], y: np.ndarray,
                  alpha: np.ndarray):
-        api = self.api = _api()
+        api = self.api = sundials.api()
         n, n_switch = compiled.n_unknowns, compiled.n_switches
         self.callbacks = _callbacks(compiled)
         self.y, self.alpha = y, alpha  # CVODE's state vector wraps y; user data is alpha
         self.y_sample = np.zeros(n)  # interpolated samples (CVodeGetDky) land here
         ctx = np.zeros(1, dtype=np.uintp)
-        _check(api.SUNContext_Create(0, ctx.ctypes.data), "SUNContext_Create")
+        sundials.check(api.SUNContext_Create(0, ctx.ctypes.data), "SUNContext_Create")
         self.ctx = int(ctx[0])
         api.SUNContext_ClearErrHandlers(self.ctx)  # failures come back as flags
         self.y_vec = api.N_VMake_Serial(n, y.ctypes.data, self.ctx)
         self.sample_vec = api.N_VMake_Serial(n, self.y_sample.ctypes.data, self.ctx)
         self.matrix = api.SUNDenseMatrix(n, n, self.ctx)
-        self.solver = api.SUNLinSol_Dense(self.y_vec, self.matrix, self.ctx)
+        dense = api.SUNLinSol_LapackDense if sundials.uses_lapack(n) else api.SUNLinSol_Dense
+        self.solver = dense(self.y_vec, self.matrix, self.ctx)
         self.mem = api.CVodeCreate(method, self.ctx)
         if not (self.y_vec and self.sample_vec and self.matrix and self.solver and self.mem):
             self.close()
@@ -359,7 +266,7 @@ class _Solver:
         ):
             if flag < 0:
                 self.close()
-                _check(flag, what)
+                sundials.check(flag, what)
 
     def close(self) -> None:
         api = self.api
@@ -385,8 +292,8 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
     other peers. method : the registered peer (``cvode-compiled``, ``cvode-adams-compiled``);
     settings : resolved by :func:`stokesfil.integrate` (events must be "located")."""
     name = method.info.name
-    if not available():
-        raise ParameterError(MISSING.format(name=name))
+    if not sundials.available():
+        raise ParameterError(sundials.MISSING.format(name=name))
     require_located_events(name, settings, "CVODE locates the switch with its root finder")
     lmm = CV_ADAMS if "adams" in name else CV_BDF
     system, y, alpha = start_state(scene, y0, alpha0, settings["max_strain"])

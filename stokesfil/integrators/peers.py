@@ -48,15 +48,14 @@ library does not report are ``None`` (scipy: rejected steps). ``event_location_s
 from __future__ import annotations
 
 import ctypes
-import glob
 import math
-import os
 import time
 from typing import Any
 
 import numpy as np
 
 from ..errors import IntegrationError, ParameterError
+from . import sundials
 from .base import STAT_NAMES
 from .ode import EVENT_SLACK, OdeProblem
 from .result import EventLog, Recorder, RunResult, finish, progress_bar
@@ -311,23 +310,9 @@ CVODE_COUNTERS = {"steps": "CVodeGetNumSteps", "rhs_evals": "CVodeGetNumRhsEvals
                   "jacobian_evals": "CVodeGetNumJacEvals"}
 
 
-def _sundials_cvode_library():
-    """The CVODE shared library inside the scikit-sundae wheel (ctypes), or None."""
-    import sksundae
-
-    site = os.path.dirname(os.path.dirname(sksundae.__file__))
-    found = glob.glob(os.path.join(site, "scikit_sundae.libs", "libsundials_cvode*.so*"))
-    if not found:
-        return None
-    try:
-        return ctypes.CDLL(found[0])
-    except OSError:
-        return None
-
-
 def cvode_counters(solver, library) -> dict[str, int] | None:
     """CVODE's own counters (:data:`CVODE_COUNTERS`) of a scikit-sundae ``CVODE`` solver,
-    read through ``library`` (:func:`_sundials_cvode_library`) from the solver's memory
+    read through ``library`` (:func:`.sundials.cvode_library`) from the solver's memory
     (the ``void* mem`` that follows the object header and the Cython vtable pointer of
     scikit-sundae's extension type); None when they cannot be read."""
     inner = getattr(solver, "_CVODE__CVODE", None)
@@ -339,7 +324,7 @@ def cvode_counters(solver, library) -> dict[str, int] | None:
     out = {}
     value = ctypes.c_long(0)
     for key, getter in CVODE_COUNTERS.items():
-        if getattr(library, getter)(ctypes.c_void_p(mem), ctypes.byref(value)) != 0:
+        if getattr(library, getter)(mem, ctypes.addressof(value)) != 0:  # addresses: sundials._P
             return None
         out[key] = int(value.value)
     return out
@@ -374,14 +359,15 @@ class _CvodeRunner:
         eventsfn.terminal = [True] * n_switches
         eventsfn.direction = [ode.direction] * n_switches
         options: dict[str, Any] = dict(
-            method="BDF", rtol=settings["rtol"], atol=settings["atol"], linsolver="dense",
+            method="BDF", rtol=settings["rtol"], atol=settings["atol"],
+            linsolver="lapackdense" if sundials.uses_lapack(ode.n) else "dense",
             jacfn=jacfn, eventsfn=eventsfn, num_events=n_switches,
             max_num_steps=min(100_000, settings["max_steps"]),
         )
         if settings["dt"] is not None:
             options["first_step"] = settings["dt"]
         self.solver = sksundae.cvode.CVODE(rhsfn, **options)
-        self.library = _sundials_cvode_library()
+        self.library = sundials.cvode_library()
         self.totals: dict[str, int | None] = {key: 0 for key in CVODE_COUNTERS}
 
     def _add_counts(self, nfev: int, njev: int) -> None:
