@@ -18,7 +18,9 @@ measured::
 
 What the table shows comes from each run's summary.json (the carpet observables: "not
 measured" stays not measured) and trajectory.npz (how far each filament leaned out of its
-beat plane by T and when it last switched, by ``pair_angles_lean.shape_facts``).
+beat plane by T and when it last switched, by ``pair_angles_lean.shape_facts``, kept in
+lean.json: reports/ keeps summary.json, carpet.png, lean.json and the scene file of each run,
+not the large trajectory.npz and beat.png).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from pair_angles_lean import shape_facts  # benchmarks/ (this script's directory
 from stokesfil.errors import ParameterError
 from stokesfil.integrators.result import DEFAULTS, start_state
 from stokesfil.model.scene import Scene, carpet_scene
+from stokesfil.observables.carpet import carpet_geometry, fit_wave_vector
 
 
 def scene_toml(nx: int, ny: int, d: float, mb: float, n_segments: int, seed: int,
@@ -91,32 +94,61 @@ def _fmt(value, digits: int = 3) -> str:
     return str(value)
 
 
-def lean_columns(run_dir: Path, summary: dict) -> list[str]:
-    """The lean at T (median / max over filaments), the count of filaments with no switch
-    in [T*, T] and the earliest last switch, from the run's trajectory.npz."""
-    path = run_dir / "trajectory.npz"
-    if not path.exists():
-        return ["not measured"] * 3
+def start_fit(summary: dict) -> float:
+    """R_fit of the plane-wave fit to the start phases (the scene's ``phase`` of each
+    filament): the order a start already has. The draw's refusal of touching neighbours
+    correlates neighbouring phases, so a random start is not free of it."""
+    filaments = summary["scene"]["filaments"]
+    bases = np.array([[f["base_x"], f["base_y"]] for f in filaments])
+    phases = np.array([[f["phase"] for f in filaments]])
+    return float(fit_wave_vector(phases, carpet_geometry(bases))[2][0])
+
+
+def lean_facts(run_dir: Path) -> dict | None:
+    """Per filament: the lean out of the beat plane at T, the switches in [T*, T] and the
+    last switch (``shape_facts``), from the run's trajectory.npz; kept as lean.json beside
+    it (the trajectory is large and not kept in reports/). None without either file."""
+    kept = run_dir / "lean.json"
+    if kept.exists():
+        return json.loads(kept.read_text())
+    path, summary_path = run_dir / "trajectory.npz", run_dir / "summary.json"
+    if not (path.exists() and summary_path.exists()):
+        return None
+    summary = json.loads(summary_path.read_text())
     z = np.load(path)
     run = SimpleNamespace(t=z["t"], y=z["y"], y_end=z["y"][-1], event_t=z["event_t"],
                           event_filament=z["event_filament"])
     scene = summary["scene"]
     bases = np.array([[f["base_x"], f["base_y"], scene["base_height"]]
                       for f in scene["filaments"]])
-    facts = shape_facts(run, bases, float(summary["Tstar"]))
-    lean = np.degrees([f["lean_end"] for f in facts])
-    last = [f["last_switch"] for f in facts if f["last_switch"] is not None]
+    facts = {"Tstar": summary["Tstar"],
+             "filaments": shape_facts(run, bases, float(summary["Tstar"]))}
+    kept.write_text(json.dumps(facts, indent=1) + "\n")
+    return facts
+
+
+def lean_columns(run_dir: Path) -> list[str]:
+    """The lean at T (median / max over filaments, degrees), the count of filaments with no
+    switch in [T*, T] and the earliest last switch."""
+    facts = lean_facts(run_dir)
+    if facts is None:
+        return ["not measured"] * 3
+    filaments = facts["filaments"]
+    lean = np.degrees([f["lean_end"] for f in filaments])
+    last = [f["last_switch"] for f in filaments if f["last_switch"] is not None]
     return [f"{np.median(lean):.0f} / {lean.max():.0f}",
-            str(sum(f["switches_late"] == 0 for f in facts)),
+            str(sum(f["switches_late"] == 0 for f in filaments)),
             f"{min(last):.2f}" if last else "no switch"]
 
 
 def table(out: Path) -> str:
     """OUT/README.md's table, from every ``*_seed*/summary.json`` under OUT."""
     rows = ["| run | status | T | wave vector (kx, ky), cycles/l | spread | angle to "
-            "the beat (deg) | wavelength (l) | wave state | fit resultant | Kuramoto R "
-            "(mean, end) | locked from t | lean at T, median / max (deg) | filaments that "
-            "did not switch in [T*, T] | earliest last switch (t) | note |", "|" + "---|" * 15]
+            "the beat (deg) | wavelength (l) | wave state | fit resultant (random phases' 99 % "
+            "level) | Kuramoto R "
+            "(mean, end) | locked from t | R_fit of the start phases | lean at T, median / "
+            "max (deg) | filaments that "
+            "did not switch in [T*, T] | earliest last switch (t) | note |", "|" + "---|" * 16]
     for summary_path in sorted(out.glob("*_seed*/summary.json")):
         s = json.loads(summary_path.read_text())
         c = s.get("carpet") or {}
@@ -125,9 +157,10 @@ def table(out: Path) -> str:
                                                                          s.get("T"))),
             _fmt(c.get("wave_vector")), _fmt(c.get("wave_vector_spread")),
             _fmt(c.get("wave_angle_deg")), _fmt(c.get("wavelength")),
-            _fmt(c.get("wave_state")), _fmt(c.get("fit_resultant")),
+            _fmt(c.get("wave_state")),
+            f"{_fmt(c.get('fit_resultant'))} ({_fmt(c.get('fit_null_level'))})",
             _fmt([c.get("kuramoto_mean"), c.get("kuramoto_end")]),
-            _fmt(c.get("locked_from_t")), *lean_columns(summary_path.parent, s),
+            _fmt(c.get("locked_from_t")), _fmt(start_fit(s)), *lean_columns(summary_path.parent),
             (c.get("note") or s.get("error") or "").replace("|", "/")]) + " |")
     return "\n".join(rows) + "\n"
 
@@ -156,6 +189,7 @@ def main(argv: list[str] | None = None) -> int:
         run_dir = out / name
         if (run_dir / "summary.json").exists() and json.loads(
                 (run_dir / "summary.json").read_text()).get("status") != "running":
+            lean_facts(run_dir)
             print(f"{name}: done before, kept", flush=True)
             continue
         print(f"{name}: running", flush=True)
@@ -163,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
                                str(scene_file), "--out", str(run_dir), "--quiet"],
                               capture_output=True, text=True)
         (out / f"{name}.log").write_text(proc.stdout + proc.stderr)
+        lean_facts(run_dir)
         print(f"{name}: exit {proc.returncode}", flush=True)
     (out / "README.md").write_text(
         "# Carpets from random starts\n\nRegenerate with `benchmarks/carpet_random.py` (its "
