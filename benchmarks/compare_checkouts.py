@@ -1,10 +1,10 @@
 """Time one pair run in several checkouts of stokesfil, interleaved, each in a fresh process.
 
 How the per-change rows of reports/benchmarks.md were measured: one directory per version
-(e.g. ``git worktree add /tmp/v0 26bdb33``; each keeps its own numba cache, so compile the
+(e.g. ``git worktree add ../v0 26bdb33``; each keeps its own numba cache, so compile the
 first time by running this once), then::
 
-    python benchmarks/compare_checkouts.py --repeats 3 --Mb 3 /tmp/v0 /tmp/v1 /tmp/v2
+    python benchmarks/compare_checkouts.py --repeats 3 --Mb 3 ../v0 ../v1 ../v2
 
 runs v0, v1, v2, v0, v1, v2, ... (a round of every version, then the next round, so load
 changes hit all versions alike), each a fresh ``python`` with PYTHONPATH set to the
