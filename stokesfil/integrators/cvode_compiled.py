@@ -49,6 +49,7 @@ from ..errors import IntegrationError, ParameterError
 from . import sundials
 from .base import STAT_NAMES
 from .compiled_abi import ENTRY_PROTOTYPE, compiled_problem_for
+from .driver import flip_and_log, record_sample
 from .peers import EVENT_SLACK, require_located_events
 from .result import EventLog, Recorder, finish, progress_bar, start_state
 
@@ -139,15 +140,6 @@ def _add_counters(getters, mem, buffer, totals):
 
 
 @njit(cache=True)
-def _record(rec_t, rec_y, rec_alpha, rec_count, t, y, alpha):
-    i = rec_count[0]
-    rec_t[i] = t
-    rec_y[i, :] = y
-    rec_alpha[i, :] = alpha
-    rec_count[0] = i + 1
-
-
-@njit(cache=True)
 def _run(library, mem, y_vec, y, alpha, system, g, roots, state, t_end, sample_dt,
          strain_bound, max_steps, stop_after_events, chunk_steps, rec_t, rec_y, rec_alpha,
          rec_count, ev_t, ev_switch, ev_alpha, ev_count, counters, buffer, y_sample,
@@ -193,9 +185,9 @@ def _run(library, mem, y_vec, y, alpha, system, g, roots, state, t_end, sample_d
             ts = min(k * sample_dt, t_now)
             if ts < t_now:
                 get_dky(mem, ts, 0, sample_vec)
-                _record(rec_t, rec_y, rec_alpha, rec_count, ts, y_sample, alpha)
+                record_sample(rec_t, rec_y, rec_alpha, rec_count, ts, y_sample, alpha)
             else:
-                _record(rec_t, rec_y, rec_alpha, rec_count, t_now, y, alpha)
+                record_sample(rec_t, rec_y, rec_alpha, rec_count, t_now, y, alpha)
         state[1] = t_now
         state[0] = t_now
         if flag == CV_ROOT_RETURN:
@@ -204,13 +196,8 @@ def _run(library, mem, y_vec, y, alpha, system, g, roots, state, t_end, sample_d
             counters[N_COUNTERS] += 1  # that evaluation of g
             for k in range(n_switch):
                 if roots[k] != 0 or g[k] >= -EVENT_SLACK:
-                    alpha[k] = -alpha[k]
-                    i = ev_count[0]
-                    ev_t[i] = t_now
-                    ev_switch[i] = k
-                    ev_alpha[i] = alpha[k]
-                    ev_count[0] = i + 1
-            _record(rec_t, rec_y, rec_alpha, rec_count, t_now, y, alpha)
+                    flip_and_log(alpha, k, t_now, ev_t, ev_switch, ev_alpha, ev_count)
+            record_sample(rec_t, rec_y, rec_alpha, rec_count, t_now, y, alpha)
             _add_counters(getters, mem, buffer, counters)
             reinit(mem, t_now, y_vec)
             stop_time(mem, t_end)

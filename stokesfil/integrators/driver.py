@@ -255,13 +255,26 @@ def locate_event(system, work, method_work, alpha, t_prev, y_prev, h_taken, tols
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _record_sample(samples_t, samples_y, samples_alpha, n_samples, t, y, alpha):
-    """Append (t, y, alpha) to the sample buffers (the caller checked there is room)."""
+def record_sample(samples_t, samples_y, samples_alpha, n_samples, t, y, alpha):
+    """Append (t, y, alpha) to the sample buffers (the caller checked there is room); every
+    compiled loop's way of recording (the native driver's and the compiled peers')."""
     ns = n_samples[0]
     samples_t[ns] = t
     copy_row(samples_y, ns, y)
     copy_row(samples_alpha, ns, alpha)
     n_samples[0] = ns + 1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def flip_and_log(alpha, k, t, events_t, events_switch, events_alpha, n_events):
+    """Flip switch k (alpha_k -> -alpha_k) at time t and append the event to the event
+    buffers (the caller checked there is room)."""
+    alpha[k] = -alpha[k]
+    i = n_events[0]
+    events_t[i] = t
+    events_switch[i] = k
+    events_alpha[i] = alpha[k]
+    n_events[0] = i + 1
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -494,13 +507,9 @@ def run_segment(system, work, method_work, alpha, t, y, t_end, h, adaptive, tols
             event_state[DERIV_VALID] = 0.0  # alpha flips: y' changes
             for k in range(nsw):
                 if flips[k] != 0:
-                    alpha[k] = -alpha[k]
-                    i = n_events[0]
-                    events_t[i] = t
-                    events_switch[i] = k
-                    events_alpha[i] = alpha[k]
-                    n_events[0] = i + 1
-            _record_sample(samples_t, samples_y, samples_alpha, n_samples, t, y, alpha)
+                    flip_and_log(alpha, k, t, events_t, events_switch, events_alpha,
+                                 n_events)
+            record_sample(samples_t, samples_y, samples_alpha, n_samples, t, y, alpha)
             drop_jacobian(method_work)  # A depends on alpha (the base moment)
             restart_history(method_work)  # and a multistep history spans the discontinuity
             if adaptive:

@@ -44,6 +44,7 @@ from .. import problem as problem_contract
 from ..errors import IntegrationError, ParameterError
 from .base import STAT_NAMES
 from .compiled_abi import ENTRY_POINTER_PROTOTYPE, compiled_problem_for
+from .driver import flip_and_log, record_sample
 from .peers import EVENT_SLACK, require_located_events
 from .result import EventLog, Recorder, finish, start_state
 
@@ -126,11 +127,8 @@ def _time_loop():
                     crossed = i
                     break
                 if first + i - 1 <= last_grid:  # the samples are the grid's (the peers')
-                    i_rec = rec_count[0]
-                    rec_t[i_rec] = times[i]
-                    rec_y[i_rec, :] = usol[i]
-                    rec_alpha[i_rec, :] = alpha
-                    rec_count[0] = i_rec + 1
+                    record_sample(rec_t, rec_y, rec_alpha, rec_count, times[i], usol[i],
+                                  alpha)
                 if times[i] >= t_end - tiny:
                     break
             if crossed < 0:
@@ -165,17 +163,8 @@ def _time_loop():
             counters[1] += 1
             for k in range(n_switch):
                 if g[k] >= -EVENT_SLACK:
-                    alpha[k] = -alpha[k]
-                    i_ev = ev_count[0]
-                    ev_t[i_ev] = hi
-                    ev_switch[i_ev] = k
-                    ev_alpha[i_ev] = alpha[k]
-                    ev_count[0] = i_ev + 1
-            i_rec = rec_count[0]
-            rec_t[i_rec] = hi
-            rec_y[i_rec, :] = y_hi
-            rec_alpha[i_rec, :] = alpha
-            rec_count[0] = i_rec + 1
+                    flip_and_log(alpha, k, hi, ev_t, ev_switch, ev_alpha, ev_count)
+            record_sample(rec_t, rec_y, rec_alpha, rec_count, hi, y_hi, alpha)
             state[1] = hi - state[2]  # this stretch's length
             state[2] = hi
             state[0] = hi
