@@ -181,8 +181,8 @@ def write_markdown(record: dict, path: Path) -> None:
         f"`{(record['commit'] or '?')[:12]}`{' (dirty)' if record['dirty'] else ''}. "
         "Load average (1, 5, 15 min) at start "
         f"{', '.join(f'{v:.2f}' for v in record['load_start'])}, at end "
-        f"{', '.join(f'{v:.2f}' for v in record['load_end'])} (a long sweep at nice 19 "
-        "on both cores ran throughout: the times are of a loaded 2-core machine).", "",
+        f"{', '.join(f'{v:.2f}' for v in record['load_end'])}. The reading of these "
+        "numbers is in reports/carpets/README.md (written by hand).", "",
         "    OPENBLAS_NUM_THREADS=1 PYTHONPATH=$PWD python benchmarks/carpet_cost.py --out "
         "reports/carpets",
         "", "(from the checkout, with it on PYTHONPATH; it writes cost.json, cost.png and "
