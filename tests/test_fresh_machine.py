@@ -330,6 +330,7 @@ def wheel(tmp_path_factory) -> Path:
     return path
 
 
+@pytest.mark.xdist_group("wheel")  # one worker builds the wheel once
 def test_wheel_carries_every_module_the_suite_and_the_scenes(wheel):
     """Every module of the checkout is in the wheel (a subpackage left out would still
     import in a test run through an editable install of the same checkout, so the file list
@@ -345,6 +346,7 @@ def test_wheel_carries_every_module_the_suite_and_the_scenes(wheel):
     assert shipped == (REPO / "verification" / "suite.toml").read_bytes()
 
 
+@pytest.mark.xdist_group("wheel")  # one worker builds the wheel once
 def test_installed_wheel_verifies_outside_the_checkout(wheel, tmp_path):
     """The wheel installed into a directory of its own, run from a directory that is not a
     checkout: ``verify`` finds its suite (through importlib.resources) and a kernel check
