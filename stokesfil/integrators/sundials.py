@@ -132,10 +132,9 @@ def available() -> bool:
 
 
 def check(flag: int, what: str) -> None:
+    """Raise an IntegrationError naming the call when a SUNDIALS flag is an error (< 0)."""
     if flag < 0:
         raise IntegrationError(f"SUNDIALS {what} failed with flag {flag}")
-
-
 
 
 def cvode_library() -> Any:
