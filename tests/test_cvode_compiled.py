@@ -84,6 +84,19 @@ def test_same_work_and_answer_as_the_python_callback_peer(scene):
     assert s["event_function_evals"] >= s["steps"]
 
 
+def test_both_cvode_peers_factor_with_lapack_from_its_threshold_and_agree():
+    """From sundials.LAPACK_FROM unknowns on, both CVODE peers use SUNDIALS' LAPACK dense
+    solver (its own LU is unblocked, several times slower at a few hundred unknowns), and
+    they still take the same steps; below it, SUNDIALS' own."""
+    scene = single_scene(2.0, n_segments=60)  # 120 unknowns
+    assert sundials.uses_lapack(120) and not sundials.uses_lapack(40)
+    assert sundials.LAPACK_FROM <= 120 and sundials.api().SUNLinSol_LapackDense is not None
+    compiled = integrate(scene, "cvode-compiled", 0.03, rtol=1e-6)
+    peer = integrate(scene, "cvode", 0.03, rtol=1e-6)
+    assert compiled.event_t.size >= 1
+    _assert_same_run(compiled, peer)
+
+
 def test_entry_points_match_the_problem_functions(scene):
     """The C entry points (compiled_abi) give the problem's RHS, its Jacobian column-major
     and its switch functions."""
