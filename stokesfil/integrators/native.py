@@ -149,9 +149,8 @@ def _after_reject(method_work, state_ok, factor):
 
 @overload(has_dense_output, strict=False)
 def _has_dense_output(method_work):
-    fns = _functions(method_work)
-    if fns is not None:
-        value = fns.dense_output is not None
+    if _functions(method_work) is not None:
+        value = method_has_dense_output(method_work)
         return lambda method_work: value
 
 
