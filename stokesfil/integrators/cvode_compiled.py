@@ -36,6 +36,7 @@ once per problem type, cached on disk as the native driver is.
 
 from __future__ import annotations
 
+import inspect
 import time
 from functools import lru_cache
 from typing import Any
@@ -208,6 +209,10 @@ def _run(library, mem, y_vec, y, alpha, system, g, roots, state, t_end, sample_d
             return DONE
 
 
+#: the names of _run's arguments, in order
+_RUN_PARAMETERS = tuple(inspect.signature(_run.py_func).parameters)
+
+
 class _Solver:
     """One CVODE instance on a compiled problem (its SUNDIALS objects, freed by close)."""
 
@@ -304,17 +309,17 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
     solver = _Solver(compiled, lmm, settings, y, alpha)
     bar = None
     try:
-        def call():
+        def loop_args() -> tuple:
+            """_run's arguments, the sample buffers grown first to hold every sample left."""
             while rec.t.size < n_grid + events.t_buf.size + 2:
                 rec.grow()
-            return _run(library, solver.mem, solver.y_vec, y, alpha, system, g, roots, state, t_end,
-                       sample_dt, settings["max_strain"], settings["max_steps"], stop, chunk,
-                       rec.t, rec.y, rec.alpha, rec.count, events.t_buf, events.switch_buf,
-                       events.alpha_buf, events.count, counters, buffer, solver.y_sample,
-                       solver.sample_vec)
+            return (library, solver.mem, solver.y_vec, y, alpha, system, g, roots, state,
+                    t_end, sample_dt, settings["max_strain"], settings["max_steps"], stop,
+                    chunk, rec.t, rec.y, rec.alpha, rec.count, events.t_buf,
+                    events.switch_buf, events.alpha_buf, events.count, counters, buffer,
+                    solver.y_sample, solver.sample_vec)
 
-        _compile_loop(library, solver, y, alpha, system, g, roots, state, t_end, sample_dt,
-                      settings, rec, events, counters, buffer)
+        _compile_loop(loop_args())
         compile_seconds = time.perf_counter() - compile0
         if on_start is not None:
             on_start()
@@ -323,7 +328,7 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
         bar = progress_bar(progress, t_end, name)
         wall0 = time.perf_counter()
         while True:
-            code = call()
+            code = _run(*loop_args())
             if bar is not None:
                 bar.update(state[0] - bar.n)
             if code == EVENTS_FULL:
@@ -361,14 +366,11 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
                   compile_seconds)
 
 
-def _compile_loop(library, solver, y, alpha, system, g, roots, state, t_end, sample_dt,
-                  settings, rec, events, counters, buffer) -> None:
-    """Compile (or load from the cache) the loop for these argument types without running
-    it (so the run's wall time leaves the compile out)."""
-    args = (library, solver.mem, solver.y_vec, y, alpha, system, g, roots, state, t_end,
-            sample_dt, settings["max_strain"], settings["max_steps"], 0, 0, rec.t, rec.y,
-            rec.alpha, rec.count, events.t_buf, events.switch_buf, events.alpha_buf,
-            events.count, counters, buffer, solver.y_sample, solver.sample_vec)
+def _compile_loop(args: tuple) -> None:
+    """Compile (or load from the cache) the loop for the types of its arguments ``args``
+    without running it (so the run's wall time leaves the compile out)."""
     _run.compile(tuple(typeof(a) for a in args))
-    _add_counters.compile((typeof(library[-1]), typeof(solver.mem), typeof(buffer),
-                           typeof(counters)))
+    named = dict(zip(_RUN_PARAMETERS, args, strict=True))
+    getters = named["library"][-1]
+    _add_counters.compile((typeof(getters), typeof(named["mem"]), typeof(named["buffer"]),
+                           typeof(named["counters"])))
