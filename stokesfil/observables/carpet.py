@@ -55,7 +55,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.spatial import Delaunay
 
 from ..errors import ParameterError
 from .row import (
@@ -228,6 +227,10 @@ def carpet_geometry(bases: np.ndarray) -> CarpetGeometry:
               for s in span]
     kx, ky = (np.linspace(-half, half, n, endpoint=False) for n in counts)
     grid = np.stack(np.meshgrid(kx, ky, indexing="ij"), axis=-1).reshape(-1, 2)
+    # imported here: scipy.spatial costs every run 0.1 s of start-up, and only scattered
+    # bases need it
+    from scipy.spatial import Delaunay
+
     edges = {tuple(sorted((int(s[a]), int(s[b])))) for s in Delaunay(x).simplices
              for a, b in ((0, 1), (1, 2), (0, 2))}
     bonds = np.array(sorted(edges), dtype=int).reshape(-1, 2)
