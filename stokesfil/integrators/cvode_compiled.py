@@ -70,8 +70,7 @@ MAX_ORDER = {CV_BDF: 5, CV_ADAMS: 12}
 #: the loop's return codes (negative: a CVODE flag)
 DONE, CHUNK, EVENTS_FULL, STOPPED, DIVERGED, TOO_MANY_STEPS = range(6)
 #: counters read from CVODE after each stretch (CVodeGet*), in this order
-COUNTER_NAMES = ("steps", "rhs_evals", "jacobian_evals", "lu_decompositions",
-                 "error_test_fails", "convergence_fails", "g_evals")
+COUNTER_NAMES = tuple(name for name, _ in sundials.COUNTERS)
 N_COUNTERS = len(COUNTER_NAMES)
 #: steps between returns to Python when a progress bar is shown
 PROGRESS_STEPS = 2000
@@ -113,9 +112,7 @@ def _library() -> tuple:
     (:func:`_run`'s first argument): CVode, CVodeGetDky, CVodeReInit, CVodeGetRootInfo,
     CVodeSetStopTime and the counter getters (COUNTER_NAMES order)."""
     api = sundials.api()
-    getters = (api.CVodeGetNumSteps, api.CVodeGetNumRhsEvals, api.CVodeGetNumJacEvals,
-               api.CVodeGetNumLinSolvSetups, api.CVodeGetNumErrTestFails,
-               api.CVodeGetNumNonlinSolvConvFails, api.CVodeGetNumGEvals)
+    getters = tuple(getattr(api, getter) for _, getter in sundials.COUNTERS)
     return (api.CVode, api.CVodeGetDky, api.CVodeReInit, api.CVodeGetRootInfo,
             api.CVodeSetStopTime, getters)
 

@@ -303,15 +303,8 @@ class _ScipyRunner:
 
 
 #: the counters read from CVODE's memory (RunResult.stats name -> SUNDIALS getter)
-CVODE_COUNTERS = {"steps": "CVodeGetNumSteps", "rhs_evals": "CVodeGetNumRhsEvals",
-                  "error_test_fails": "CVodeGetNumErrTestFails",
-                  "convergence_fails": "CVodeGetNumNonlinSolvConvFails",
-                  "lu_decompositions": "CVodeGetNumLinSolvSetups",
-                  "jacobian_evals": "CVodeGetNumJacEvals"}
-
-
 def cvode_counters(solver, library) -> dict[str, int] | None:
-    """CVODE's own counters (:data:`CVODE_COUNTERS`) of a scikit-sundae ``CVODE`` solver,
+    """CVODE's own counters (:data:`.sundials.COUNTERS`) of a scikit-sundae ``CVODE`` solver,
     read through ``library`` (:func:`.sundials.cvode_library`) from the solver's memory
     (the ``void* mem`` that follows the object header and the Cython vtable pointer of
     scikit-sundae's extension type); None when they cannot be read."""
@@ -323,7 +316,7 @@ def cvode_counters(solver, library) -> dict[str, int] | None:
         return None
     out = {}
     value = ctypes.c_long(0)
-    for key, getter in CVODE_COUNTERS.items():
+    for key, getter in sundials.COUNTERS:
         if getattr(library, getter)(mem, ctypes.addressof(value)) != 0:  # addresses: sundials._P
             return None
         out[key] = int(value.value)
@@ -368,13 +361,13 @@ class _CvodeRunner:
             options["first_step"] = settings["dt"]
         self.solver = sksundae.cvode.CVODE(rhsfn, **options)
         self.library = sundials.cvode_library()
-        self.totals: dict[str, int | None] = {key: 0 for key in CVODE_COUNTERS}
+        self.totals: dict[str, int | None] = {key: 0 for key, _ in sundials.COUNTERS}
 
     def _add_counts(self, nfev: int, njev: int) -> None:
         """Add the segment's counters (zeroed by the next CVodeReInit) to the totals."""
         counts = cvode_counters(self.solver, self.library)
         if counts is None or counts["rhs_evals"] != nfev or counts["jacobian_evals"] != njev:
-            counts = {key: None for key in CVODE_COUNTERS}
+            counts = {key: None for key, _ in sundials.COUNTERS}
             counts.update(rhs_evals=nfev, jacobian_evals=njev)
         for key, value in counts.items():
             total = self.totals[key]
@@ -406,6 +399,7 @@ class _CvodeRunner:
 
     def stats(self) -> dict[str, int | None]:
         stats = dict(self.totals)
+        stats.pop("g_evals")  # the switch callback counts them (event_function_evals)
         error_fails, newton_fails = stats.pop("error_test_fails"), stats.pop("convergence_fails")
         rejected = (None if error_fails is None or newton_fails is None
                     else error_fails + newton_fails)

@@ -63,6 +63,14 @@ _API = (
     ("cvode", "CVodeFree", None, (_P,)),
 )
 _LIBRARIES = ("core", "nvecserial", "sunmatrixdense", "sunlinsoldense", "cvode")
+#: CVODE's own work counters: (the package's stat name, CVODE's getter), in the order both
+#: CVODE peers read them (each counts since the last CVodeInit or CVodeReInit)
+COUNTERS = (("steps", "CVodeGetNumSteps"), ("rhs_evals", "CVodeGetNumRhsEvals"),
+            ("jacobian_evals", "CVodeGetNumJacEvals"),
+            ("lu_decompositions", "CVodeGetNumLinSolvSetups"),
+            ("error_test_fails", "CVodeGetNumErrTestFails"),
+            ("convergence_fails", "CVodeGetNumNonlinSolvConvFails"),
+            ("g_evals", "CVodeGetNumGEvals"))
 #: optional: SUNDIALS' LAPACK dense solver (the wheel links it to its own OpenBLAS)
 _LAPACK_LIBRARY = "sunlinsollapackdense"
 #: from this many unknowns on, the dense linear solver is SUNDIALS' LAPACK one (blocked
