@@ -15,6 +15,8 @@ measured::
         --out reports/carpets/random
     nice -n 19 python benchmarks/carpet_random.py --carpet 8x8 --seeds 1 2 --T 3 \\
         --out reports/carpets/random
+    nice -n 19 python benchmarks/carpet_random.py --carpet 8x8 --seeds 1 2 --T 8 \\
+        --window 1.5 8 --out reports/carpets/random_T8
 
 What the table shows comes from each run's summary.json (the carpet observables: "not
 measured" stays not measured) and trajectory.npz (how far each filament leaned out of its
@@ -39,7 +41,7 @@ from pair_angles_lean import shape_facts  # benchmarks/ (this script's directory
 from stokesfil.errors import ParameterError
 from stokesfil.integrators.result import DEFAULTS, start_state
 from stokesfil.model.scene import Scene, carpet_scene
-from stokesfil.observables.carpet import carpet_geometry, fit_wave_vector
+from stokesfil.observables.carpet import carpet_geometry, carpet_observables, fit_wave_vector
 
 
 def scene_toml(nx: int, ny: int, d: float, mb: float, n_segments: int, seed: int,
@@ -127,6 +129,52 @@ def lean_facts(run_dir: Path) -> dict | None:
     return facts
 
 
+def window_facts(run_dir: Path, window: tuple[float, float] | None) -> dict | None:
+    """The carpet observables over ``window`` = (t0, t1) instead of [T*, T] (for runs whose
+    late window is "not measured" because some filaments stopped switching), from the
+    left-switch times in trajectory.npz; kept as window.json beside it. None without a
+    window, or without window.json and the trajectory."""
+    kept = run_dir / "window.json"
+    if kept.exists():
+        return json.loads(kept.read_text())
+    path, summary_path = run_dir / "trajectory.npz", run_dir / "summary.json"
+    if window is None or not (path.exists() and summary_path.exists()):
+        return None
+    summary = json.loads(summary_path.read_text())
+    z = np.load(path)
+    filaments = summary["scene"]["filaments"]
+    bases = np.array([[f["base_x"], f["base_y"]] for f in filaments])
+    left = [z["event_t"][(z["event_filament"] == k) & (z["event_alpha"] > 0)]
+            for k in range(len(filaments))]
+    facts = {"requested": list(window),
+             "carpet": carpet_observables(left, bases, float(window[0]), float(window[1]))}
+    kept.write_text(json.dumps(facts, indent=1) + "\n")
+    return facts
+
+
+def window_table(out: Path) -> str:
+    """The observables over the requested window of every run that has window.json."""
+    rows = []
+    for path in sorted(out.glob("*_seed*/window.json")):
+        w = json.loads(path.read_text())
+        c = w["carpet"]
+        rows.append("| " + " | ".join([
+            path.parent.name, _fmt(w["requested"]), _fmt(c.get("window")),
+            _fmt(c.get("wave_vector")), _fmt(c.get("wave_vector_spread")),
+            _fmt(c.get("wave_angle_deg")), _fmt(c.get("wavelength")), _fmt(c.get("wave_state")),
+            f"{_fmt(c.get('fit_resultant'))} ({_fmt(c.get('fit_null_level'))})",
+            _fmt([c.get("kuramoto_mean"), c.get("kuramoto_end")]),
+            (c.get("note") or "").replace("|", "/")]) + " |")
+    if not rows:
+        return ""
+    head = ["", "The same observables over the window asked for with `--window T0 T1` (the "
+            "window measured is the part of it where every filament's switches overlap):", "",
+            "| run | window asked | window measured | wave vector (kx, ky), cycles/l | spread | "
+            "angle to the beat (deg) | wavelength (l) | wave state | fit resultant (random "
+            "phases' 99 % level) | Kuramoto R (mean, end) | note |", "|" + "---|" * 11]
+    return "\n".join(head + rows) + "\n"
+
+
 def lean_columns(run_dir: Path) -> list[str]:
     """The lean at T (median / max over filaments, degrees), the count of filaments with no
     switch in [T*, T] and the earliest last switch."""
@@ -175,6 +223,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--T", type=float, default=8.0, help="end time (default 8)")
     p.add_argument("--Tstar", type=float, default=None, help="late window start "
                    "(default T / 2)")
+    p.add_argument("--window", type=float, nargs=2, metavar=("T0", "T1"), default=None,
+                   help="also measure the carpet observables over [T0, T1] (window.json)")
     p.add_argument("--out", default="reports/carpets/random")
     args = p.parse_args(argv)
     nx, ny = (int(v) for v in args.carpet.lower().split("x"))
@@ -190,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
         if (run_dir / "summary.json").exists() and json.loads(
                 (run_dir / "summary.json").read_text()).get("status") != "running":
             lean_facts(run_dir)
+            window_facts(run_dir, args.window)
             print(f"{name}: done before, kept", flush=True)
             continue
         print(f"{name}: running", flush=True)
@@ -198,11 +249,12 @@ def main(argv: list[str] | None = None) -> int:
                               capture_output=True, text=True)
         (out / f"{name}.log").write_text(proc.stdout + proc.stderr)
         lean_facts(run_dir)
+        window_facts(run_dir, args.window)
         print(f"{name}: exit {proc.returncode}", flush=True)
     (out / "README.md").write_text(
         "# Carpets from random starts\n\nRegenerate with `benchmarks/carpet_random.py` (its "
         "docstring gives the commands); one scene file per start beside its run directory."
-        "\n\n" + table(out))
+        "\n\n" + table(out) + window_table(out))
     return 0
 
 
