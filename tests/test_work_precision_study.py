@@ -192,3 +192,40 @@ def test_setting_flags_are_exact():
     assert Setting("ros34pw2", rtol=3.16e-6).flags == "--rtol 3.16e-06"
     dt = float(Setting("euler", dt=2.0**-16).flags.split()[1])
     assert dt == 2.0**-16 and math.isfinite(dt)
+
+
+def _record(method: str, rtol: float, error: float, wall: float) -> dict:
+    """A tested record of the shipped case 'single' as the study writes it (the fields the
+    verdict reads)."""
+    return {"case": "single", "integrator": method, "setting": f"rtol={rtol:g}", "dt": None,
+            "rtol": rtol, "atol": rtol, "T": 20.0, "window_start": 15.0, "t_state": 0.04,
+            "scene": "1 filament", "omega": [7.0], "error_omega": error, "error_state": 1e-6,
+            "wall_seconds": wall, "cpu_seconds": wall, "repeats": 1, "steps": 100,
+            "rhs_evals": 200, "stats": {}, "status": "ok", "role": "sweep",
+            "reference_omega": "ros2 rtol=1e-08", "reference_state": "rk4 dt=2^-19",
+            "reference_uncertainty": None, "tested": True, "wall_seconds_repeats": [wall],
+            "cpu_seconds_repeats": [wall], "wall_spread": 0.0, "n_events": 10,
+            "status_state": "ok", "wall_seconds_state": 0.001, "steps_state": 5,
+            "rhs_evals_state": 10, "cpu_seconds_state": 0.001, "repeats_state": 1,
+            "solver_seconds": wall, "t_state_reached": 0.04}
+
+
+@pytest.mark.parametrize(("methods", "status", "says", "never"), [
+    # only bdf and cvode-compiled: the Euler, scipy and cvode comparisons are not measured
+    (("bdf", "cvode-compiled"), "INFO", "not measured: vs_euler, vs_scipy, vs_cvode",
+     "targets not met"),
+    # the cvode peer run and 3x slower than bdf: its target (1x) met; Euler, scipy not run
+    (("bdf", "cvode"), "INFO", "every measured target met; not measured: vs_euler, vs_scipy",
+     "targets not met"),
+    # scipy-lsoda run and only 2x slower: its 5x target is not met, measured
+    (("bdf", "scipy-lsoda"), "FINDING", "targets not met: vs_scipy", "not met: vs_euler"),
+])
+def test_a_speed_up_target_whose_method_was_not_run_is_not_measured_not_unmet(
+        methods, status, says, never):
+    from stokesfil.studies.bench.report import case_result
+
+    walls = {"bdf": 0.25, "cvode-compiled": 0.31, "cvode": 0.75, "scipy-lsoda": 0.5}
+    records = [_record(m, r, 5e-4, walls[m]) for m in methods for r in (1e-5, 1e-6)]
+    result = case_result(records, "single")
+    assert result.status == status
+    assert says in result.details and never not in result.details

@@ -120,7 +120,10 @@ def case_result(records, case: str, costs: dict[str, dict[str, float]] | None = 
                            body=case_section(records, case, costs, target))
     sp = speedups(records, case, target)
     targets = targets_for(case)
-    unmet = [k for k, v in targets.items() if sp.get(k) is None or sp[k] < v]
+    # a comparison whose slower side was not run (or met no target) is not measured, not
+    # "not met"
+    unmet = [k for k, v in targets.items() if sp.get(k) is not None and sp[k] < v]
+    unmeasured = [k for k in targets if sp.get(k) is None]
     best = sp.get("best")
     criterion = ", ".join(f"{k.replace('vs_', 'vs ')} >= {v:g}x" for k, v in targets.items())
     summary = ("no native method met the omega target" if best is None else
@@ -129,11 +132,15 @@ def case_result(records, case: str, costs: dict[str, dict[str, float]] | None = 
                            + (f" / {sp['cpu_' + k]:.2f}x CPU" if sp.get("cpu_" + k) else "")
                            for k in targets if k in sp))
     vs_scipy = sp.get("vs_scipy")
-    return StudyResult(case, "PASS" if not unmet else "FINDING",
+    verdict = ("targets not met: " + ", ".join(unmet) if unmet else
+               "every target met" if not unmeasured else "every measured target met")
+    if unmeasured:
+        verdict += ("; not measured: " + ", ".join(unmeasured) + " (no setting of the "
+                    "method compared with met the omega target, or it was not run)")
+    return StudyResult(case, "FINDING" if unmet else "PASS" if not unmeasured else "INFO",
                        measured=None if vs_scipy is None else float(f"{vs_scipy:.3g}"),
                        criterion=criterion, seconds=spent,
-                       details=(("targets not met: " + ", ".join(unmet)) if unmet else
-                                "every target met") + ". Recommendation: " + rec["line"],
+                       details=verdict + ". Recommendation: " + rec["line"],
                        summary=summary, body=case_section(records, case, costs, target))
 
 

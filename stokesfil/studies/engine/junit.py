@@ -24,7 +24,8 @@ def junit_tree(suite_name: str, results: list[StudyResult]) -> ET.ElementTree:
     for r in results:
         case = ET.SubElement(suite, "testcase", classname=suite_name, name=r.name,
                              time=f"{r.seconds:.3f}" if math.isfinite(r.seconds) else "0")
-        message = (f"{r.status}: measured {fmt(r.measured)}; criterion: "
+        measured = "not measured" if r.measured is None else f"measured {fmt(r.measured)}"
+        message = (f"{r.status}: {measured}; criterion: "
                    f"{r.criterion or 'none'}" + (f"; {r.summary}" if r.summary else ""))
         if r.failed:
             failure = ET.SubElement(case, "failure", message=message, type="CheckFailed")

@@ -94,7 +94,9 @@ def result_section(result: StudyResult, figure_prefix: str = "", heading: bool =
     """A result's section: verdict, details, body (or the data as tables), figures."""
     lines = [f"## {result.name}", ""] if heading else []
     if result.criterion:
-        lines += [f"**{result.status}**: measured {cell(result.measured)}; criterion: "
+        measured = ("not measured" if result.measured is None
+                    else f"measured {cell(result.measured)}")
+        lines += [f"**{result.status}**: {measured}; criterion: "
                   f"{result.criterion}.", ""]
     if result.details:
         lines += [result.details, ""]
