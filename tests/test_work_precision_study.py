@@ -212,8 +212,8 @@ def _record(method: str, rtol: float, error: float, wall: float) -> dict:
 
 @pytest.mark.parametrize(("methods", "status", "says", "never"), [
     # only bdf and cvode-compiled: the Euler, scipy and cvode comparisons are not measured
-    (("bdf", "cvode-compiled"), "INFO", "not measured: vs_euler, vs_scipy, vs_cvode",
-     "targets not met"),
+    (("bdf", "cvode-compiled"), "INFO",
+     "no target measured; not measured: vs_euler, vs_scipy, vs_cvode", "targets not met"),
     # the cvode peer run and 3x slower than bdf: its target (1x) met; Euler, scipy not run
     (("bdf", "cvode"), "INFO", "every measured target met; not measured: vs_euler, vs_scipy",
      "targets not met"),

@@ -133,7 +133,9 @@ def case_result(records, case: str, costs: dict[str, dict[str, float]] | None = 
                            for k in targets if k in sp))
     vs_scipy = sp.get("vs_scipy")
     verdict = ("targets not met: " + ", ".join(unmet) if unmet else
-               "every target met" if not unmeasured else "every measured target met")
+               "every target met" if not unmeasured else
+               "no target measured" if len(unmeasured) == len(targets) else
+               "every measured target met")
     if unmeasured:
         verdict += ("; not measured: " + ", ".join(unmeasured) + " (no setting of the "
                     "method compared with met the omega target, or it was not run)")
