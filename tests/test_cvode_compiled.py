@@ -68,6 +68,24 @@ def test_ode_problem_hands_out_the_kept_entry_points(scene):
                                rtol=1e-12, atol=1e-12)
 
 
+def test_a_second_run_of_a_scene_reuses_its_cvode_callbacks_and_repeats_the_run(scene):
+    """The CVODE-signature callbacks are compiled once per compiled problem and kept with
+    it (compiling them at every run cost 60-70 ms a run); a second run takes the same
+    steps to the same state."""
+    first = integrate(scene, "cvode-compiled", 0.05, rtol=1e-5, atol=1e-5)
+    compiled = compiled_problem_for(*_sizes(scene))
+    callbacks = compiled.adapters["cvode"]
+    second = integrate(scene, "cvode-compiled", 0.05, rtol=1e-5, atol=1e-5)
+    assert compiled_problem_for(*_sizes(scene)).adapters["cvode"] is callbacks
+    assert second.stats == first.stats
+    np.testing.assert_array_equal(second.y_end, first.y_end)
+
+
+def _sizes(scene):
+    y, alpha = scene.initial_state()
+    return scene.system(), np.asarray(y).size, np.asarray(alpha).size
+
+
 def test_listed_and_adams_not_offered():
     assert "cvode-compiled" in names()
     assert CVODE_ADAMS_COMPILED.info.name not in names()

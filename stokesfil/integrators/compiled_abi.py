@@ -133,6 +133,9 @@ class CompiledProblem:
     jac_address: int
     switch_address: int
     _keep: tuple = field(repr=False, default=())
+    #: what a library's adapter compiled around these entry points, by library (the CVODE
+    #: callbacks: compiled once per problem, not at every run), freed with this object
+    adapters: dict = field(repr=False, default_factory=dict)
 
     def as_ctypes(self) -> tuple[Any, Any, Any]:
         """(rhs, jac, switch) as ctypes functions, pointers passed as addresses (tests, and

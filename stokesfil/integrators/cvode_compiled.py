@@ -84,7 +84,16 @@ _ROOT_SIG = types.intc(types.float64, types.uintp, types.uintp, types.uintp)
 
 def _callbacks(compiled) -> tuple[Any, Any, Any]:
     """cfuncs with CVODE's signatures (CVRhsFn, CVLsJacFn, CVRootFn) around the entry points
-    of a :class:`~.compiled_abi.CompiledProblem`; the user data is the address of alpha."""
+    of a :class:`~.compiled_abi.CompiledProblem`; the user data is the address of alpha.
+    Compiled once per problem and kept with it (they hold its addresses as constants, so
+    numba cannot cache them on disk: 60-70 ms a run when they were compiled at every run)."""
+    kept = compiled.adapters.get("cvode")
+    if kept is None:
+        kept = compiled.adapters["cvode"] = _compile_callbacks(compiled)
+    return kept
+
+
+def _compile_callbacks(compiled) -> tuple[Any, Any, Any]:
     api = sundials.api()
     data = api.N_VGetArrayPointer
     matrix_data = api.SUNDenseMatrix_Data

@@ -69,7 +69,15 @@ def available() -> bool:
 
 
 def _adapter(compiled):
-    """numbalsoda's RHS signature around the problem's entry point; data = [alpha, count]."""
+    """numbalsoda's RHS signature around the problem's entry point; data = [alpha, count].
+    Compiled once per problem and kept with it, as the CVODE callbacks are."""
+    kept = compiled.adapters.get("lsoda")
+    if kept is None:
+        kept = compiled.adapters["lsoda"] = _compile_adapter(compiled)
+    return kept
+
+
+def _compile_adapter(compiled):
     rhs_entry = ENTRY_POINTER_PROTOTYPE(compiled.rhs_address)
     n_switch = compiled.n_switches
 
