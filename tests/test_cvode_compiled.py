@@ -41,16 +41,16 @@ def scene():
     return single_scene(2.0)
 
 
-def _assert_same_run(compiled, peer) -> None:
+def _assert_same_run(compiled, peer, tol: float = STATE_TOL) -> None:
     # same algorithm and options: the same work (measured identical); the 1 % leaves room
     # for a step sequence that round-off of a differently compiled RHS moves
     for key in ("steps", "rejected_steps", "rhs_evals", "jacobian_evals"):
         assert compiled.stats[key] == pytest.approx(peer.stats[key], rel=0.01, abs=2), key
     np.testing.assert_array_equal(compiled.event_filament, peer.event_filament)
-    np.testing.assert_allclose(compiled.event_t, peer.event_t, rtol=0, atol=STATE_TOL)
-    np.testing.assert_allclose(compiled.y_end, peer.y_end, rtol=0, atol=STATE_TOL)
+    np.testing.assert_allclose(compiled.event_t, peer.event_t, rtol=0, atol=tol)
+    np.testing.assert_allclose(compiled.y_end, peer.y_end, rtol=0, atol=tol)
     assert compiled.t.size == peer.t.size
-    np.testing.assert_allclose(compiled.y, peer.y, rtol=0, atol=STATE_TOL)
+    np.testing.assert_allclose(compiled.y, peer.y, rtol=0, atol=tol)
 
 
 def test_ode_problem_hands_out_the_kept_entry_points(scene):
@@ -158,7 +158,11 @@ def test_pair_same_work_and_answer_as_the_python_callback_peer():
     compiled = integrate(scene, "cvode-compiled", 1.0, rtol=1e-5)
     peer = integrate(scene, "cvode", 1.0, rtol=1e-5)
     assert compiled.event_t.size >= 4
-    _assert_same_run(compiled, peer)
+    # measured on Zen 5: the same steps, RHS, Jacobians and rejections, the first 26 of 76
+    # switch times within 1e-12; after that the round-off of the two compiled RHS variants
+    # (the entry point holds the system as a constant) grows through the coupled beat to
+    # 1.8e-8 in the switch times and 3.6e-7 in the state, well inside rtol = 1e-5
+    _assert_same_run(compiled, peer, tol=0.1 * 1e-5)
 
 
 @pytest.mark.slow
