@@ -106,50 +106,58 @@ def start_fit(summary: dict) -> float:
     return float(fit_wave_vector(phases, carpet_geometry(bases))[2][0])
 
 
-def lean_facts(run_dir: Path) -> dict | None:
-    """Per filament: the lean out of the beat plane at T, the switches in [T*, T] and the
-    last switch (``shape_facts``), from the run's trajectory.npz; kept as lean.json beside
-    it (the trajectory is large and not kept in reports/). None without either file."""
-    kept = run_dir / "lean.json"
+def _kept_facts(run_dir: Path, name: str, compute) -> dict | None:
+    """The JSON ``name`` kept in run_dir, or ``compute(summary, run)`` from the run's
+    summary.json and trajectory.npz (``run``: the trajectory's arrays as attributes), kept
+    there as ``name`` (the trajectory is large and not kept in reports/). None without the
+    kept file and either of the two."""
+    kept = run_dir / name
     if kept.exists():
         return json.loads(kept.read_text())
     path, summary_path = run_dir / "trajectory.npz", run_dir / "summary.json"
     if not (path.exists() and summary_path.exists()):
         return None
-    summary = json.loads(summary_path.read_text())
     z = np.load(path)
     run = SimpleNamespace(t=z["t"], y=z["y"], y_end=z["y"][-1], event_t=z["event_t"],
-                          event_filament=z["event_filament"])
-    scene = summary["scene"]
-    bases = np.array([[f["base_x"], f["base_y"], scene["base_height"]]
-                      for f in scene["filaments"]])
-    facts = {"Tstar": summary["Tstar"],
-             "filaments": shape_facts(run, bases, float(summary["Tstar"]))}
+                          event_filament=z["event_filament"], event_alpha=z["event_alpha"])
+    facts = compute(json.loads(summary_path.read_text()), run)
     kept.write_text(json.dumps(facts, indent=1) + "\n")
     return facts
+
+
+def lean_facts(run_dir: Path) -> dict | None:
+    """Per filament: the lean out of the beat plane at T, the switches in [T*, T] and the
+    last switch (``shape_facts``), from the run's trajectory.npz; kept as lean.json beside
+    it. None without either file."""
+    def compute(summary, run):
+        scene = summary["scene"]
+        bases = np.array([[f["base_x"], f["base_y"], scene["base_height"]]
+                          for f in scene["filaments"]])
+        return {"Tstar": summary["Tstar"],
+                "filaments": shape_facts(run, bases, float(summary["Tstar"]))}
+
+    return _kept_facts(run_dir, "lean.json", compute)
 
 
 def window_facts(run_dir: Path, window: tuple[float, float] | None) -> dict | None:
     """The carpet observables over ``window`` = (t0, t1) instead of [T*, T] (for runs whose
     late window is "not measured" because some filaments stopped switching), from the
     left-switch times in trajectory.npz; kept as window.json beside it. None without a
-    window, or without window.json and the trajectory."""
-    kept = run_dir / "window.json"
-    if kept.exists():
-        return json.loads(kept.read_text())
-    path, summary_path = run_dir / "trajectory.npz", run_dir / "summary.json"
-    if window is None or not (path.exists() and summary_path.exists()):
+    window and window.json, or without window.json and the trajectory."""
+    def compute(summary, run):
+        filaments = summary["scene"]["filaments"]
+        bases = np.array([[f["base_x"], f["base_y"]] for f in filaments])
+        # the left switches of each filament (observables.left_switch_times takes only a
+        # RunResult, which the saved trajectory is not)
+        left = [run.event_t[(run.event_filament == k) & (run.event_alpha > 0)]
+                for k in range(len(filaments))]
+        return {"requested": list(window),
+                "carpet": carpet_observables(left, bases, float(window[0]),
+                                             float(window[1]))}
+
+    if window is None and not (run_dir / "window.json").exists():
         return None
-    summary = json.loads(summary_path.read_text())
-    z = np.load(path)
-    filaments = summary["scene"]["filaments"]
-    bases = np.array([[f["base_x"], f["base_y"]] for f in filaments])
-    left = [z["event_t"][(z["event_filament"] == k) & (z["event_alpha"] > 0)]
-            for k in range(len(filaments))]
-    facts = {"requested": list(window),
-             "carpet": carpet_observables(left, bases, float(window[0]), float(window[1]))}
-    kept.write_text(json.dumps(facts, indent=1) + "\n")
-    return facts
+    return _kept_facts(run_dir, "window.json", compute)
 
 
 def window_table(out: Path) -> str:
