@@ -107,15 +107,16 @@ def _bdf_tracer(log: StepLog):
     return traced
 
 
+#: CVODE's counters the tracer follows step by step: those of the compiled loop, in its
+#: order, but for the root-function evaluations
+TRACED_COUNTERS = tuple(getter for _, getter in sundials.COUNTERS[:6])
+
+
 def _cvode_getters() -> dict[str, Any]:
     """ctypes functions of CVODE's counters and order/step queries."""
     lib = sundials.cvode_library()
     out = {}
-    for name, res in (("CVodeGetNumSteps", ctypes.c_long), ("CVodeGetNumRhsEvals", ctypes.c_long),
-                      ("CVodeGetNumJacEvals", ctypes.c_long),
-                      ("CVodeGetNumLinSolvSetups", ctypes.c_long),
-                      ("CVodeGetNumErrTestFails", ctypes.c_long),
-                      ("CVodeGetNumNonlinSolvConvFails", ctypes.c_long),
+    for name, res in (*((getter, ctypes.c_long) for getter in TRACED_COUNTERS),
                       ("CVodeGetNumNonlinSolvIters", ctypes.c_long),
                       ("CVodeGetLastOrder", ctypes.c_int), ("CVodeGetCurrentOrder", ctypes.c_int),
                       ("CVodeGetLastStep", ctypes.c_double)):
@@ -138,11 +139,7 @@ def _cvode_tracer(log: StepLog, nni_check: list[int]):
         return box.value
 
     def live(mem) -> np.ndarray:
-        # COUNTER_NAMES order: steps, rhs, jac, lu, error-test fails, conv fails, (g evals)
-        return np.array([get(mem, "CVodeGetNumSteps"), get(mem, "CVodeGetNumRhsEvals"),
-                         get(mem, "CVodeGetNumJacEvals"), get(mem, "CVodeGetNumLinSolvSetups"),
-                         get(mem, "CVodeGetNumErrTestFails"),
-                         get(mem, "CVodeGetNumNonlinSolvConvFails")])
+        return np.array([get(mem, getter) for getter in TRACED_COUNTERS])
 
     def traced(*args):
         args = list(args)

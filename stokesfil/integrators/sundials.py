@@ -22,6 +22,14 @@ from ..errors import IntegrationError
 
 _P = ctypes.c_size_t  # every pointer is passed as its address (same calling convention)
 _I, _D, _L = ctypes.c_int, ctypes.c_double, ctypes.c_long
+#: CVODE's own work counters: (the package's stat name, CVODE's getter), in the order both
+#: CVODE peers read them (each counts since the last CVodeInit or CVodeReInit)
+COUNTERS = (("steps", "CVodeGetNumSteps"), ("rhs_evals", "CVodeGetNumRhsEvals"),
+            ("jacobian_evals", "CVodeGetNumJacEvals"),
+            ("lu_decompositions", "CVodeGetNumLinSolvSetups"),
+            ("error_test_fails", "CVodeGetNumErrTestFails"),
+            ("convergence_fails", "CVodeGetNumNonlinSolvConvFails"),
+            ("g_evals", "CVodeGetNumGEvals"))
 #: (library, function, restype, argtypes)
 _API = (
     ("core", "SUNContext_Create", _I, (_I, _P)),
@@ -53,24 +61,10 @@ _API = (
     ("cvode", "CVode", _I, (_P, _D, _P, _P, _I)),
     ("cvode", "CVodeGetDky", _I, (_P, _D, _I, _P)),
     ("cvode", "CVodeGetRootInfo", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumSteps", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumRhsEvals", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumJacEvals", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumLinSolvSetups", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumErrTestFails", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumNonlinSolvConvFails", _I, (_P, _P)),
-    ("cvode", "CVodeGetNumGEvals", _I, (_P, _P)),
+    *(("cvode", getter, _I, (_P, _P)) for _, getter in COUNTERS),
     ("cvode", "CVodeFree", None, (_P,)),
 )
 _LIBRARIES = ("core", "nvecserial", "sunmatrixdense", "sunlinsoldense", "cvode")
-#: CVODE's own work counters: (the package's stat name, CVODE's getter), in the order both
-#: CVODE peers read them (each counts since the last CVodeInit or CVodeReInit)
-COUNTERS = (("steps", "CVodeGetNumSteps"), ("rhs_evals", "CVodeGetNumRhsEvals"),
-            ("jacobian_evals", "CVodeGetNumJacEvals"),
-            ("lu_decompositions", "CVodeGetNumLinSolvSetups"),
-            ("error_test_fails", "CVodeGetNumErrTestFails"),
-            ("convergence_fails", "CVodeGetNumNonlinSolvConvFails"),
-            ("g_evals", "CVodeGetNumGEvals"))
 #: optional: SUNDIALS' LAPACK dense solver (the wheel links it to its own OpenBLAS)
 _LAPACK_LIBRARY = "sunlinsollapackdense"
 #: from this many unknowns on, the dense linear solver is SUNDIALS' LAPACK one (blocked
