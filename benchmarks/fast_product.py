@@ -46,7 +46,8 @@ try:
 except ImportError:  # not a dependency of the package
     raise SystemExit("benchmarks/fast_product.py needs FMM3D's Python package: "
                      "pip install fmm3dpy") from None
-from checkouts import median_spread  # noqa: E402  benchmarks/ (this script's directory)
+from carpet_cost import slope  # noqa: E402  benchmarks/ (this script's directory)
+from checkouts import median_spread  # noqa: E402
 
 from stokesfil.kernels.mobility import AllPairs, Blakelet, mobility_product_3d  # noqa: E402
 from stokesfil.model.scene import single_scene  # noqa: E402
@@ -150,12 +151,6 @@ def measure(rounds: int, seconds: float) -> dict:
                                                 / np.linalg.norm(direct))
         rows.append(row)
     return {"rows": rows, "rounds": rounds, "seconds_per_timing": seconds}
-
-
-def slope(ns, ts) -> float:
-    """Least-squares slope of log t on log n."""
-    return float(np.polyfit(np.log(np.asarray(ns, float)), np.log(np.asarray(ts, float)),
-                            1)[0])
 
 
 def crossover(rows: list[dict], key: str, n_seg: int) -> int | None:
