@@ -73,17 +73,11 @@ def test_a_second_run_of_a_scene_reuses_its_cvode_callbacks_and_repeats_the_run(
     it (compiling them at every run cost 60-70 ms a run); a second run takes the same
     steps to the same state."""
     first = integrate(scene, "cvode-compiled", 0.05, rtol=1e-5, atol=1e-5)
-    compiled = compiled_problem_for(*_sizes(scene))
-    callbacks = compiled.adapters["cvode"]
+    callbacks = sf.ode(scene).compiled().adapters["cvode"]
     second = integrate(scene, "cvode-compiled", 0.05, rtol=1e-5, atol=1e-5)
-    assert compiled_problem_for(*_sizes(scene)).adapters["cvode"] is callbacks
+    assert sf.ode(scene).compiled().adapters["cvode"] is callbacks
     assert second.stats == first.stats
     np.testing.assert_array_equal(second.y_end, first.y_end)
-
-
-def _sizes(scene):
-    y, alpha = scene.initial_state()
-    return scene.system(), np.asarray(y).size, np.asarray(alpha).size
 
 
 def test_listed_and_adams_not_offered():
