@@ -15,7 +15,11 @@ a planar scene reproduces the planar trajectory to round-off with every native m
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -257,10 +261,29 @@ def test_3d_problem_reproduces_the_planar_trajectory(method):
         observables.length_error_max(planar), abs=1e-9)
 
 
-@pytest.mark.parametrize("model", ["sbt", "rft"])
-def test_slender_3d_on_a_planar_state_is_the_planar_slender_problem(model):
+def test_slender_3d_on_a_planar_state_is_the_planar_slender_problem():
     """RHS, A = M J_f and the switch of rft and sbt in 3D equal the planar ones in the
-    plane (y-components zero), and A matches finite differences of the RHS at frozen M."""
+    plane (y-components zero), and out of the plane the block Jacobian's diagonal blocks
+    are the dense A's.
+
+    The formulas are checked uncompiled (NUMBA_DISABLE_JIT, in a child process: about a
+    second): compiling the 3D slender-body problem costs about 10 s of the default run, and
+    its compiled loop is run by ``convergence_N_sbt_3d`` (``stokesfil verify --full``) and
+    by the slow ``test_slender_3d_reproduces_the_planar_slender_trajectory``."""
+    child = ("import sys; sys.path.insert(0, sys.argv[1])\n"
+             "import test_filament3d as t\n"
+             "for model in ('sbt', 'rft'):\n"
+             "    t.check_slender_3d_on_a_planar_state(model)\n"
+             "print('checked')\n")
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    proc = subprocess.run([sys.executable, "-c", child, str(Path(__file__).parent)],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "checked"
+
+
+def check_slender_3d_on_a_planar_state(model: str) -> None:
+    """The assertions of the test above for one slender model (rft or sbt)."""
     coupled = model == "sbt"
     scene = pair_scene(0.7, 0.3, 2.0, n_segments=7, hydrodynamics=model, coupled=coupled)
     planar, spatial = scene.system(), replace(scene, dimensions=3).system()
