@@ -22,7 +22,7 @@ import pytest
 import stokesfil as sf
 from stokesfil import problem
 from stokesfil.errors import ParameterError
-from stokesfil.integrators import integrate, sundials
+from stokesfil.integrators import cvode_compiled, integrate, sundials
 from stokesfil.integrators.compiled_abi import compiled_problem_for
 from stokesfil.integrators.registry import CVODE_ADAMS_COMPILED, names
 from stokesfil.model.scene import pair_scene, single_scene
@@ -208,3 +208,24 @@ def test_a_method_whose_extra_is_missing_is_named_with_the_extra():
         assert (missing_extra(name) is None) == installed
         if not installed:
             assert f"'{requires}'" in missing_extra(name)
+
+
+def test_the_loop_returns_to_python_every_return_steps_steps(scene, monkeypatch):
+    """Without a progress bar too: a signal (Ctrl-C, SIGTERM) is handled there, so a long
+    run ends at it within RETURN_STEPS steps, not at T (tests/test_signals.py runs one)."""
+    calls = []
+    real = cvode_compiled._run
+
+    class Counted:  # the loop is compiled (compile) before it is run (call)
+        def compile(self, signature):
+            return real.compile(signature)
+
+        def __call__(self, *args):
+            calls.append(1)
+            return real(*args)
+
+    monkeypatch.setattr(cvode_compiled, "_run", Counted())
+    result = integrate(scene, "cvode-compiled", 5.0)
+    steps = result.stats["steps"]
+    assert steps > 2 * cvode_compiled.RETURN_STEPS  # the check below has chunks to count
+    assert len(calls) >= steps // cvode_compiled.RETURN_STEPS

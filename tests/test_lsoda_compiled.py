@@ -39,3 +39,25 @@ def test_switches_agree_with_compiled_cvode():
     s = lsoda.stats
     assert s["steps"] is None and s["jacobian_evals"] is None  # numbalsoda reports neither
     assert s["rhs_evals"] > 0 and s["event_location_steps"] > 0
+
+
+@pytest.mark.slow
+def test_the_loop_returns_to_python_after_each_chunk(monkeypatch):
+    """A chunk of the sample grid per compiled call (at least one per switch), so a signal
+    is handled within a chunk (tests/test_signals.py runs one)."""
+    pytest.importorskip("numbalsoda")
+    real = lsoda_compiled._time_loop()
+    calls = []
+
+    class Counted:
+        def compile(self, signature):
+            return real.compile(signature)
+
+        def __call__(self, *args):
+            calls.append(1)
+            return real(*args)
+
+    monkeypatch.setattr(lsoda_compiled, "_time_loop", Counted)
+    result = integrate(single_scene(2.0), "lsoda-compiled", 2.0)
+    assert len(result.event_t) >= 10
+    assert len(calls) > len(result.event_t)

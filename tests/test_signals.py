@@ -29,8 +29,10 @@ from clihelpers import (
     process_parents,
     row_count,
     run_cli,
+    skip_without_extra,
 )
 
+from stokesfil.integrators import registry
 from stokesfil.output import RunDirectory
 from stokesfil.signals import (
     GONE,
@@ -149,6 +151,34 @@ def test_signal_ends_a_run_marked_terminated(signum, tmp_path):
     assert summary["error"] == f"terminated by {name}"
     assert (summary["pid"], summary["host"]) == (proc.pid, socket.gethostname())
     assert sorted(p.name for p in out.iterdir()) == ["summary.json"]  # no partial output
+
+
+#: a run no compiled peer ends within HANG_SECONDS on any CPU (one filament, M_b = 1:
+#: about 23 min for CVODE and 50 min for LSODA on a Zen 5 core), samples 1 T apart
+COMPILED_PEER_RUN = ["--T", "100000", "--sample-dt", "1", "--quiet", "--no-figures"]
+
+
+@pytest.mark.signals
+@pytest.mark.parametrize("method", [
+    "cvode-compiled",
+    # numbalsoda's loop compiles in minutes on a cold cache (tests/test_lsoda_compiled.py)
+    pytest.param("lsoda-compiled", marks=pytest.mark.slow)])
+def test_a_compiled_peer_ends_at_a_signal_before_its_run_does(method, tmp_path):
+    """The compiled peers' loops have no Python in them: they return to it every 2,000
+    steps (CVODE) or chunk of the sample grid (LSODA), where the signal is handled. (Before,
+    a run without a progress bar was one compiled call, and SIGTERM waited for T: this run
+    would have outlasted HANG_SECONDS.)"""
+    skip_without_extra(registry.get(method).info.requires)
+    out = tmp_path / "out"
+    proc = spawn(["run", "--integrator", method, *COMPILED_PEER_RUN, "--out", str(out)])
+    wait_for(proc, lambda: summary_status(out) == "running", "running summary")
+    time.sleep(0.5)  # into the compiled loop (the summary is written just before it)
+    os.kill(proc.pid, signal.SIGTERM)
+    err = finish(proc)
+    assert proc.returncode == 143, err
+    assert err.rstrip().splitlines()[-1] == "stokesfil: terminated by SIGTERM"
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["status"], summary["signal"]) == ("terminated", "SIGTERM")
 
 
 @pytest.mark.parametrize("signum", SIGNALS)

@@ -18,8 +18,9 @@ ships, through ctypes (:mod:`.sundials` finds and loads them):
   functions with direction +1) flips every switch that CVODE reports plus any other within
   :data:`~.peers.EVENT_SLACK` of its target, logs the events and restarts CVODE there
   (``CVodeReInit``: the RHS is discontinuous across a switch, so no history crosses it).
-  The loop returns to Python only when the event buffer needs to grow, for the progress
-  bar, and at the end.
+  The loop returns to Python every :data:`RETURN_STEPS` steps (where a signal, Ctrl-C or
+  SIGTERM, is handled and the progress bar moved), when the event buffer needs to grow, and
+  at the end.
 
 This is the same solver, options and event rule as the ``cvode`` peer (scikit-sundae with
 Python callbacks), so both take the same steps and make the same RHS and Jacobian calls;
@@ -72,8 +73,10 @@ DONE, CHUNK, EVENTS_FULL, STOPPED, DIVERGED, TOO_MANY_STEPS = range(6)
 #: counters read from CVODE after each stretch (CVodeGet*), in this order
 COUNTER_NAMES = tuple(name for name, _ in sundials.COUNTERS)
 N_COUNTERS = len(COUNTER_NAMES)
-#: steps between returns to Python when a progress bar is shown
-PROGRESS_STEPS = 2000
+#: steps between returns to Python: the progress bar moves there, and a signal that came
+#: during the compiled loop is handled there (Python runs its handlers only between
+#: bytecodes, so a whole run in one call would end only at T)
+RETURN_STEPS = 2000
 
 #: the SUNDIALS callback signatures, every pointer as an address
 _RHS_SIG = types.intc(types.float64, types.uintp, types.uintp, types.uintp)
@@ -311,7 +314,7 @@ def integrate_cvode_compiled(scene, method, settings: dict[str, Any], *, y0=None
     counters = np.zeros(N_COUNTERS + 1, dtype=np.int64)  # + the loop's own g evaluations
     buffer = np.zeros(N_COUNTERS, dtype=np.int64)
     stop = int(stop_after_events or 0)
-    chunk = PROGRESS_STEPS if progress else 0
+    chunk = RETURN_STEPS
     solver = _Solver(compiled, lmm, settings, y, alpha)
     bar = None
     try:

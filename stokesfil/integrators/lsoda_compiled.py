@@ -57,7 +57,7 @@ MXSTEP = 100_000
 MISSING = ("integrator {name} needs numbalsoda, which has no wheel and builds only with a "
            "Fortran compiler: apt-get install gfortran; pip install numbalsoda")
 #: the loop's return codes
-DONE, EVENTS_FULL, STOPPED, DIVERGED, FAILED = range(5)
+DONE, EVENTS_FULL, STOPPED, DIVERGED, FAILED, CHUNK = range(6)
 
 _LSODA_SIG = types.void(types.float64, types.CPointer(types.float64),
                         types.CPointer(types.float64), types.CPointer(types.float64))
@@ -102,13 +102,17 @@ def _time_loop():
     def run(rhs_address, system, y, alpha_data, g, t_end, sample_dt, rtol, atol,
             strain_bound, stop_after_events, rec_t, rec_y, rec_alpha, rec_count, ev_t,
             ev_switch, ev_alpha, ev_count, state, counters):
-        """From state[0] to t_end (state: [t, last stretch length]); y (n,) is the state,
+        """From state[0] towards t_end, one chunk of the sample grid per call (CHUNK: call
+        again; Python handles a signal between calls). state: [t, last stretch length, t of
+        the last switch, chunk length in samples (0: not set)]; y (n,) is the state,
         alpha_data (F + 1,) = [alpha, RHS count]; counters: [bisection calls, g evals]."""
         n_switch = g.shape[0]
         alpha = alpha_data[:n_switch]
         tiny = 1e-9 * sample_dt
-        chunk = max(MIN_CHUNK, int(1.25 * state[1] / sample_dt))
-        while state[0] < t_end - tiny:
+        if state[3] <= 0.0:
+            state[3] = max(MIN_CHUNK, int(1.25 * state[1] / sample_dt))
+        chunk = int(state[3])
+        if state[0] < t_end - tiny:
             if ev_count[0] + n_switch > ev_t.shape[0]:
                 return EVENTS_FULL
             t0 = state[0]
@@ -143,8 +147,8 @@ def _time_loop():
                 last = min(m, i)
                 y[:] = usol[last]
                 state[0] = times[last]
-                chunk *= 2
-                continue
+                state[3] = 2 * chunk
+                return CHUNK
             # bisection in (lo, hi]: g < 0 at lo, some g >= 0 at hi
             lo = times[crossed - 1]
             hi = times[crossed]
@@ -177,9 +181,10 @@ def _time_loop():
             state[2] = hi
             state[0] = hi
             y[:] = y_hi
-            chunk = max(MIN_CHUNK, int(1.25 * state[1] / sample_dt))
+            state[3] = max(MIN_CHUNK, int(1.25 * state[1] / sample_dt))
             if stop_after_events > 0 and ev_count[0] >= stop_after_events:
                 return STOPPED
+            return CHUNK
         return DONE
 
     return run
@@ -189,7 +194,8 @@ def integrate_lsoda_compiled(scene, method, settings: dict[str, Any], *, y0=None
                              progress: bool = False, stop_after_events: int | None = None,
                              on_start=None, on_running=None):
     """Integrate a scene with compiled LSODA (module docstring); same result type as the
-    other peers (progress is not shown: the whole run is one compiled call)."""
+    other peers (progress is not shown). The compiled loop returns after each chunk of the
+    sample grid, so a signal (Ctrl-C, SIGTERM) ends the run within a chunk."""
     name = method.info.name
     if not available():
         raise ParameterError(MISSING.format(name=name))
@@ -207,7 +213,7 @@ def integrate_lsoda_compiled(scene, method, settings: dict[str, Any], *, y0=None
     events = EventLog()
     n_grid = int(np.ceil(t_end / sample_dt)) + 2
     g = np.zeros(alpha.size)
-    state = np.zeros(3)
+    state = np.zeros(4)
     counters = np.zeros(2, dtype=np.int64)
     stop = int(stop_after_events or 0)
 
@@ -232,9 +238,10 @@ def integrate_lsoda_compiled(scene, method, settings: dict[str, Any], *, y0=None
     wall0 = time.perf_counter()
     while True:
         code = call()
-        if code != EVENTS_FULL:
+        if code == EVENTS_FULL:
+            events.grow()
+        elif code != CHUNK:
             break
-        events.grow()
     wall = time.perf_counter() - wall0
     t = float(state[0])
     alpha = alpha_data[:-1].copy()
