@@ -158,7 +158,8 @@ def test_signal_ends_a_run_marked_terminated(signum, tmp_path):
 COMPILED_PEER_RUN = ["--T", "100000", "--sample-dt", "1", "--quiet", "--no-figures"]
 
 
-@pytest.mark.signals
+# not marked signals: tests/test_launch.py's rerun of those may skip none, and this one
+# skips without the optional extra of its peer (its child's dispositions are set by spawn)
 @pytest.mark.parametrize("method", [
     "cvode-compiled",
     # numbalsoda's loop compiles in minutes on a cold cache (tests/test_lsoda_compiled.py)
