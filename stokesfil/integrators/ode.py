@@ -31,6 +31,7 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from .. import _numba_cache
 from .. import observables as obs
@@ -152,12 +153,23 @@ class OdeProblem:
     def load_compiled(self) -> float:
         """Compile (or load from the disk cache) the compiled functions behind the callables
         for this problem's argument types, without calling them; returns the seconds that
-        took (about 0 once they are in memory). A peer times this apart from its run."""
+        took (about 0 once they are in memory). A peer times this apart from its run. Done
+        once per kind of system in a process (:func:`_system_kind`): typing the arguments
+        again costs a short peer run about 1.7 ms."""
+        kind = _system_kind(self.system)
+        if kind in _LOADED_KINDS:
+            return 0.0
+        seconds = self._load_compiled()
+        _LOADED_KINDS.add(kind)
+        return seconds
+
+    def _load_compiled(self) -> float:
         y, alpha = self._load(self.y0, self.alpha0)
         calls = ((self._rhs_fn, (self.system, self._work, alpha, y, self._f)),
                  (self._rhs_jac_fn, (self.system, self._work, alpha, y, self._f, self._jac)),
                  (self._switch_fn, (self.system, alpha, y, self._g)),
-                 (self._admissible_fn, (self.system, y, self.strain_bound)))
+                 (self._admissible_fn, (self.system, y, self.strain_bound)),
+                 (first_inadmissible_row, (self.system, y.reshape(1, -1), self.strain_bound)))
         return sum(_numba_cache.load_compiled(fn, args) for fn, args in calls)
 
     def admissible(self, y: np.ndarray) -> bool:
@@ -165,6 +177,13 @@ class OdeProblem:
         above strain_bound): the native driver's criterion."""
         return bool(self._admissible_fn(self.system, self._load(y, self._alpha)[0],
                                         self.strain_bound))
+
+    def first_inadmissible(self, ys: np.ndarray) -> int:
+        """The index of the first row of ys (S, n) that :meth:`admissible` refuses, -1 if
+        none: one compiled call for a stretch's samples (a call per sample costs a peer
+        about 9 us of Python dispatch each)."""
+        rows = np.ascontiguousarray(ys, dtype=float).reshape(-1, self.n)
+        return int(first_inadmissible_row(self.system, rows, self.strain_bound))
 
     def failure_reason(self, y: np.ndarray) -> str:
         """Why :meth:`admissible` refused y, in words."""
@@ -215,3 +234,28 @@ def ode(scene: Any, y0: np.ndarray | None = None, alpha0: np.ndarray | None = No
     """The problem of ``scene`` for any solver (module docstring); y0 (n,), alpha0 (F,)
     replace the scene's own start (checked as :func:`stokesfil.integrate` checks them)."""
     return OdeProblem(scene, y0, alpha0, strain_bound)
+
+
+#: the kinds of system (:func:`_system_kind`) whose compiled functions this process loaded
+_LOADED_KINDS: set = set()
+
+
+def _system_kind(value: Any) -> Any:
+    """What decides a system's numba type, cheaply: its class and, field by field, the
+    class, dtype, number of dimensions and contiguity of what it holds (nested tuples
+    recursed). Two systems of one kind share their compiled functions."""
+    if isinstance(value, tuple):
+        return (type(value), tuple(_system_kind(v) for v in value))
+    if isinstance(value, np.ndarray):
+        return (np.ndarray, value.dtype.str, value.ndim, value.flags.c_contiguous)
+    return type(value)
+
+
+@njit(cache=True)
+def first_inadmissible_row(system, ys, strain_bound):
+    """The first row i of ys (S, n) with admissible(system, ys[i], strain_bound) false,
+    -1 if none (the problem contract's criterion, :mod:`stokesfil.problem`)."""
+    for i in range(ys.shape[0]):
+        if not problem_contract.admissible(system, ys[i], strain_bound):
+            return i
+    return -1

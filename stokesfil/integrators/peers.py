@@ -216,8 +216,10 @@ def _record(rec: Recorder, ode: OdeProblem, name: str, ts: np.ndarray, ys: np.nd
     """Store a segment's samples ts (S,), ys (S, n), after checking each: IntegrationError
     at the first that is not admissible (the driver's criterion: a collision between two
     switches is reported, not passed through)."""
-    for i in range(ts.size):
-        _check(ode, name, float(ts[i]), ys[i])
+    bad = ode.first_inadmissible(ys)
+    if bad >= 0:
+        raise IntegrationError(f"{name} diverged at t={float(ts[bad]):.6g}: "
+                               f"{ode.failure_reason(ys[bad])}")
     rec.extend(ts, ys, alpha)
 
 
