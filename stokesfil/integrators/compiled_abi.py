@@ -37,6 +37,7 @@ import ctypes
 import hashlib
 import itertools
 import pickle
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -136,6 +137,15 @@ class CompiledProblem:
     #: what a library's adapter compiled around these entry points, by library (the CVODE
     #: callbacks: compiled once per problem, not at every run), freed with this object
     adapters: dict = field(repr=False, default_factory=dict)
+
+    def adapter(self, library: str, build: Callable[[CompiledProblem], Any]) -> Any:
+        """The adapter ``library`` compiled around these entry points: ``build(self)`` the
+        first time, kept in :attr:`adapters` after that (adapters hold the entry points'
+        addresses as constants, so numba cannot cache them on disk)."""
+        kept = self.adapters.get(library)
+        if kept is None:
+            kept = self.adapters[library] = build(self)
+        return kept
 
     def as_ctypes(self) -> tuple[Any, Any, Any]:
         """(rhs, jac, switch) as ctypes functions, pointers passed as addresses (tests, and

@@ -90,10 +90,7 @@ def _callbacks(compiled) -> tuple[Any, Any, Any]:
     of a :class:`~.compiled_abi.CompiledProblem`; the user data is the address of alpha.
     Compiled once per problem and kept with it (they hold its addresses as constants, so
     numba cannot cache them on disk: 60-70 ms a run when they were compiled at every run)."""
-    kept = compiled.adapters.get("cvode")
-    if kept is None:
-        kept = compiled.adapters["cvode"] = _compile_callbacks(compiled)
-    return kept
+    return compiled.adapter("cvode", _compile_callbacks)
 
 
 def _compile_callbacks(compiled) -> tuple[Any, Any, Any]:

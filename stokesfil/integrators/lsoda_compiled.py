@@ -71,10 +71,7 @@ def available() -> bool:
 def _adapter(compiled):
     """numbalsoda's RHS signature around the problem's entry point; data = [alpha, count].
     Compiled once per problem and kept with it, as the CVODE callbacks are."""
-    kept = compiled.adapters.get("lsoda")
-    if kept is None:
-        kept = compiled.adapters["lsoda"] = _compile_adapter(compiled)
-    return kept
+    return compiled.adapter("lsoda", _compile_adapter)
 
 
 def _compile_adapter(compiled):

@@ -218,8 +218,7 @@ def _record(rec: Recorder, ode: OdeProblem, name: str, ts: np.ndarray, ys: np.nd
     switches is reported, not passed through)."""
     bad = ode.first_inadmissible(ys)
     if bad >= 0:
-        raise IntegrationError(f"{name} diverged at t={float(ts[bad]):.6g}: "
-                               f"{ode.failure_reason(ys[bad])}")
+        _check(ode, name, float(ts[bad]), ys[bad])  # raises, in _check's words
     rec.extend(ts, ys, alpha)
 
 
