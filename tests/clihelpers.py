@@ -50,6 +50,22 @@ def skip_without_extra(requires: str | None) -> None:
         pytest.importorskip(EXTRA_IMPORTS.get(requires, requires))
 
 
+class CountedCalls:
+    """A compiled loop (a numba dispatcher) that counts its calls in ``calls``; compiling
+    it ahead of a run (``compile``) is passed through uncounted."""
+
+    def __init__(self, dispatcher):
+        self.dispatcher = dispatcher
+        self.calls = 0
+
+    def compile(self, signature):
+        return self.dispatcher.compile(signature)
+
+    def __call__(self, *args):
+        self.calls += 1
+        return self.dispatcher(*args)
+
+
 # ------------------------------------------------- processes and stores read from /proc
 
 def process_parents() -> dict[int, int]:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from clihelpers import CountedCalls
 
 import stokesfil as sf
 from stokesfil import problem
@@ -213,19 +214,9 @@ def test_a_method_whose_extra_is_missing_is_named_with_the_extra():
 def test_the_loop_returns_to_python_every_return_steps_steps(scene, monkeypatch):
     """Without a progress bar too: a signal (Ctrl-C, SIGTERM) is handled there, so a long
     run ends at it within RETURN_STEPS steps, not at T (tests/test_signals.py runs one)."""
-    calls = []
-    real = cvode_compiled._run
-
-    class Counted:  # the loop is compiled (compile) before it is run (call)
-        def compile(self, signature):
-            return real.compile(signature)
-
-        def __call__(self, *args):
-            calls.append(1)
-            return real(*args)
-
-    monkeypatch.setattr(cvode_compiled, "_run", Counted())
+    loop = CountedCalls(cvode_compiled._run)
+    monkeypatch.setattr(cvode_compiled, "_run", loop)
     result = integrate(scene, "cvode-compiled", 5.0)
     steps = result.stats["steps"]
     assert steps > 2 * cvode_compiled.RETURN_STEPS  # the check below has chunks to count
-    assert len(calls) >= steps // cvode_compiled.RETURN_STEPS
+    assert loop.calls >= steps // cvode_compiled.RETURN_STEPS

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from clihelpers import CountedCalls
 
 from stokesfil.errors import ParameterError
 from stokesfil.integrators import integrate, lsoda_compiled
@@ -46,18 +47,8 @@ def test_the_loop_returns_to_python_after_each_chunk(monkeypatch):
     """A chunk of the sample grid per compiled call (at least one per switch), so a signal
     is handled within a chunk (tests/test_signals.py runs one)."""
     pytest.importorskip("numbalsoda")
-    real = lsoda_compiled._time_loop()
-    calls = []
-
-    class Counted:
-        def compile(self, signature):
-            return real.compile(signature)
-
-        def __call__(self, *args):
-            calls.append(1)
-            return real(*args)
-
-    monkeypatch.setattr(lsoda_compiled, "_time_loop", Counted)
+    loop = CountedCalls(lsoda_compiled._time_loop())
+    monkeypatch.setattr(lsoda_compiled, "_time_loop", lambda: loop)
     result = integrate(single_scene(2.0), "lsoda-compiled", 2.0)
     assert len(result.event_t) >= 10
-    assert len(calls) > len(result.event_t)
+    assert loop.calls > len(result.event_t)

@@ -17,6 +17,7 @@ from stokesfil.model.scene import load_scene_file, pair_scene, shipped_scene_nam
 from stokesfil.studies.bench import plan
 from stokesfil.studies.bench.plan import Setting
 from stokesfil.studies.bench.recommend import recommend
+from stokesfil.studies.bench.report import case_result
 
 TINY_SCENE = """
 [scene]
@@ -222,8 +223,6 @@ def _record(method: str, rtol: float, error: float, wall: float) -> dict:
 ])
 def test_a_speed_up_target_whose_method_was_not_run_is_not_measured_not_unmet(
         methods, status, says, never):
-    from stokesfil.studies.bench.report import case_result
-
     walls = {"bdf": 0.25, "cvode-compiled": 0.31, "cvode": 0.75, "scipy-lsoda": 0.5}
     records = [_record(m, r, 5e-4, walls[m]) for m in methods for r in (1e-5, 1e-6)]
     result = case_result(records, "single")
