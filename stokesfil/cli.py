@@ -425,16 +425,6 @@ def cmd_run(args: argparse.Namespace) -> int:
             max_strain=opts.get("max_strain", DEFAULTS["max_strain"]),
             on_start=lambda: run_dir.begin(start_info), on_running=plotting.start)
         total = time.perf_counter() - wall0
-        summary = obs.summarize(result, t_star)
-        summary.update(
-            steps=result.stats["steps"], rhs_evals=result.stats["rhs_evals"],
-            stats=result.stats, wall_seconds=result.wall_seconds,
-            compile_seconds=result.compile_seconds, wall_seconds_total=total,
-            integrator=result.integrator,
-            dt=result.settings.get("dt"), rtol=result.settings.get("rtol"),
-            atol=result.settings.get("atol"), events=result.settings["events"],
-            T=t_end, Tstar=t_star,
-        )
         jobs = [("trajectory.npz", lambda path: _save_trajectory(path, result))]
         if not args.no_figures:  # matplotlib is imported only to draw
             plotting.join()
@@ -447,12 +437,28 @@ def cmd_run(args: argparse.Namespace) -> int:
                 jobs.append(("pair.png", lambda path: pair_figure(result, path, t_star)))
             if scene.n_filaments >= 3 and obs.line_positions(scene) is not None:
                 jobs.append(("row.png", lambda path: row_figure(result, path, t_star)))
-            if "carpet" in summary:
+            if obs.is_carpet(scene):  # the figure measures the carpet itself, in its child
                 from .plotting.carpet import run_carpet_figure
 
                 jobs.append(("carpet.png", lambda path: run_carpet_figure(
-                    result, path, t_star, summary["carpet"])))
-        run_dir.write_all(jobs)  # each figure in a process of its own, the trajectory here
+                    result, path, t_star)))
+        summary: dict = {}
+
+        def summarize() -> None:
+            summary.update(obs.summarize(result, t_star))
+            summary.update(
+                steps=result.stats["steps"], rhs_evals=result.stats["rhs_evals"],
+                stats=result.stats, wall_seconds=result.wall_seconds,
+                compile_seconds=result.compile_seconds, wall_seconds_total=total,
+                integrator=result.integrator,
+                dt=result.settings.get("dt"), rtol=result.settings.get("rtol"),
+                atol=result.settings.get("atol"), events=result.settings["events"],
+                T=t_end, Tstar=t_star,
+            )
+
+        # each figure in a process of its own, started first; the summary and the
+        # trajectory here meanwhile
+        run_dir.write_all(jobs, meanwhile=summarize)
         run_dir.finish(summary)
     except BaseException as exc:
         run_dir.fail(exc)

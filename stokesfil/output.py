@@ -231,14 +231,17 @@ class RunDirectory:
         self.files.append(name)
         return final
 
-    def write_all(self, jobs: list[tuple[str, Callable[[Path], Any]]]) -> list[Path]:
+    def write_all(self, jobs: list[tuple[str, Callable[[Path], Any]]],
+                  meanwhile: Callable[[], Any] | None = None) -> list[Path]:
         """Write several outputs at once, as :meth:`write` would one after the other: on
         Linux with more than one core free, each job but the first runs in a
         forked child (drawing a figure is CPU-bound Python; a child inherits the modules
         this process imported), at most one child per core, and the rest here. A child
         that fails, and every job where forking is not possible, is written here, so an
-        error is raised as :meth:`write` raises it. Children still running when this
-        process is interrupted are killed."""
+        error is raised as :meth:`write` raises it. ``meanwhile`` runs here once the
+        children are started, before the jobs written here (work the outputs do not need,
+        such as the run's summary). Children still running when this process is
+        interrupted, or when ``meanwhile`` raises, are killed."""
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
             (os.cpu_count() or 1)
         children: dict[int, tuple[str, Callable[[Path], Any]]] = {}
@@ -253,6 +256,8 @@ class RunDirectory:
                         break
                     children[pid] = (name, writer)
                     here.remove((name, writer))
+            if meanwhile is not None:
+                meanwhile()
             for name, writer in here:
                 with atomic_path(self.path / name) as tmp:
                     writer(tmp)

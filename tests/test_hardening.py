@@ -383,6 +383,44 @@ def test_outputs_written_side_by_side_are_listed_in_order_and_a_failed_child_is_
     assert run_dir.files[-2:] == ["d.txt", "e.txt"]  # listed, so fail() removes d.txt
 
 
+def test_work_meanwhile_runs_here_after_the_children_start_and_its_error_kills_them(
+        tmp_path):
+    """write_all(meanwhile=...): it runs in this process once the children are forked and
+    before the jobs written here (the run's summary while its figures are drawn); when it
+    raises, the error reaches the caller and no child is left running."""
+    order = []
+
+    def slow_child(path):
+        time.sleep(600)  # killed at once: a write_all that waited would stall the test
+        path.write_text("late")
+
+    def here(path):
+        order.append("here")
+        path.write_text("x")
+
+    run_dir = RunDirectory(tmp_path / "out").check()
+    run_dir.begin({})
+    run_dir.write_all([("a.txt", here), ("b.txt", lambda p: p.write_text("y"))],
+                      meanwhile=lambda: order.append("meanwhile"))
+    assert order == ["meanwhile", "here"]
+    assert (tmp_path / "out" / "b.txt").read_text() == "y"
+
+    def broken():
+        raise RuntimeError("summary failed")
+
+    before = set(child_pids())
+    with pytest.raises(RuntimeError, match="summary failed"):
+        run_dir.write_all([("c.txt", here), ("d.txt", slow_child)], meanwhile=broken)
+    assert set(child_pids()) <= before
+    assert not (tmp_path / "out" / "d.txt").exists()
+
+
+def child_pids() -> list[int]:
+    """Process ids of this process's living children (Linux /proc; empty elsewhere)."""
+    path = Path(f"/proc/{os.getpid()}/task/{os.getpid()}/children")
+    return [int(p) for p in path.read_text().split()] if path.exists() else []
+
+
 KILL_DURING_WRITE = """
 import os, signal, sys
 import stokesfil.plotting
