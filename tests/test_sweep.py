@@ -20,6 +20,7 @@ from stokesfil import observables as obs
 from stokesfil.integrators import integrate
 from stokesfil.model.scene import pair_scene, single_scene
 from stokesfil.sweep import Grid, Store, StoreError, get_kind, parse_values, run_sweep
+from stokesfil.sweep.pair import SAMPLE_DT
 from stokesfil.sweep.store import SCHEMA_VERSION
 
 REPO = Path(__file__).resolve().parents[1]
@@ -129,6 +130,29 @@ def test_resolved_defaults_share_a_key_and_settings_change_it():
     for change in ({"T": (21.0,)}, {"rtol": (rtol / 2,)}, {"N": (21,)},
                    {"integrator": ("rk4",)}):
         assert Grid("filament-pair", change).points()[0].key != plain.key
+
+
+
+@pytest.mark.parametrize("method", ["scipy-lsoda", "cvode"])
+def test_a_peer_runs_in_a_sweep_and_its_row_says_it_chose_no_first_step(tmp_path, method):
+    """A peer (the library's own step control: dt None in its settings) is a grid value as
+    a native method is: the run is stored ok with dt = None, and it is the run ``integrate``
+    gives with the same method, tolerances and sampling (the same steps)."""
+    if method == "cvode":
+        pytest.importorskip("sksundae")
+    grid = Grid("filament", {"integrator": (method,), "rtol": (1e-6,), "T": (1.0,),
+                             "Mb": (2.0,)})
+    point = grid.points()[0]
+    assert point.params["dt"] is None and point.params["integrator"] == method
+    path = tmp_path / "peer.sqlite"
+    summary = run_sweep(grid, path, workers=0, progress=False, log=None)
+    assert (summary.ok, summary.failed) == (1, 0)
+    with Store(path) as db:
+        row = db.rows()[0]
+    assert row["status"] == "ok" and row["params"]["dt"] is None
+    direct = integrate(single_scene(base_moment=2.0), method, 1.0, rtol=1e-6, atol=1e-6,
+                       sample_dt=SAMPLE_DT)
+    assert row["results"]["steps"] == direct.stats["steps"]
 
 
 # ---------------------------------------------------------------------------- store

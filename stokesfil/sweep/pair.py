@@ -180,7 +180,8 @@ def resolve_run(p: dict[str, Any], n_filaments: int) -> dict[str, Any]:
     info = get(p["integrator"]).info
     settings = resolve_settings(info, t_end, p.get("dt"), p.get("rtol"), p.get("atol"),
                                 p["events"], SAMPLE_DT)
-    p["dt"] = canonical_float(settings["dt"])
+    # a library's own step control has no first step of ours (the peers: dt None)
+    p["dt"] = canonical_float(settings["dt"]) if settings.get("dt") is not None else None
     p["rtol"] = canonical_float(settings["rtol"]) if "rtol" in settings else None
     p["atol"] = canonical_float(settings["atol"]) if "atol" in settings else None
     return p
