@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+import sys
 
 import pytest
 
@@ -287,9 +290,37 @@ def test_time_split_costs_bdf_at_its_block_costs():
         (0.1, 0.05))
 
 
+#: component_costs of a pair, printed as JSON (the timing kernels are small loops over the
+#: problem's functions: compiled for the pair's types they cost about 10 s of compile)
+BLOCK_COSTS = """
+import json
+from stokesfil.model.scene import pair_scene
+from stokesfil.studies.bench import timing
+print(json.dumps(timing.component_costs(pair_scene(separation=0.7, base_moment=2.0),
+                                        target_seconds=0.002, repeats=1)))
+"""
+
+COST_KEYS = {"block_jacobian", "block_lu_factor", "rhs", "jacobian", "lu_factor", "lu_solve"}
+
+
 def test_block_costs_are_measured_for_a_pair():
+    """Every piece is timed, the blocks of bdf's Newton matrix among them. The default run
+    times the code uncompiled (NUMBA_DISABLE_JIT, about a second); the compiled timing
+    kernels run in the slow test below."""
+    proc = subprocess.run([sys.executable, "-c", BLOCK_COSTS], capture_output=True,
+                          text=True, timeout=300,
+                          env=dict(os.environ, NUMBA_DISABLE_JIT="1"))
+    assert proc.returncode == 0, proc.stderr
+    costs = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert set(costs) == COST_KEYS
+    assert all(v > 0 and math.isfinite(v) for v in costs.values())
+
+
+@pytest.mark.slow
+def test_block_costs_are_measured_for_a_pair_by_the_compiled_kernels():
     from stokesfil.model.scene import pair_scene
 
     c = timing.component_costs(pair_scene(separation=0.7, base_moment=2.0),
                                target_seconds=0.002, repeats=1)
-    assert c["block_jacobian"] > 0 and c["block_lu_factor"] > 0
+    assert set(c) == COST_KEYS
+    assert all(v > 0 and math.isfinite(v) for v in c.values())
