@@ -231,3 +231,28 @@ def test_the_lu_and_an_implicit_run_work_without_the_compiler():
     compiled = integrate(single_scene(base_moment=2.0), "bdf", 0.002, rtol=1e-6)
     assert out["steps"] > 5
     assert np.abs(np.array(out["y"]) - compiled.y[-1]).max() < 1e-8
+
+
+def test_a_compiled_run_needs_scipys_lapack_modules_only_not_scipy_linalg():
+    """The compiled LU reaches LAPACK through scipy's ``cython_lapack`` module, loaded by
+    itself (:func:`stokesfil.integrators.linalg.load_cython_linalg`): a bdf run in a fresh
+    process leaves the package ``scipy.linalg`` (0.18 s of start-up) unimported, and solves
+    as numpy does."""
+    child = (
+        "import json, sys, numpy as np\n"
+        "from stokesfil.integrators import integrate\n"
+        "from stokesfil.integrators.linalg import solve\n"
+        "from stokesfil.model.scene import single_scene\n"
+        "r = integrate(single_scene(base_moment=2.0), 'bdf', 0.002, rtol=1e-6)\n"
+        "rng = np.random.default_rng(3)\n"
+        "m = rng.standard_normal((7, 7)) + 7 * np.eye(7); b = rng.standard_normal(7)\n"
+        "err = float(abs(solve(m, b) - np.linalg.solve(m, b)).max())\n"
+        "print(json.dumps({'lu': err, 'steps': r.stats['steps'],\n"
+        "                  'modules': sorted(k for k in sys.modules\n"
+        "                                    if k.startswith('scipy.linalg'))}))\n")
+    proc = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["modules"] == ["scipy.linalg.cython_blas", "scipy.linalg.cython_lapack"]
+    assert out["lu"] < 1e-12 and out["steps"] > 5
