@@ -11,7 +11,10 @@ N >= 80 runs 20-30x slower. The commands that integrate set one thread
 from __future__ import annotations
 
 import ctypes
+import importlib.machinery
+import importlib.util
 import re
+import sys
 from pathlib import Path
 
 _OPENBLAS_SETTERS = ("openblas_set_num_threads", "scipy_openblas_set_num_threads",
@@ -22,7 +25,7 @@ def limit_blas_threads(threads: int = 1) -> list[str]:
     """Set the thread count of every OpenBLAS loaded in this process (scipy's, which
     numba's LAPACK calls use, loaded first); returns their names. Linux only (reads
     /proc/self/maps); elsewhere it does nothing."""
-    import scipy.linalg.cython_blas  # noqa: F401  (loads scipy's OpenBLAS, which numba uses)
+    load_cython_linalg()  # loads scipy's OpenBLAS, which numba's calls use
 
     try:
         maps = Path("/proc/self/maps").read_text()
@@ -47,3 +50,45 @@ def set_openblas_threads(path: str | Path, threads: int) -> bool:
             setter(int(threads))
             return True
     return False
+
+
+#: the scipy extension modules numba's BLAS and LAPACK bindings import at their first call
+CYTHON_LINALG = ("scipy.linalg.cython_blas", "scipy.linalg.cython_lapack")
+
+
+def load_cython_linalg() -> None:
+    """Load scipy's ``cython_blas`` and ``cython_lapack`` extension modules (and with them
+    scipy's OpenBLAS), each by itself where scipy's layout allows it.
+
+    numba's bindings (the LU of :mod:`stokesfil.integrators.linalg`, ``np.dot`` and
+    ``np.linalg`` in compiled code) import these modules at their first call, and importing
+    them by name runs the package ``scipy.linalg`` first: 0.18 s on a Zen 5 (its array-API
+    layer imports numpy.f2py and unittest), about a sixth of a pair run's start-up and of a
+    sweep's serial part, for Python functions no compiled code calls. The two modules need
+    only ``scipy._lib``; once in ``sys.modules``, numba's import finds them there, and a later
+    ``import scipy.linalg`` works as usual. A module that cannot be loaded so (another
+    layout) is imported by name, as before: afterwards both are loaded either way.
+    """
+    missing = [name for name in CYTHON_LINALG if name not in sys.modules]
+    if not missing:
+        return
+    try:
+        spec = importlib.util.find_spec("scipy")
+        folder = Path(spec.origin).parent / "linalg" if spec and spec.origin else None
+    except (ImportError, ValueError):
+        folder = None
+    for name in missing:
+        stem = name.rsplit(".", 1)[1]
+        found = [] if folder is None else [
+            folder / (stem + suffix) for suffix in importlib.machinery.EXTENSION_SUFFIXES
+            if (folder / (stem + suffix)).is_file()]
+        try:
+            if found:
+                module_spec = importlib.util.spec_from_file_location(name, found[0])
+                module = importlib.util.module_from_spec(module_spec)
+                module_spec.loader.exec_module(module)
+                sys.modules[name] = module
+                continue
+        except (ImportError, OSError):
+            sys.modules.pop(name, None)
+        importlib.import_module(name)  # by name, through scipy.linalg

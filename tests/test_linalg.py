@@ -235,7 +235,7 @@ def test_the_lu_and_an_implicit_run_work_without_the_compiler():
 
 def test_a_compiled_run_needs_scipys_lapack_modules_only_not_scipy_linalg():
     """The compiled LU reaches LAPACK through scipy's ``cython_lapack`` module, loaded by
-    itself (:func:`stokesfil.integrators.linalg.load_cython_linalg`): a bdf run in a fresh
+    itself (:func:`stokesfil.blas.load_cython_linalg`): a bdf run in a fresh
     process leaves the package ``scipy.linalg`` (0.18 s of start-up) unimported, and solves
     as numpy does."""
     child = (

@@ -24,55 +24,12 @@ reported (``lu_factor`` returns False) instead of being optimized away.
 
 from __future__ import annotations
 
-import importlib.machinery
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 from numba import config, njit, types
 from numba.np.linalg import _LAPACK, F_INT_nptype
 
 from .. import _numba_cache  # noqa: F401 - installs the cache locator before the njit below
-
-#: the scipy extension modules numba's BLAS and LAPACK bindings import at their first call
-CYTHON_LINALG = ("scipy.linalg.cython_blas", "scipy.linalg.cython_lapack")
-
-
-def load_cython_linalg() -> None:
-    """Load scipy's ``cython_blas`` and ``cython_lapack`` extension modules by themselves.
-
-    numba's bindings (dgetrf here, ``np.dot`` and ``np.linalg`` in compiled code) import them
-    at their first call, and importing them by name runs the package ``scipy.linalg`` first:
-    0.18 s on a Zen 5 (its array-API layer imports numpy.f2py and unittest), about a sixth of
-    a pair run's start-up and of a sweep's serial part, for Python functions no compiled code
-    calls. The two modules need only ``scipy._lib``; once in ``sys.modules`` numba's import
-    finds them there. A later ``import scipy.linalg`` works as usual. Where scipy's layout is
-    not the one expected, nothing is done and the import by name runs as before.
-    """
-    if all(name in sys.modules for name in CYTHON_LINALG):
-        return
-    try:
-        spec = importlib.util.find_spec("scipy")
-        if spec is None or spec.origin is None:
-            return
-        folder = Path(spec.origin).parent / "linalg"
-        for name in CYTHON_LINALG:
-            if name in sys.modules:
-                continue
-            stem = name.rsplit(".", 1)[1]
-            found = [folder / (stem + suffix)
-                     for suffix in importlib.machinery.EXTENSION_SUFFIXES
-                     if (folder / (stem + suffix)).is_file()]
-            if not found:
-                return
-            module_spec = importlib.util.spec_from_file_location(name, found[0])
-            module = importlib.util.module_from_spec(module_spec)
-            module_spec.loader.exec_module(module)
-            sys.modules[name] = module
-    except (ImportError, OSError):
-        return  # the first call imports it by name (through scipy.linalg)
-
+from ..blas import load_cython_linalg
 
 #: numba fastmath flags that keep NaN and Inf semantics
 SAFE_FASTMATH = {"contract", "arcp", "reassoc", "nsz"}
