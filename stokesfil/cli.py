@@ -14,6 +14,7 @@ import math
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -349,11 +350,14 @@ _FIGURE_MODULES = ("stokesfil.plotting", "stokesfil.plotting.pair", "stokesfil.p
 
 
 class _BackgroundImport:
-    """Import ``modules`` in a daemon thread from :meth:`start` on; :meth:`join` waits for
-    it (an import error surfaces when the caller imports the module itself)."""
+    """Import ``modules`` in a daemon thread from :meth:`start` on, then call ``then()``
+    there (work that warms what the outputs use); :meth:`join` waits for it. An import
+    error surfaces when the caller imports the module itself; an error of ``then`` is
+    left to the outputs, which do the same work again."""
 
-    def __init__(self, modules: tuple[str, ...]):
+    def __init__(self, modules: tuple[str, ...], then: Callable[[], Any] | None = None):
         self.modules = modules
+        self.then = then
         self.thread: threading.Thread | None = None
 
     def start(self) -> None:
@@ -368,10 +372,26 @@ class _BackgroundImport:
                 importlib.import_module(name)
             except Exception:  # noqa: S110 - reported where the module is imported again
                 return
+        if self.then is not None:
+            try:
+                self.then()
+            except Exception:  # noqa: S110 - the outputs do this work again and report it
+                pass
 
     def join(self) -> None:
         if self.thread is not None:
             self.thread.join()
+
+
+def _warm_figures(scene) -> None:
+    """What the first figure of a process pays once (fonts, text layout caches, the RHS
+    the beat figure's rates call): done while the loop runs, so the figure processes forked
+    after it start warm."""
+    from . import observables as obs
+    from .plotting import warm_up
+
+    warm_up()
+    obs.load_rate_kernel(scene)
 
 
 def _save_trajectory(path: Path, result) -> None:
@@ -415,7 +435,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     # matplotlib's import (about a second) runs on the other core while the compiled loop
     # runs without the GIL: started once that code is loaded, not before, where the import
     # and the loading would take turns at the GIL
-    plotting = _BackgroundImport(() if args.no_figures else _FIGURE_MODULES)
+    plotting = _BackgroundImport(() if args.no_figures else _FIGURE_MODULES,
+                                 then=lambda: _warm_figures(scene))
     wall0 = time.perf_counter()
     try:
         result = integrate(

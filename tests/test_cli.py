@@ -141,3 +141,25 @@ def test_integrators_lists_every_method(capsys):
     assert set(METHODS) <= listed
     assert {"euler", "rk4", "semi-implicit", "ros2", "ros34pw2", "scipy-bdf", "scipy-radau",
             "scipy-lsoda", "cvode", "bdf"} <= listed
+
+
+def test_the_figure_warm_up_runs_after_the_imports_and_never_fails_a_run():
+    """``stokesfil run`` imports matplotlib and warms the figures' first-draw costs in a
+    thread while its loop runs: ``then`` runs after the imports, its error is left to the
+    outputs (which redo the work), and after a failed import it does not run. The warm-up
+    itself (a tiny figure, one RHS call as the beat figure's rates make it) runs."""
+    from stokesfil import observables as obs
+    from stokesfil.cli import _BackgroundImport, _warm_figures
+    from stokesfil.model.scene import single_scene
+
+    calls = []
+    for modules, then in ((("json",), lambda: calls.append("ran")),
+                          (("json",), lambda: 1 / 0),
+                          (("stokesfil_no_such_module",), lambda: calls.append("after"))):
+        background = _BackgroundImport(modules, then=then)
+        background.start()
+        background.join()
+    assert calls == ["ran"]
+    scene = single_scene(base_moment=2.0)
+    _warm_figures(scene)
+    obs.load_rate_kernel(scene)

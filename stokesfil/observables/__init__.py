@@ -109,6 +109,21 @@ def base_angles(result) -> np.ndarray:
     return np.stack(out, axis=1)
 
 
+def load_rate_kernel(scene) -> None:
+    """Call the compiled RHS once, at the scene's initial state, as :func:`base_angle_rates`
+    calls it (the same argument types): its first call in a process loads it from the
+    compile cache, tens of milliseconds that ``stokesfil run`` spends while its loop runs
+    instead of in the figure's process."""
+    from .. import problem
+
+    system = scene.system()
+    y, alpha = scene.initial_state()
+    y = np.ascontiguousarray(y, dtype=float)
+    problem.functions_of(system).rhs(system, problem.make_work(system),
+                                     np.ascontiguousarray(alpha, dtype=float), y,
+                                     np.empty(y.shape[0]))
+
+
 @takes_result
 def base_angle_rates(result, samples: np.ndarray | None = None) -> np.ndarray:
     """dtheta_b/dt (rad per T) at the given sample indices (default all), shape (S', F),
