@@ -11,8 +11,11 @@ import numpy as np
 import pytest
 from clihelpers import run_cli
 
+from stokesfil import observables as obs
+from stokesfil.cli import _BackgroundImport, _warm_figures
 from stokesfil.integrators.registry import METHODS
 from stokesfil.integrators.result import DEFAULTS
+from stokesfil.model.scene import single_scene
 
 SUMMARY_KEYS = {"omega", "sperm_number", "Q", "length_error_max", "steps", "rhs_evals",
                 "wall_seconds", "integrator", "dt"}
@@ -148,10 +151,6 @@ def test_the_figure_warm_up_runs_after_the_imports_and_never_fails_a_run():
     thread while its loop runs: ``then`` runs after the imports, its error is left to the
     outputs (which redo the work), and after a failed import it does not run. The warm-up
     itself (a tiny figure, one RHS call as the beat figure's rates make it) runs."""
-    from stokesfil import observables as obs
-    from stokesfil.cli import _BackgroundImport, _warm_figures
-    from stokesfil.model.scene import single_scene
-
     calls = []
     for modules, then in ((("json",), lambda: calls.append("ran")),
                           (("json",), lambda: 1 / 0),
