@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import json
 import statistics
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from numba import njit
 
 from stokesfil import problem
 from stokesfil.model.system import make_system_work
+from stokesfil.studies.engine.provenance import Provenance
 
 #: calls per benchmark round of the compiled loops
 CALLS = 1000
@@ -75,3 +79,24 @@ def in_compiled_loop(system, work, alpha, y, out, seconds: float = 0.2) -> tuple
         repeat_rhs(system, work, alpha, y, out, calls)
         times.append((time.perf_counter() - t0) / calls)
     return statistics.median(times), max(times) - min(times)
+
+
+def stored_or_measured(json_path: Path, report_only: bool, command: str,
+                       measure: Callable[[], dict], **notes) -> dict:
+    """A report's data: read back from ``json_path`` (``--report-only``), or measured now
+    with its provenance (the command, this machine, the commit; ``notes`` beside them) and
+    written there."""
+    if report_only:
+        return json.loads(json_path.read_text())
+    prov = Provenance.start(command, **notes)
+    data = measure()
+    data["provenance"] = prov.finish().markdown()
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    json_path.write_text(json.dumps(data, indent=1) + "\n")
+    return data
+
+
+def write_and_print(md_path: Path, text: str) -> None:
+    """Write a report's markdown and print it."""
+    md_path.write_text(text)
+    print(text)

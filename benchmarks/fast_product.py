@@ -32,7 +32,6 @@ Needs ``pip install fmm3dpy`` (not a dependency of the package).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from pathlib import Path
@@ -46,12 +45,12 @@ try:
 except ImportError:  # not a dependency of the package
     raise SystemExit("benchmarks/fast_product.py needs FMM3D's Python package: "
                      "pip install fmm3dpy") from None
+from benchhelpers import stored_or_measured, write_and_print  # noqa: E402
 from carpet_cost import slope  # noqa: E402  benchmarks/ (this script's directory)
 from checkouts import median_spread  # noqa: E402
 
 from stokesfil.kernels.mobility import AllPairs, Blakelet, mobility_product_3d  # noqa: E402
 from stokesfil.model.scene import single_scene  # noqa: E402
-from stokesfil.studies.engine.provenance import Provenance  # noqa: E402
 
 SEPARATION = 0.7
 SIDES = (2, 4, 8, 16, 24, 32)
@@ -210,18 +209,11 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("reports/carpets"))
     parser.add_argument("--report-only", action="store_true")
     args = parser.parse_args()
-    path = args.out / "fast_product.json"
-    if args.report_only:
-        data = json.loads(path.read_text())
-    else:
-        prov = Provenance.start("OMP_NUM_THREADS=1 python benchmarks/fast_product.py",
-                                omp_num_threads=os.environ.get("OMP_NUM_THREADS"))
-        data = measure(args.rounds, args.seconds)
-        data["provenance"] = prov.finish().markdown()
-        args.out.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(data, indent=1))
-    (args.out / "fast_product.md").write_text(report(data))
-    print(report(data))
+    data = stored_or_measured(args.out / "fast_product.json", args.report_only,
+                              "OMP_NUM_THREADS=1 python benchmarks/fast_product.py",
+                              lambda: measure(args.rounds, args.seconds),
+                              omp_num_threads=os.environ.get("OMP_NUM_THREADS"))
+    write_and_print(args.out / "fast_product.md", report(data))
 
 
 if __name__ == "__main__":

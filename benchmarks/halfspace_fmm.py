@@ -20,7 +20,6 @@ Needs ``pip install fmm3dpy`` (not a dependency of the package).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from pathlib import Path
@@ -28,12 +27,12 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # before fmm3dpy loads its OpenMP runtime
 
 import numpy as np  # noqa: E402
+from benchhelpers import stored_or_measured, write_and_print  # noqa: E402
 from carpet_cost import slope  # noqa: E402  benchmarks/ (this script's directory)
 from fast_product import carpet_nodes  # noqa: E402
 
 from stokesfil.kernels import halfspace_fmm  # noqa: E402
 from stokesfil.kernels.mobility import AllPairs, Blakelet, mobility_product_3d  # noqa: E402
-from stokesfil.studies.engine.provenance import Provenance  # noqa: E402
 
 SIDES = (2, 4, 8, 16)
 SEGMENTS = (10, 20)
@@ -127,18 +126,11 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("reports/carpets"))
     parser.add_argument("--report-only", action="store_true")
     args = parser.parse_args()
-    path = args.out / "halfspace_fmm.json"
-    if args.report_only:
-        data = json.loads(path.read_text())
-    else:
-        prov = Provenance.start("OMP_NUM_THREADS=1 python benchmarks/halfspace_fmm.py",
-                                omp_num_threads=os.environ.get("OMP_NUM_THREADS"))
-        data = measure(args.repeats, args.precision)
-        data["provenance"] = prov.finish().markdown()
-        args.out.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(data, indent=1) + "\n")
-    (args.out / "halfspace_fmm.md").write_text(report(data))
-    print(report(data))
+    data = stored_or_measured(args.out / "halfspace_fmm.json", args.report_only,
+                              "OMP_NUM_THREADS=1 python benchmarks/halfspace_fmm.py",
+                              lambda: measure(args.repeats, args.precision),
+                              omp_num_threads=os.environ.get("OMP_NUM_THREADS"))
+    write_and_print(args.out / "halfspace_fmm.md", report(data))
 
 
 if __name__ == "__main__":
