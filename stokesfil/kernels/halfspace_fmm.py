@@ -83,21 +83,28 @@ def singular_halfspace_velocity(x, y, f, direct, out):
     out[2] = -u2 * INV_4PI
 
 
+#: at most this many cells along each axis of the near-pair grid (its memory is their cube)
+MAX_CELLS_PER_AXIS = 100
+
+
 @njit(cache=True)
 def near_pairs(pos, radius):
     """(starts (P + 1,), neighbours) of the pairs i, j (i included) closer than radius,
-    found with a cell grid of cells of that size: neighbours[starts[i]:starts[i + 1]] are
-    node i's, in increasing order."""
+    found with a grid of cubic cells of side max(radius, extent / MAX_CELLS_PER_AXIS) (a
+    cell at least the radius wide, so the neighbours are in the 27 cells around):
+    neighbours[starts[i]:starts[i + 1]] are node i's, in increasing order."""
     n = pos.shape[0]
     lo0, lo1, lo2 = pos[:, 0].min(), pos[:, 1].min(), pos[:, 2].min()
-    n0 = int((pos[:, 0].max() - lo0) / radius) + 1
-    n1 = int((pos[:, 1].max() - lo1) / radius) + 1
-    n2 = int((pos[:, 2].max() - lo2) / radius) + 1
+    extent = max(pos[:, 0].max() - lo0, pos[:, 1].max() - lo1, pos[:, 2].max() - lo2)
+    side = max(radius, extent / MAX_CELLS_PER_AXIS)
+    n0 = int((pos[:, 0].max() - lo0) / side) + 1
+    n1 = int((pos[:, 1].max() - lo1) / side) + 1
+    n2 = int((pos[:, 2].max() - lo2) / side) + 1
     cell = np.empty(n, dtype=np.int64)
     for i in range(n):
-        c0 = int((pos[i, 0] - lo0) / radius)
-        c1 = int((pos[i, 1] - lo1) / radius)
-        c2 = int((pos[i, 2] - lo2) / radius)
+        c0 = int((pos[i, 0] - lo0) / side)
+        c1 = int((pos[i, 1] - lo1) / side)
+        c2 = int((pos[i, 2] - lo2) / side)
         cell[i] = (c0 * n1 + c1) * n2 + c2
     order = np.argsort(cell, kind="mergesort")
     n_cells = n0 * n1 * n2
@@ -112,9 +119,9 @@ def near_pairs(pos, radius):
     for phase in range(2):  # count, then fill
         out = np.empty(counts[n] if phase == 1 else 0, dtype=np.int64)
         for i in range(n):
-            c0 = int((pos[i, 0] - lo0) / radius)
-            c1 = int((pos[i, 1] - lo1) / radius)
-            c2 = int((pos[i, 2] - lo2) / radius)
+            c0 = int((pos[i, 0] - lo0) / side)
+            c1 = int((pos[i, 1] - lo1) / side)
+            c2 = int((pos[i, 2] - lo2) / side)
             k = counts[i] if phase == 1 else 0
             for a in range(max(c0 - 1, 0), min(c0 + 2, n0)):
                 for b in range(max(c1 - 1, 0), min(c1 + 2, n1)):
