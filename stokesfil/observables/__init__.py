@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from .. import problem
 from ..errors import ParameterError, check_int, check_range, is_number
 from ..model.forces import planar_forces
 from ..model.scene import base_positions, phase_of
@@ -114,8 +115,6 @@ def load_rate_kernel(scene) -> None:
     calls it (the same argument types): its first call in a process loads it from the
     compile cache, tens of milliseconds that ``stokesfil run`` spends while its loop runs
     instead of in the figure's process."""
-    from .. import problem
-
     system = scene.system()
     y, alpha = scene.initial_state()
     y = np.ascontiguousarray(y, dtype=float)
@@ -132,8 +131,6 @@ def base_angle_rates(result, samples: np.ndarray | None = None) -> np.ndarray:
     right after a switch). With d = r_1 - r_0 (r_0 fixed), t_0 = d / |d| and v the velocity
     of node 1, dtheta_b/dt = (b . v - (t_0 . b)(t_0 . v)) / (|d| cos theta_b); in the plane
     (d_z v_x - d_x v_z) / |d|^2."""
-    from .. import problem
-
     sc = result.scene
     system = sc.system()
     rhs = problem.functions_of(system).rhs
