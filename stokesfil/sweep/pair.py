@@ -180,10 +180,11 @@ def resolve_run(p: dict[str, Any], n_filaments: int) -> dict[str, Any]:
     info = get(p["integrator"]).info
     settings = resolve_settings(info, t_end, p.get("dt"), p.get("rtol"), p.get("atol"),
                                 p["events"], SAMPLE_DT)
-    # a library's own step control has no first step of ours (the peers: dt None)
-    p["dt"] = canonical_float(settings["dt"]) if settings.get("dt") is not None else None
-    p["rtol"] = canonical_float(settings["rtol"]) if "rtol" in settings else None
-    p["atol"] = canonical_float(settings["atol"]) if "atol" in settings else None
+    # None where the method has no such setting: no tolerances at a fixed step, no first
+    # step of ours under a library's own step control (the peers)
+    for key in ("dt", "rtol", "atol"):
+        value = settings.get(key)
+        p[key] = None if value is None else canonical_float(value)
     return p
 
 
