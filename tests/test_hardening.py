@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from clihelpers import default_signal_dispositions, one_error_line, run_cli
+from clihelpers import alive, default_signal_dispositions, descendants, one_error_line, run_cli
 
 from stokesfil.cli import join_negative_values, main
 from stokesfil.errors import IntegrationError, ParameterError
@@ -408,17 +408,14 @@ def test_work_meanwhile_runs_here_after_the_children_start_and_its_error_kills_t
     def broken():
         raise RuntimeError("summary failed")
 
-    before = set(child_pids())
+    def living_children() -> set[int]:
+        return {pid for pid in descendants(os.getpid()) if alive(pid)}
+
+    before = living_children()
     with pytest.raises(RuntimeError, match="summary failed"):
         run_dir.write_all([("c.txt", here), ("d.txt", slow_child)], meanwhile=broken)
-    assert set(child_pids()) <= before
+    assert living_children() <= before
     assert not (tmp_path / "out" / "d.txt").exists()
-
-
-def child_pids() -> list[int]:
-    """Process ids of this process's living children (Linux /proc; empty elsewhere)."""
-    path = Path(f"/proc/{os.getpid()}/task/{os.getpid()}/children")
-    return [int(p) for p in path.read_text().split()] if path.exists() else []
 
 
 KILL_DURING_WRITE = """

@@ -14,10 +14,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from clihelpers import alive, descendants, one_error_line, row_count, run_cli
+from clihelpers import (
+    alive,
+    descendants,
+    one_error_line,
+    row_count,
+    run_cli,
+    skip_without_extra,
+)
 
 from stokesfil import observables as obs
-from stokesfil.integrators import integrate
+from stokesfil.integrators import integrate, registry
 from stokesfil.model.scene import pair_scene, single_scene
 from stokesfil.sweep import Grid, Store, StoreError, get_kind, parse_values, run_sweep
 from stokesfil.sweep.pair import SAMPLE_DT
@@ -132,14 +139,12 @@ def test_resolved_defaults_share_a_key_and_settings_change_it():
         assert Grid("filament-pair", change).points()[0].key != plain.key
 
 
-
 @pytest.mark.parametrize("method", ["scipy-lsoda", "cvode"])
 def test_a_peer_runs_in_a_sweep_and_its_row_says_it_chose_no_first_step(tmp_path, method):
     """A peer (the library's own step control: dt None in its settings) is a grid value as
     a native method is: the run is stored ok with dt = None, and it is the run ``integrate``
     gives with the same method, tolerances and sampling (the same steps)."""
-    if method == "cvode":
-        pytest.importorskip("sksundae")
+    skip_without_extra(registry.get(method).info.requires)
     grid = Grid("filament", {"integrator": (method,), "rtol": (1e-6,), "T": (1.0,),
                              "Mb": (2.0,)})
     point = grid.points()[0]
