@@ -19,7 +19,6 @@ writes carpet_methods.json and carpet_methods.md there (``--report-only`` rewrit
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -29,7 +28,6 @@ from checkouts import median_spread
 
 from stokesfil.errors import StokesfilError
 from stokesfil.integrators import integrate
-from stokesfil.studies.engine.provenance import Provenance
 
 METHODS = ("euler", "rk4", "semi-implicit", "ros2", "ros34pw2", "bdf")
 SIDES = (2, 4, 8)  # carpet_cost's, without the 16 the scenes refuse
@@ -51,8 +49,7 @@ def one_run(scene, method: str, t_end: float) -> dict:
             "rtol": r.settings.get("rtol")}
 
 
-def measure(rounds: int, budget: float, only: set[tuple] | None = None) -> dict:
-    """The plan's runs (``only``: the (method, side, N) to plan, the others left out)."""
+def measure(rounds: int, budget: float) -> dict:
     small = scene_of(2, 10)
     for method in METHODS:  # compile each loop for the 3D problem, untimed
         t0 = time.perf_counter()
@@ -63,20 +60,11 @@ def measure(rounds: int, budget: float, only: set[tuple] | None = None) -> dict:
     for method in METHODS:
         for n_seg in SEGMENTS:
             skipped_smaller = False
-            smaller = None  # (unknowns, predicted seconds) of the last size of this N
             for side in SIDES:
                 case = {"method": method, "side": side, "N": n_seg, "filaments": side * side,
                         "unknowns": 3 * side * side * n_seg}
-                if only is not None and (method, side, n_seg) not in only:
-                    continue
-                grown = None if smaller is None else \
-                    smaller[1] * (case["unknowns"] / smaller[0]) ** 2
                 if skipped_smaller:
                     case["skipped"] = "its smaller carpet of the same N was skipped"
-                elif grown is not None and grown > 2 * budget:
-                    case["skipped"] = (f"predicted {grown:.0f} s (the smaller carpet's "
-                                       f"prediction grown as n^2) > 2 x budget {budget:g} s; "
-                                       "no warm-up run")
                 else:
                     scene = scene_of(side, n_seg)
                     try:
@@ -92,9 +80,7 @@ def measure(rounds: int, budget: float, only: set[tuple] | None = None) -> dict:
                                                f"{budget:g} s")
                         else:
                             case["scene"] = scene
-                skipped_smaller = "skipped" in case and "predicted_s" not in case
-                if "predicted_s" in case:
-                    smaller = (case["unknowns"], case["predicted_s"])
+                skipped_smaller = "skipped" in case
                 print(f"  {method} {side}x{side} N={n_seg}: "
                       f"{case.get('skipped', 'to run')}", flush=True)
                 plan.append(case)
@@ -134,9 +120,6 @@ def report(data: dict) -> str:
              f"{data['rounds']} interleaved rounds (spread max - min); budget "
              f"{data['budget_s']:g} s a run. Per RHS: the run's wall time over its RHS "
              "evaluations (the RHS and the method's own work).", "",
-             *([f"The rows skipped at that budget were rerun at a budget of "
-                f"{data['filled']['budget_s']:g} s ({data['filled']['rounds']} round): "
-                + data["filled"]["provenance"], ""] if "filled" in data else []),
              "| method | carpet | N | unknowns | setting | run (s) | steps | RHS evals | "
              "Jacobians | LUs | switch events | per RHS (ms) | same counts |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -162,25 +145,10 @@ def main() -> None:
     parser.add_argument("--budget", type=float, default=90.0)
     parser.add_argument("--out", type=Path, default=Path("reports/carpets"))
     parser.add_argument("--report-only", action="store_true")
-    parser.add_argument("--fill-skipped", action="store_true",
-                        help="rerun only the rows the JSON in --out skipped, at this --budget, "
-                        "and merge them in")
     args = parser.parse_args()
-    path = args.out / "carpet_methods.json"
-    command = "OPENBLAS_NUM_THREADS=1 python benchmarks/carpet_methods.py"
-    if args.fill_skipped:
-        data = json.loads(path.read_text())
-        skipped = {(r["method"], r["side"], r["N"]) for r in data["rows"] if "run_s" not in r}
-        prov = Provenance.start(f"{command} --fill-skipped --budget {args.budget:g}")
-        extra = measure(args.rounds, args.budget, only=skipped)
-        new = {(r["method"], r["side"], r["N"]): r for r in extra["rows"]}
-        data["rows"] = [new.get((r["method"], r["side"], r["N"]), r) for r in data["rows"]]
-        data["filled"] = {"budget_s": args.budget, "rounds": args.rounds,
-                          "provenance": prov.finish().markdown()}
-        path.write_text(json.dumps(data, indent=1) + "\n")
-    else:
-        data = stored_or_measured(path, args.report_only, command,
-                                  lambda: measure(args.rounds, args.budget))
+    data = stored_or_measured(args.out / "carpet_methods.json", args.report_only,
+                              "OPENBLAS_NUM_THREADS=1 python benchmarks/carpet_methods.py",
+                              lambda: measure(args.rounds, args.budget))
     write_and_print(args.out / "carpet_methods.md", report(data))
 
 
