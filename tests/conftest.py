@@ -47,10 +47,26 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", _default_profile))
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+from stokesfil.integrators import registry  # noqa: E402
+
 #: the soft filament of the order tests (N = 6, K = 100: forward Euler is stable to
 #: dt ~ 4.6e-3), switch-free on [0, SWITCH_FREE_T] (its first switch is at t = 0.8387)
 SOFT_OPTIONS = {"base_moment": 1.0, "n_segments": 6, "stiffness": 100.0}
 SWITCH_FREE_T = 0.8
+
+
+@pytest.fixture(autouse=True)
+def clean_registry(monkeypatch):
+    """Every test ends with the integrator registry it started with. A plugin is
+    process-wide (``load_plugin``, the CLI's ``--plugin``, the environment variable it sets
+    for workers), so without this a plugin loaded by one test joined every later test's
+    list of methods in that process (the verification suite runs each registered method).
+    The environment variable is set, then deleted, so that its absence is restored too
+    (``delenv`` of an absent variable records nothing to undo)."""
+    monkeypatch.setattr(registry, "METHODS", dict(registry.METHODS))
+    monkeypatch.setattr(registry, "_LOADED_SOURCES", set(registry._LOADED_SOURCES))
+    monkeypatch.setenv(registry.PLUGINS_ENV, "")
+    monkeypatch.delenv(registry.PLUGINS_ENV)
 
 
 @pytest.fixture(scope="session")

@@ -28,15 +28,7 @@ BROKEN = str(PLUGINS / "broken_heun.py")
 DOP853 = str(PLUGINS / "scipy_dop853.py")
 
 
-@pytest.fixture
-def clean_registry(monkeypatch):
-    """The registry as it was, after the test (plugins are process-wide otherwise)."""
-    monkeypatch.setattr(registry, "METHODS", dict(registry.METHODS))
-    monkeypatch.setattr(registry, "_LOADED_SOURCES", set())
-    monkeypatch.delenv(registry.PLUGINS_ENV, raising=False)
-
-
-def test_a_plugin_file_registers_its_methods_for_this_process_and_workers(clean_registry):
+def test_a_plugin_file_registers_its_methods_for_this_process_and_workers():
     assert registry.load_plugin(HEUN) == ["heun"]
     assert registry.get("heun").info.kind == "plugin"
     import os
@@ -44,13 +36,13 @@ def test_a_plugin_file_registers_its_methods_for_this_process_and_workers(clean_
     assert str(Path(HEUN).resolve()) in os.environ[registry.PLUGINS_ENV]
 
 
-def test_plugins_listed_in_the_environment_load_on_lookup(clean_registry, monkeypatch):
+def test_plugins_listed_in_the_environment_load_on_lookup(monkeypatch):
     monkeypatch.setenv(registry.PLUGINS_ENV, HEUN_EULER)
     assert "heun-euler" not in registry.METHODS
     assert registry.get("heun-euler").info.adaptive
 
 
-def test_entry_points_register_their_methods(clean_registry, monkeypatch):
+def test_entry_points_register_their_methods(monkeypatch):
     registry.load_plugin(HEUN)
     heun = registry.METHODS.pop("heun")
 
@@ -69,19 +61,19 @@ def test_entry_points_register_their_methods(clean_registry, monkeypatch):
     ("/nonexistent/p.py", "no such file"),
     ("json", "must define STOKESFIL_INTEGRATORS"),
 ])
-def test_bad_plugins_are_one_line_errors(clean_registry, capsys, source, words):
+def test_bad_plugins_are_one_line_errors(capsys, source, words):
     assert run_cli(["--plugin", source, "integrators"]) == 2
     assert words in one_error_line(capsys)
 
 
-def test_a_plugin_may_not_take_a_registered_name(clean_registry, tmp_path):
+def test_a_plugin_may_not_take_a_registered_name(tmp_path):
     text = Path(HEUN).read_text().replace('MethodInfo("heun",', 'MethodInfo("bdf",')
     (tmp_path / "clash.py").write_text(text)
     with pytest.raises(ParameterError, match="'bdf' is already registered"):
         registry.load_plugin(str(tmp_path / "clash.py"))
 
 
-def test_adaptive_plugin_locates_the_switches_of_ros2(clean_registry):
+def test_adaptive_plugin_locates_the_switches_of_ros2():
     registry.load_plugin(HEUN_EULER)
     scene = sf.single_scene(2.0, n_segments=8)
     ref = sf.integrate(scene, "ros2", 0.5, rtol=1e-10, stop_after_events=3)
@@ -94,7 +86,7 @@ def test_adaptive_plugin_locates_the_switches_of_ros2(clean_registry):
     assert s["lu_decompositions"] is None and s["jacobian_evals"] == 0
 
 
-def test_run_cli_with_a_plugin(clean_registry, tmp_path):
+def test_run_cli_with_a_plugin(tmp_path):
     out = tmp_path / "run"
     assert run_cli(["run", "--plugin", HEUN_EULER, "--integrator", "heun-euler", "--rtol", "1e-6",
                     "--Mb", "2", "--N", "8", "--T", "0.3", "--quiet", "--no-figures",
@@ -114,7 +106,7 @@ def _convergence_rows(tmp_path, plugin: str) -> list[dict]:
 
 
 @pytest.mark.slow
-def test_verify_grades_a_correct_plugin_at_its_order_and_fails_a_broken_one(clean_registry,
+def test_verify_grades_a_correct_plugin_at_its_order_and_fails_a_broken_one(
                                                                              tmp_path):
     """Heun passes its order-2 rows (switch-free and located switching: measured 2.00 and
     1.98); the mis-weighted Heun fails them (measured 1.00). The step-end rows are not
@@ -131,7 +123,7 @@ def test_verify_grades_a_correct_plugin_at_its_order_and_fails_a_broken_one(clea
     assert all(abs(r["observed order"] - 1.0) < 0.3 for r in nominal)
 
 
-def test_sweep_workers_in_other_processes_load_the_plugin(clean_registry, tmp_path):
+def test_sweep_workers_in_other_processes_load_the_plugin(tmp_path):
     """--workers 1 runs in a spawned process: it finds the plugin through the environment."""
     store = tmp_path / "s.sqlite"
     assert run_cli(["sweep", "--plugin", HEUN_EULER, "--integrator", "heun-euler",
@@ -143,13 +135,13 @@ def test_sweep_workers_in_other_processes_load_the_plugin(clean_registry, tmp_pa
     assert len(rows) == 1 and rows[0]["status"] == "ok" and rows[0]["results"]["steps"] > 0
 
 
-def test_integrators_lists_a_plugin(clean_registry, capsys):
+def test_integrators_lists_a_plugin(capsys):
     assert run_cli(["--plugin", HEUN, "integrators"]) == 0
     assert any(line.startswith("heun ") for line in capsys.readouterr().out.splitlines())
 
 
 @pytest.mark.slow
-def test_manufactured_solution_grades_a_correct_plugin_and_fails_a_broken_one(clean_registry,
+def test_manufactured_solution_grades_a_correct_plugin_and_fails_a_broken_one(
                                                                              tmp_path):
     """mms_time (quick: N = 6) grades every loaded plugin: Heun converges at order 2 in
     state and switch times (measured 2.01, 2.00), the mis-weighted Heun does not (0.88)."""
@@ -178,7 +170,7 @@ Tstar = 0.1
 
 
 @pytest.mark.slow
-def test_work_precision_study_runs_a_plugin_with_its_own_work_counts(clean_registry, tmp_path):
+def test_work_precision_study_runs_a_plugin_with_its_own_work_counts(tmp_path):
     """study work-precision with the adaptive Heun-Euler plugin at two tolerances on a
     coarse filament (N = 6, T = 1.2: omega over [0.1, 1.2]): its records carry the steps
     and RHS evaluations that a direct run of the same setting counts (the driver's steps,
@@ -210,7 +202,7 @@ def test_work_precision_study_runs_a_plugin_with_its_own_work_counts(clean_regis
 
 
 @pytest.mark.slow
-def test_sweep_on_two_workers_records_the_plugin_and_its_work(clean_registry, tmp_path):
+def test_sweep_on_two_workers_records_the_plugin_and_its_work(tmp_path):
     """A sweep of two single-filament runs on a pool of 2 worker processes: each row names
     the plugin and carries its work counters (RHS = 2 per step tried, no Jacobians). Slow:
     36 s under load, mostly starting the workers (the one-worker test above is the quick
@@ -231,7 +223,7 @@ def test_sweep_on_two_workers_records_the_plugin_and_its_work(clean_registry, tm
         assert work["rhs_evals"] >= 2 * (work["steps"] + work["rejected_steps"])
 
 
-def test_a_stretch_plugin_wrapping_scipy_dop853_gives_bdfs_omega(clean_registry):
+def test_a_stretch_plugin_wrapping_scipy_dop853_gives_bdfs_omega():
     """scipy's DOP853 through sf.ode, one solve_ivp call per stretch between switches (its
     own events): on a coarse filament (N = 6, M_b = 2, T = 1) its switch times and omega
     over [0.4, 1] agree with bdf at rtol 1e-9 within 1e-4 (measured at N = 8, T = 2: 5.9e-5
@@ -255,14 +247,14 @@ def test_a_stretch_plugin_wrapping_scipy_dop853_gives_bdfs_omega(clean_registry)
     assert s["rejected_steps"] is None and s["lu_decompositions"] is None
 
 
-def test_a_stretch_plugin_has_no_constant_step_mode(clean_registry):
+def test_a_stretch_plugin_has_no_constant_step_mode():
     registry.load_plugin(DOP853)
     with pytest.raises(ParameterError, match="no constant-step mode"):
         sf.integrate(sf.single_scene(2.0, n_segments=6), "scipy-dop853", 0.1, adaptive=False,
                      dt=1e-3)
 
 
-def test_a_stretch_plugin_must_be_adaptive(clean_registry, tmp_path):
+def test_a_stretch_plugin_must_be_adaptive(tmp_path):
     text = Path(DOP853).read_text().replace('"explicit", True,', '"explicit", False,')
     (tmp_path / "fixed_dop.py").write_text(text)
     with pytest.raises(ParameterError, match="needs adaptive=True"):

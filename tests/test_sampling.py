@@ -145,13 +145,10 @@ def test_cubic_hermite_is_exact_for_cubics():
         np.testing.assert_allclose(out, poly(t0 + theta * h), rtol=0, atol=1e-14)
 
 
-def test_a_plugin_method_samples_as_the_registered_ones(monkeypatch, reference):
+def test_a_plugin_method_samples_as_the_registered_ones(reference):
     """A user's stepping plugin (tests/plugins/heun_euler.py, adaptive Heun-Euler) gets the
     same samples from the plugin driver: the multiples and T, each on its side of a
     switch, from the cubic Hermite interpolant of its steps."""
-    monkeypatch.setattr(registry, "METHODS", dict(registry.METHODS))
-    monkeypatch.setattr(registry, "_LOADED_SOURCES", set())
-    monkeypatch.delenv(registry.PLUGINS_ENV, raising=False)
     (name,) = registry.load_plugin(str(Path(__file__).parent / "plugins" / "heun_euler.py"))
     runs: dict = {}
     test_samples_are_the_multiples_of_sample_dt_and_t_end(name, runs)
