@@ -18,6 +18,9 @@ Without HYPOTHESIS_PROFILE the profile is ``ci`` when the CI environment variabl
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
 
 import matplotlib
 
@@ -94,11 +97,15 @@ def switch_free_reference() -> np.ndarray:
 
 
 #: test files that compile the problem types the quick verification suite compiles anyway
-#: (the constrained tension system, the slender-body one): pytest-xdist runs them on the
-#: suite's worker, where they load those kernels from the cache instead of compiling them a
-#: second time on the other worker (each problem type costs a minute or more of compile)
+#: (the constrained tension system, the slender-body one, the 3D filament's forces and
+#: mobility, which kernel_reciprocity and operator_3d compile): pytest-xdist runs them on
+#: the suite's worker, where they load those kernels from the cache instead of compiling
+#: them a second time on the other worker. The 3D files (they also compile the 3D problem's
+#: bdf loop, about 20 s) were a group of their own, on the other worker: the 3D kernels,
+#: about 7 s, were compiled on both.
 QUICK_SUITE_GROUP = ("test_verification.py", "test_hydrodynamics.py", "test_constrained.py",
-                     "test_mms_space.py")
+                     "test_mms_space.py", "test_filament3d.py", "test_geometry.py",
+                     "test_verify_scene.py")
 
 #: every compiled time loop the default run uses (one per kind of problem and kind of
 #: step, 30 to 100 s each on a cold cache), compiled once, in two processes, before the
@@ -141,27 +148,48 @@ integrate(single_scene(1.0, n_segments=6, **CONVERGENT_SCENE), "bdf", 1e-5)
 
 
 def pytest_configure(config):
-    """With pytest-xdist on two or more workers, compile the shared loops first (PREWARM):
-    a few seconds when the cache is warm. STOKESFIL_TEST_PREWARM=0 turns it off."""
-    import subprocess
-    import sys
-
+    """With pytest-xdist on two or more workers, start compiling the shared loops (PREWARM)
+    in two processes. The workers start and collect meanwhile (about 5 s each, while one
+    pre-compile process is finishing and a core is free); no test is handed out before the
+    pre-compile ends (:func:`pytest_xdist_node_collection_finished`). A few seconds when the
+    cache is warm; STOKESFIL_TEST_PREWARM=0 turns it off."""
     workers = getattr(config.option, "numprocesses", None)
     if (hasattr(config, "workerinput") or not isinstance(workers, int) or workers < 2
             or os.environ.get("STOKESFIL_TEST_PREWARM") == "0"):
         return
-    procs = [subprocess.Popen([sys.executable, "-c", _PREWARM_COMMON + part],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-             for part in PREWARM]
+    config.stash[_PREWARM_KEY] = [
+        subprocess.Popen([sys.executable, "-c", _PREWARM_COMMON + part],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        for part in PREWARM]
+
+
+_PREWARM_KEY = pytest.StashKey[list]()
+
+
+def _finish_prewarm(config, abandon: bool = False) -> None:
+    """Wait for the pre-compile processes (or, when the session is ending without having
+    used them, stop them), once; report a failed one."""
+    procs = config.stash.get(_PREWARM_KEY, [])
+    config.stash[_PREWARM_KEY] = []
     for proc in procs:
+        if abandon and proc.poll() is None:
+            proc.kill()
         _, err = proc.communicate()
-        if proc.returncode != 0:  # the tests will show what is wrong; say it here too
+        if proc.returncode not in (0, -signal.SIGKILL if abandon else 0):
+            # the tests will show what is wrong; say it here too
             print(f"conftest: pre-compiling failed:\n{err}", file=sys.stderr)
 
 
-#: test files that compile the 3D filament problem (its kernels and its bdf loop, about a
-#: minute and a half of compile on a cold cache): one worker compiles them once
-THREE_D_GROUP = ("test_filament3d.py", "test_geometry.py", "test_verify_scene.py")
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_node_collection_finished(node, ids):
+    """The controller schedules tests once every worker has collected; the first worker to
+    finish collecting waits here for the pre-compile, so that no worker compiles a loop that
+    is being compiled already."""
+    _finish_prewarm(node.config)
+
+
+def pytest_unconfigure(config):
+    _finish_prewarm(config, abandon=True)
 
 
 #: the test that reruns the ``signals`` tests in a pytest with SIGINT and SIGHUP ignored from
@@ -171,7 +199,7 @@ SIGNALS_RERUN = "test_launch.py::test_the_signal_tests_pass_with_sigint_inherite
 
 @pytest.hookimpl(trylast=True)  # after -m and -k have deselected theirs
 def pytest_collection_modifyitems(config, items):
-    """Put the files of one compiled problem on one worker (QUICK_SUITE_GROUP, THREE_D_GROUP),
+    """Put the files of the quick suite's compiled problems on one worker (QUICK_SUITE_GROUP),
     and run the ``signals`` tests once: when the session also runs SIGNALS_RERUN, they run
     inside it (with SIGINT inherited as ignored, the harder launch; their children start
     with the default dispositions either way), not a second time here."""
@@ -183,5 +211,3 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in QUICK_SUITE_GROUP:
             item.add_marker(pytest.mark.xdist_group("quick-suite"))
-        elif item.path.name in THREE_D_GROUP:
-            item.add_marker(pytest.mark.xdist_group("three-d"))
