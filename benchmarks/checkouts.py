@@ -57,8 +57,14 @@ def parse_checkouts(parser: argparse.ArgumentParser, argv: Sequence[str] | None 
 
 def checkout_env(checkout: str, one_blas_thread: bool = True, **extra: str) -> dict[str, str]:
     """This process's environment with PYTHONPATH the absolute path of ``checkout`` (and
-    OPENBLAS_NUM_THREADS=1 if ``one_blas_thread``), updated with ``extra``."""
+    OPENBLAS_NUM_THREADS=1 if ``one_blas_thread``), updated with ``extra``.
+
+    Without PYTHONDONTWRITEBYTECODE: the children read and write Python's bytecode cache as
+    a user's shell does (the warm-up run of a benchmark writes it). A host that sets it
+    (some containers do) makes every child compile the package's modules from source, about
+    0.2-0.3 s of each process's start on a Zen 5, which a user never pays twice."""
     env = dict(os.environ, PYTHONPATH=os.path.abspath(checkout))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     if one_blas_thread:
         env["OPENBLAS_NUM_THREADS"] = "1"
     env.update(extra)
