@@ -74,8 +74,10 @@ def test_bad_arguments_are_refused(argv, capsys):
     assert any(name in error for name in ("checkouts:", "--labels:", "--repeats:"))
 
 
-def test_checkout_env():
+def test_checkout_env(monkeypatch):
+    monkeypatch.setenv("PYTHONDONTWRITEBYTECODE", "1")  # the children use the bytecode cache
     env = checkout_env("some/checkout", XDG_CACHE_HOME="/c")
+    assert "PYTHONDONTWRITEBYTECODE" not in env
     assert env["PYTHONPATH"] == os.path.abspath("some/checkout")
     assert (env["OPENBLAS_NUM_THREADS"], env["XDG_CACHE_HOME"]) == ("1", "/c")
     env = checkout_env(".", one_blas_thread=False)
