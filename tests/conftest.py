@@ -18,7 +18,6 @@ Without HYPOTHESIS_PROFILE the profile is ``ci`` when the CI environment variabl
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 
@@ -147,6 +146,10 @@ integrate(single_scene(1.0, n_segments=6, **CONVERGENT_SCENE), "bdf", 1e-5)
 )
 
 
+#: the pre-compile processes pytest_configure started (the controller's config)
+_PREWARM_KEY = pytest.StashKey[list]()
+
+
 def pytest_configure(config):
     """With pytest-xdist on two or more workers, start compiling the shared loops (PREWARM)
     in two processes. The workers start and collect meanwhile (about 5 s each, while one
@@ -163,19 +166,17 @@ def pytest_configure(config):
         for part in PREWARM]
 
 
-_PREWARM_KEY = pytest.StashKey[list]()
-
-
 def _finish_prewarm(config, abandon: bool = False) -> None:
     """Wait for the pre-compile processes (or, when the session is ending without having
     used them, stop them), once; report a failed one."""
     procs = config.stash.get(_PREWARM_KEY, [])
     config.stash[_PREWARM_KEY] = []
     for proc in procs:
-        if abandon and proc.poll() is None:
+        stopped = abandon and proc.poll() is None
+        if stopped:
             proc.kill()
         _, err = proc.communicate()
-        if proc.returncode not in (0, -signal.SIGKILL if abandon else 0):
+        if proc.returncode != 0 and not stopped:
             # the tests will show what is wrong; say it here too
             print(f"conftest: pre-compiling failed:\n{err}", file=sys.stderr)
 

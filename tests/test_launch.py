@@ -13,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import conftest  # tests/conftest.py: its pre-compile helpers
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -67,3 +68,29 @@ def test_a_child_started_for_signalling_gets_the_default_disposition(signum):
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["False", "True"], proc.stdout
+
+
+def test_the_pre_compile_is_awaited_once_stopped_at_an_early_end_and_a_failure_is_said(capsys):
+    """tests/conftest.py: the controller waits for the pre-compile processes when the first
+    worker has collected (a second call finds nothing to wait for); a session that ends
+    before that kills them without calling it a failure; a process that failed is reported
+    with its stderr."""
+    class Config:
+        stash = pytest.Stash()
+
+    def start(code: str) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE, text=True)
+
+    config = Config()
+    config.stash[conftest._PREWARM_KEY] = [start("pass"), start("import sys; sys.exit('boom')")]
+    conftest._finish_prewarm(config)
+    assert config.stash[conftest._PREWARM_KEY] == []
+    err = capsys.readouterr().err
+    assert "pre-compiling failed" in err and "boom" in err
+    conftest._finish_prewarm(config)  # nothing left to wait for
+    slow = start("import time; time.sleep(60)")
+    config.stash[conftest._PREWARM_KEY] = [slow]
+    conftest._finish_prewarm(config, abandon=True)
+    assert slow.returncode == -signal.SIGKILL
+    assert capsys.readouterr().err == ""

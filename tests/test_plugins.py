@@ -106,8 +106,7 @@ def _convergence_rows(tmp_path, plugin: str) -> list[dict]:
 
 
 @pytest.mark.slow
-def test_verify_grades_a_correct_plugin_at_its_order_and_fails_a_broken_one(
-                                                                             tmp_path):
+def test_verify_grades_a_correct_plugin_at_its_order_and_fails_a_broken_one(tmp_path):
     """Heun passes its order-2 rows (switch-free and located switching: measured 2.00 and
     1.98); the mis-weighted Heun fails them (measured 1.00). The step-end rows are not
     asserted: on this coarse filament their errors scatter for the native methods too (rk4
