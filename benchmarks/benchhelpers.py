@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import statistics
 import time
@@ -81,22 +82,32 @@ def in_compiled_loop(system, work, alpha, y, out, seconds: float = 0.2) -> tuple
     return statistics.median(times), max(times) - min(times)
 
 
-def stored_or_measured(json_path: Path, report_only: bool, command: str,
-                       measure: Callable[[], dict], **notes) -> dict:
-    """A report's data: read back from ``json_path`` (``--report-only``), or measured now
-    with its provenance (the command, this machine, the commit; ``notes`` beside them) and
-    written there."""
-    if report_only:
-        return json.loads(json_path.read_text())
-    prov = Provenance.start(command, **notes)
-    data = measure()
-    data["provenance"] = prov.finish().markdown()
-    json_path.parent.mkdir(parents=True, exist_ok=True)
-    json_path.write_text(json.dumps(data, indent=1) + "\n")
-    return data
+def report_parser(doc: str) -> argparse.ArgumentParser:
+    """The parser of a script that measures a report: its description the first paragraph
+    of ``doc``, with ``--out`` (the report's directory, default reports/carpets) and
+    ``--report-only`` (rewrite the markdown from the stored JSON instead of measuring)."""
+    parser = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    parser.add_argument("--out", type=Path, default=Path("reports/carpets"))
+    parser.add_argument("--report-only", action="store_true")
+    return parser
 
 
-def write_and_print(md_path: Path, text: str) -> None:
-    """Write a report's markdown and print it."""
-    md_path.write_text(text)
+def measured_report(args: argparse.Namespace, name: str, command: str,
+                    measure: Callable[[], dict], report: Callable[[dict], str],
+                    **notes) -> None:
+    """The report ``name`` in ``args.out``: its data read back from NAME.json
+    (``--report-only``), or measured now with its provenance (the command, this machine, the
+    commit; ``notes`` beside them) and written there; then NAME.md written from
+    ``report(data)`` and printed."""
+    json_path = args.out / f"{name}.json"
+    if args.report_only:
+        data = json.loads(json_path.read_text())
+    else:
+        prov = Provenance.start(command, **notes)
+        data = measure()
+        data["provenance"] = prov.finish().markdown()
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(data, indent=1) + "\n")
+    text = report(data)
+    (args.out / f"{name}.md").write_text(text)
     print(text)

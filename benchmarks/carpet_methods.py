@@ -18,11 +18,9 @@ writes carpet_methods.json and carpet_methods.md there (``--report-only`` rewrit
 
 from __future__ import annotations
 
-import argparse
 import time
-from pathlib import Path
 
-from benchhelpers import stored_or_measured, write_and_print
+from benchhelpers import measured_report, report_parser
 from carpet_cost import SEGMENTS, T_RUN, T_WARM, build
 from checkouts import median_spread
 
@@ -140,16 +138,13 @@ def report(data: dict) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = report_parser(__doc__)
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--budget", type=float, default=90.0)
-    parser.add_argument("--out", type=Path, default=Path("reports/carpets"))
-    parser.add_argument("--report-only", action="store_true")
     args = parser.parse_args()
-    data = stored_or_measured(args.out / "carpet_methods.json", args.report_only,
-                              "OPENBLAS_NUM_THREADS=1 python benchmarks/carpet_methods.py",
-                              lambda: measure(args.rounds, args.budget))
-    write_and_print(args.out / "carpet_methods.md", report(data))
+    measured_report(args, "carpet_methods",
+                    "OPENBLAS_NUM_THREADS=1 python benchmarks/carpet_methods.py",
+                    lambda: measure(args.rounds, args.budget), report)
 
 
 if __name__ == "__main__":

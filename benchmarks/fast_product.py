@@ -31,10 +31,8 @@ Needs ``pip install fmm3dpy`` (not a dependency of the package).
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
-from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # before fmm3dpy loads its OpenMP runtime
 
@@ -45,7 +43,7 @@ try:
 except ImportError:  # not a dependency of the package
     raise SystemExit("benchmarks/fast_product.py needs FMM3D's Python package: "
                      "pip install fmm3dpy") from None
-from benchhelpers import stored_or_measured, write_and_print  # noqa: E402
+from benchhelpers import measured_report, report_parser  # noqa: E402
 from carpet_cost import slope  # noqa: E402  benchmarks/ (this script's directory)
 from checkouts import median_spread  # noqa: E402
 
@@ -203,17 +201,13 @@ def report(data: dict) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = report_parser(__doc__)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--seconds", type=float, default=0.2)
-    parser.add_argument("--out", type=Path, default=Path("reports/carpets"))
-    parser.add_argument("--report-only", action="store_true")
     args = parser.parse_args()
-    data = stored_or_measured(args.out / "fast_product.json", args.report_only,
-                              "OMP_NUM_THREADS=1 python benchmarks/fast_product.py",
-                              lambda: measure(args.rounds, args.seconds),
-                              omp_num_threads=os.environ.get("OMP_NUM_THREADS"))
-    write_and_print(args.out / "fast_product.md", report(data))
+    measured_report(args, "fast_product", "OMP_NUM_THREADS=1 python benchmarks/fast_product.py",
+                    lambda: measure(args.rounds, args.seconds), report,
+                    omp_num_threads=os.environ.get("OMP_NUM_THREADS"))
 
 
 if __name__ == "__main__":

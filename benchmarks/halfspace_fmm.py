@@ -19,15 +19,13 @@ Needs ``pip install fmm3dpy`` (not a dependency of the package).
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
-from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # before fmm3dpy loads its OpenMP runtime
 
 import numpy as np  # noqa: E402
-from benchhelpers import stored_or_measured, write_and_print  # noqa: E402
+from benchhelpers import measured_report, report_parser  # noqa: E402
 from carpet_cost import slope  # noqa: E402  benchmarks/ (this script's directory)
 from fast_product import carpet_nodes  # noqa: E402
 
@@ -120,17 +118,13 @@ def report(data: dict) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = report_parser(__doc__)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--precision", type=float, default=PRECISION)
-    parser.add_argument("--out", type=Path, default=Path("reports/carpets"))
-    parser.add_argument("--report-only", action="store_true")
     args = parser.parse_args()
-    data = stored_or_measured(args.out / "halfspace_fmm.json", args.report_only,
-                              "OMP_NUM_THREADS=1 python benchmarks/halfspace_fmm.py",
-                              lambda: measure(args.repeats, args.precision),
-                              omp_num_threads=os.environ.get("OMP_NUM_THREADS"))
-    write_and_print(args.out / "halfspace_fmm.md", report(data))
+    measured_report(args, "halfspace_fmm", "OMP_NUM_THREADS=1 python benchmarks/halfspace_fmm.py",
+                    lambda: measure(args.repeats, args.precision), report,
+                    omp_num_threads=os.environ.get("OMP_NUM_THREADS"))
 
 
 if __name__ == "__main__":
