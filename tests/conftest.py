@@ -160,10 +160,13 @@ def pytest_configure(config):
     if (hasattr(config, "workerinput") or not isinstance(workers, int) or workers < 2
             or os.environ.get("STOKESFIL_TEST_PREWARM") == "0"):
         return
-    config.stash[_PREWARM_KEY] = [
-        subprocess.Popen([sys.executable, "-c", _PREWARM_COMMON + part],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        for part in PREWARM]
+    config.stash[_PREWARM_KEY] = [start_prewarm(_PREWARM_COMMON + part) for part in PREWARM]
+
+
+def start_prewarm(code: str) -> subprocess.Popen:
+    """A pre-compile process running ``code``: its stderr kept for :func:`_finish_prewarm`."""
+    return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
 
 
 def _finish_prewarm(config, abandon: bool = False) -> None:

@@ -78,18 +78,15 @@ def test_the_pre_compile_is_awaited_once_stopped_at_an_early_end_and_a_failure_i
     class Config:
         stash = pytest.Stash()
 
-    def start(code: str) -> subprocess.Popen:
-        return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
-                                stderr=subprocess.PIPE, text=True)
-
     config = Config()
-    config.stash[conftest._PREWARM_KEY] = [start("pass"), start("import sys; sys.exit('boom')")]
+    config.stash[conftest._PREWARM_KEY] = [conftest.start_prewarm("pass"),
+                                     conftest.start_prewarm("import sys; sys.exit('boom')")]
     conftest._finish_prewarm(config)
     assert config.stash[conftest._PREWARM_KEY] == []
     err = capsys.readouterr().err
     assert "pre-compiling failed" in err and "boom" in err
     conftest._finish_prewarm(config)  # nothing left to wait for
-    slow = start("import time; time.sleep(60)")
+    slow = conftest.start_prewarm("import time; time.sleep(60)")
     config.stash[conftest._PREWARM_KEY] = [slow]
     conftest._finish_prewarm(config, abandon=True)
     assert slow.returncode == -signal.SIGKILL
